@@ -1,0 +1,72 @@
+//! What a render leaves in its output folder (conventions.md, "Frames out").
+
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+use std::path::Path;
+use sweep_film::FrameBuffer;
+use sweep_render::World;
+use sweep_scene::Scene;
+
+use crate::embedded::RenderReport;
+
+/// Create the folder if needed and prove it is writable before any work
+/// starts, so a bad `--out` fails in a second, not after an hour.
+pub fn prepare_out_dir(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!("{}: output path exists and is not a folder", out.display());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create output folder", out.display()))?;
+    let probe = out.join(format!(".write-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"").with_context(|| format!("{}: output folder is not writable", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+pub fn frame_name(frame: u32, ext: &str) -> String {
+    format!("frame_{frame:04}.{ext}")
+}
+
+pub fn write_frame(out: &Path, frame: u32, buf: &FrameBuffer) -> Result<()> {
+    let px = buf.to_f32();
+    sweep_film::write_exr(&out.join(frame_name(frame, "exr")), buf.width, buf.height, &px)?;
+    sweep_film::write_png(&out.join(frame_name(frame, "png")), buf.width, buf.height, &px)?;
+    Ok(())
+}
+
+/// Peak resident memory of this process (Linux VmHWM), if known.
+fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+pub fn write_render_json(out: &Path, scene: &Scene, world: &World, r: &RenderReport) -> Result<()> {
+    let s = &world.settings;
+    let rays_per_second = if r.totals.seconds > 0.0 { r.totals.rays as f64 / r.seconds } else { 0.0 };
+    let v = json!({
+        "sweep_version": env!("CARGO_PKG_VERSION"),
+        "scene": {
+            "path": scene.source.display().to_string(),
+            "triangles": scene.triangle_count(),
+            "instances": scene.instances.len(),
+            "emissive_triangles": world.lights.len(),
+            "animation_end_seconds": scene.animation_end,
+            "warnings": scene.warnings,
+        },
+        "settings": s,
+        "effects": world.effects,
+        "threads": rayon::current_num_threads(),
+        "iterations_completed": r.iterations_completed,
+        "seconds": r.seconds,
+        "samples": r.totals.samples,
+        "rays": r.totals.rays,
+        "rays_per_second": rays_per_second,
+        "samples_per_second": if r.seconds > 0.0 { r.totals.samples as f64 / r.seconds } else { 0.0 },
+        "non_finite_samples_dropped": r.totals.non_finite,
+        "peak_memory_bytes": peak_rss_bytes(),
+        "frames": r.frames,
+    });
+    sweep_film::write_json(&out.join("render.json"), &v)?;
+    Ok(())
+}

@@ -1,0 +1,143 @@
+//! Settings in force = command-line flags, else the file's render hints,
+//! else the defaults of conventions.md.
+
+use crate::cli::RenderFlags;
+use sweep_render::{Integrator, RenderSettings};
+use sweep_scene::Scene;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ResolveError {
+    #[error("--integrator '{0}': expected pt, pmcer or pmcer-time")]
+    Integrator(String),
+    #[error("--integrator {0}: not implemented yet in this build (only 'pt' is); see the README's status section")]
+    NotYet(&'static str),
+    #[error("--frames '{0}': expected A..B (half-open) or a single frame K")]
+    Frames(String),
+    #[error("--frames {0}: the range is empty")]
+    EmptyFrames(String),
+    #[error("--resolution '{0}': expected WxH with 1 <= W, H <= 16384")]
+    Resolution(String),
+    #[error("{flag} {value}: {why}")]
+    Value { flag: &'static str, value: String, why: &'static str },
+}
+
+/// Longest side we accept: beyond this a frame buffer (f64 RGB) alone is > 6 GiB.
+pub const MAX_SIDE: u32 = 16384;
+
+fn parse_frames(s: &str) -> Result<(u32, u32), ResolveError> {
+    let bad = || ResolveError::Frames(s.to_string());
+    let r = if let Some((a, b)) = s.split_once("..") {
+        let a: u32 = a.trim().parse().map_err(|_| bad())?;
+        let b: u32 = b.trim().parse().map_err(|_| bad())?;
+        (a, b)
+    } else {
+        let k: u32 = s.trim().parse().map_err(|_| bad())?;
+        (k, k.checked_add(1).ok_or_else(bad)?)
+    };
+    if r.1 <= r.0 {
+        return Err(ResolveError::EmptyFrames(s.to_string()));
+    }
+    Ok(r)
+}
+
+fn parse_resolution(s: &str) -> Result<(u32, u32), ResolveError> {
+    let bad = || ResolveError::Resolution(s.to_string());
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings, ResolveError> {
+    let d = RenderSettings::default();
+    let h = &scene.hints;
+    let integrator = match f.integrator.as_deref() {
+        None | Some("pt") => Integrator::Pt,
+        Some("pmcer") => return Err(ResolveError::NotYet("pmcer")),
+        Some("pmcer-time") => return Err(ResolveError::NotYet("pmcer-time")),
+        Some(other) => return Err(ResolveError::Integrator(other.to_string())),
+    };
+    let fps = f.fps.or(h.fps).unwrap_or(d.fps);
+    if !(fps.is_finite() && fps > 0.0 && fps <= 10_000.0) {
+        return Err(ResolveError::Value { flag: "--fps", value: fps.to_string(), why: "must be in (0, 10000]" });
+    }
+    let shutter = f.shutter.or(h.shutter).unwrap_or(d.shutter);
+    if !(shutter.is_finite() && shutter >= 0.0 && shutter <= 3600.0) {
+        return Err(ResolveError::Value { flag: "--shutter", value: shutter.to_string(), why: "must be in [0, 3600] seconds" });
+    }
+    let (width, height) = match &f.resolution {
+        Some(r) => parse_resolution(r)?,
+        None => {
+            let (w, h) = (h.width.unwrap_or(d.width), h.height.unwrap_or(d.height));
+            parse_resolution(&format!("{w}x{h}"))?
+        }
+    };
+    // Default: every frame the animation covers, one for a static scene.
+    let default_frames = h.frames.unwrap_or_else(|| (scene.animation_end * fps).floor() as u32 + 1).max(1);
+    let (first_frame, end_frame) = match &f.frames {
+        Some(s) => parse_frames(s)?,
+        None => (0, default_frames),
+    };
+    let spp = f.spp.unwrap_or(d.spp);
+    if spp == 0 || spp > 1 << 20 {
+        return Err(ResolveError::Value { flag: "--spp", value: spp.to_string(), why: "must be in [1, 1048576]" });
+    }
+    if let Some(b) = f.time_budget {
+        if !(b.is_finite() && b > 0.0) {
+            return Err(ResolveError::Value { flag: "--time-budget", value: b.to_string(), why: "must be a positive number of seconds" });
+        }
+    }
+    let iterations = match (f.iterations, f.time_budget) {
+        (Some(0), _) => {
+            return Err(ResolveError::Value { flag: "--iterations", value: "0".into(), why: "must be at least 1" });
+        }
+        (Some(n), _) => n,
+        (None, Some(_)) => u32::MAX,
+        (None, None) => d.iterations,
+    };
+    let max_depth = f.max_depth.unwrap_or(d.max_depth);
+    if max_depth == 0 || max_depth > 10_000 {
+        return Err(ResolveError::Value { flag: "--max-depth", value: max_depth.to_string(), why: "must be in [1, 10000]" });
+    }
+    Ok(RenderSettings {
+        integrator,
+        width,
+        height,
+        fps,
+        shutter,
+        start: 0.0,
+        first_frame,
+        end_frame,
+        spp,
+        iterations,
+        time_budget: f.time_budget,
+        seed: f.seed.unwrap_or(d.seed),
+        max_depth,
+        rr_depth: d.rr_depth,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_ranges() {
+        assert_eq!(parse_frames("3").unwrap(), (3, 4));
+        assert_eq!(parse_frames("0..60").unwrap(), (0, 60));
+        assert!(parse_frames("5..5").is_err());
+        assert!(parse_frames("a..b").is_err());
+        assert!(parse_frames("-1").is_err());
+    }
+
+    #[test]
+    fn resolutions() {
+        assert_eq!(parse_resolution("320x240").unwrap(), (320, 240));
+        assert!(parse_resolution("0x10").is_err());
+        assert!(parse_resolution("100000x100000").unwrap_err().to_string().contains("16384"));
+        assert!(parse_resolution("12").is_err());
+    }
+}

@@ -1,0 +1,183 @@
+//! Unidirectional path tracing with next-event estimation on area lights,
+//! combined with BSDF sampling by the power heuristic (Veach 1997 §9.2),
+//! and Russian roulette after `rr_depth` bounces.
+//!
+//! Also the seed sampler of PMC-ER: `radiance` is the estimate L(X) whose
+//! luminance is the seed energy E(X) (algorithm.md §2).
+
+use rayon::prelude::*;
+use std::time::Instant;
+use sweep_film::FrameBuffer;
+use sweep_math::{Ray, Rgb};
+use sweep_sampling::{Stream, mis::power_heuristic};
+use sweep_shading::{Bsdf, bsdf::Mode, lights::emitted};
+
+use crate::task::{TaskKey, TaskResult, TaskStats};
+use crate::world::{WindowView, World};
+
+/// Stream tags, so the streams of different purposes never coincide.
+const TAG_PIXEL: u64 = 0x5058_4c00;
+const TAG_SAMPLE: u64 = 0x534d_504c;
+
+/// Shadow rays stop this fraction short of their target (pbrt's ShadowEpsilon):
+/// relative to the segment, so it is scale-free.
+const SHADOW_EPS: f32 = 1e-4;
+
+#[derive(Default, Clone, Copy)]
+pub struct PathCounters {
+    pub rays: u64,
+}
+
+/// Radiance arriving along `ray` (one path-traced estimate).
+pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathCounters) -> Rgb {
+    let world = view.world;
+    let scene = &*world.scene;
+    let s = &world.settings;
+    let mut l = Rgb::BLACK;
+    let mut beta = Rgb::WHITE;
+    let mut ray = ray;
+    let mut specular_bounce = true;
+    let mut prev_pdf = 0.0f32;
+    let mut prev_p = ray.o;
+    for depth in 0..s.max_depth {
+        c.rays += 1;
+        let Some((hit, sp)) = view.intersect(&ray) else { break };
+        let mat = scene.material_of(hit.instance);
+        let wo = -ray.d;
+        if mat.is_emissive() {
+            let le = emitted(mat.emission, mat.double_sided, sp.ng, wo);
+            if !le.is_black() {
+                if specular_bounce {
+                    l += beta * le;
+                } else {
+                    // MIS weight of BSDF sampling against light sampling, both
+                    // as solid-angle densities at the previous vertex.
+                    let d2 = (sp.p - prev_p).length_squared();
+                    let cos_l = sp.ng.dot(wo).abs();
+                    let pdf_light = world.lights.pmf(hit.instance, hit.prim) / sp.tri_area * d2 / cos_l;
+                    l += beta * le * power_heuristic(prev_pdf, pdf_light);
+                }
+            }
+        }
+        let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
+        if !bsdf.is_delta() {
+            if let Some(ls) = world.lights.sample(rng.next_f32(), rng.next_2d(), ray.time) {
+                let to = ls.p - sp.p;
+                let d2 = to.length_squared();
+                if d2 > 0.0 {
+                    let wi = to / d2.sqrt();
+                    let le = ls.radiance_toward(-wi);
+                    let f = bsdf.eval_cos(wo, wi);
+                    let cos_l = ls.n.dot(wi).abs();
+                    if !le.is_black() && !f.is_black() && cos_l > 0.0 {
+                        let pdf_dir = ls.pdf_area * d2 / cos_l;
+                        let o = sp.spawn_origin(wi);
+                        let target = sweep_math::float::offset_ray_origin(ls.p, ls.p_err, ls.n, o - ls.p);
+                        c.rays += 1;
+                        let shadow = Ray::segment(o, target - o, 1.0 - SHADOW_EPS, ray.time);
+                        if !view.occluded(&shadow) {
+                            let w = power_heuristic(pdf_dir, bsdf.pdf(wo, wi));
+                            l += beta * f * le * (w / pdf_dir);
+                        }
+                    }
+                }
+            }
+        }
+        let Some(bs) = bsdf.sample(wo, rng.next_f32(), rng.next_2d(), Mode::Radiance) else { break };
+        beta *= bs.weight;
+        specular_bounce = bs.delta;
+        prev_pdf = bs.pdf;
+        prev_p = sp.p;
+        if beta.is_black() {
+            break;
+        }
+        if depth + 1 >= s.rr_depth {
+            // Survive with probability max(β) (capped): paths that carry
+            // little are ended, the survivors reweighted — unbiased.
+            let q = beta.max_component().min(0.95);
+            if rng.next_f32() >= q {
+                break;
+            }
+            beta = beta / q;
+        }
+        ray = Ray::new(sp.spawn_origin(bs.wi), bs.wi, ray.time);
+    }
+    l
+}
+
+/// A random permutation of 0..n (Fisher–Yates) for Latin-hypercube strata.
+fn permutation(n: u32, rng: &mut Stream) -> Vec<u32> {
+    let mut p: Vec<u32> = (0..n).collect();
+    for i in (1..n as usize).rev() {
+        let j = rng.next_below(i as u32 + 1) as usize;
+        p.swap(i, j);
+    }
+    p
+}
+
+/// One pixel's `spp` samples for `key`: Latin-hypercube strata over the
+/// pixel area (and the shutter), each sample a stream keyed by
+/// (seed, frame, pixel, global sample index) — thread count never matters.
+fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut TaskStats) -> [f64; 3] {
+    let world = view.world;
+    let s = &world.settings;
+    let pixel = (y * s.width + x) as u64;
+    let n = s.spp;
+    let first = key.iteration as u64 * n as u64;
+    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, key.frame as u64, key.iteration as u64, pixel]);
+    let py = permutation(n, &mut prng);
+    let pt = permutation(n, &mut prng);
+    let (t_open, _) = s.frame_window(key.frame);
+    let mut sum = [0.0f64; 3];
+    let mut c = PathCounters::default();
+    for i in 0..n {
+        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, key.frame as u64, pixel, first + i as u64]);
+        let fx = (i as f32 + rng.next_f32()) / n as f32;
+        let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
+        let time = if s.shutter > 0.0 {
+            t_open + s.shutter * (pt[i as usize] as f32 + rng.next_f32()) / n as f32
+        } else {
+            t_open
+        };
+        let ray = world.camera.ray(x as f32 + fx, y as f32 + fy, time);
+        let l = radiance(view, ray, &mut rng, &mut c);
+        if l.is_valid_radiance() {
+            sum[0] += l.r as f64;
+            sum[1] += l.g as f64;
+            sum[2] += l.b as f64;
+        } else {
+            st.non_finite += 1;
+        }
+    }
+    st.samples += n as u64;
+    st.rays += c.rays;
+    sum.map(|v| v / n as f64)
+}
+
+/// One PT task: frame `key.frame` at `spp` samples per pixel, all threads.
+pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
+    let t = Instant::now();
+    let s = &world.settings;
+    let view = world.view(s.frame_window(key.frame));
+    let mut buffer = FrameBuffer::new(s.width, s.height);
+    let w = s.width as usize;
+    let stats: TaskStats = buffer
+        .px
+        .par_chunks_mut(w)
+        .enumerate()
+        .map(|(y, row)| {
+            let mut st = TaskStats::default();
+            for (x, px) in row.iter_mut().enumerate() {
+                *px = render_pixel(&view, key, x as u32, y as u32, &mut st);
+            }
+            st
+        })
+        .reduce(TaskStats::default, |mut a, b| {
+            a.add(&b);
+            a
+        });
+    let mut stats = stats;
+    stats.seconds = t.elapsed().as_secs_f64();
+    TaskResult { key, buffer, stats }
+}
+

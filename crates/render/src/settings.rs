@@ -1,0 +1,89 @@
+//! Everything a render depends on besides the scene. Serialised verbatim
+//! into `render.json`, and (later) into task specs on the wire.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// Frame-by-frame path tracing.
+    Pt,
+    /// PMC-ER-E frame by frame.
+    Pmcer,
+    /// PMC-ER-E with time perturbation over the image sweep.
+    PmcerTime,
+}
+
+impl Integrator {
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Pt => "pt",
+            Integrator::Pmcer => "pmcer",
+            Integrator::PmcerTime => "pmcer-time",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RenderSettings {
+    pub integrator: Integrator,
+    pub width: u32,
+    pub height: u32,
+    pub fps: f32,
+    /// Shutter length in seconds (0 = the instant T_k).
+    pub shutter: f32,
+    /// Time of frame 0 (T_0).
+    pub start: f32,
+    /// Half-open frame range [first, end).
+    pub first_frame: u32,
+    pub end_frame: u32,
+    /// Path-tracing samples per pixel per iteration.
+    pub spp: u32,
+    /// Iterations (host passes); with a time budget, the most allowed.
+    pub iterations: u32,
+    /// Stop after the first iteration that ends past this many seconds.
+    pub time_budget: Option<f64>,
+    pub seed: u64,
+    pub max_depth: u32,
+    /// Bounces before Russian roulette may end a path.
+    pub rr_depth: u32,
+}
+
+impl RenderSettings {
+    pub fn frame_time(&self, frame: u32) -> f32 {
+        self.start + frame as f32 / self.fps
+    }
+    /// [shutter open, shutter close] of a frame.
+    pub fn frame_window(&self, frame: u32) -> (f32, f32) {
+        let t = self.frame_time(frame);
+        (t, t + self.shutter)
+    }
+    /// The time window covered by all frames rendered.
+    pub fn render_window(&self) -> (f32, f32) {
+        (self.frame_time(self.first_frame), self.frame_time(self.end_frame.saturating_sub(1)) + self.shutter)
+    }
+    pub fn frames(&self) -> std::ops::Range<u32> {
+        self.first_frame..self.end_frame
+    }
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            integrator: Integrator::Pt,
+            width: 256,
+            height: 256,
+            fps: 30.0,
+            shutter: 0.0,
+            start: 0.0,
+            first_frame: 0,
+            end_frame: 1,
+            spp: 16,
+            iterations: 1,
+            time_budget: None,
+            seed: 0,
+            max_depth: 64,
+            rr_depth: 4,
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! Scene + acceleration + lights + camera: what an integrator queries.
+
+use std::sync::Arc;
+use sweep_accel::{Accel, Hit, SurfacePoint};
+use sweep_math::Ray;
+use sweep_scene::{Effects, Scene, effects};
+use sweep_shading::LightSet;
+
+use crate::{CameraModel, RenderSettings};
+
+pub struct World {
+    pub scene: Arc<Scene>,
+    pub settings: RenderSettings,
+    pub effects: Effects,
+    pub lights: LightSet,
+    pub camera: CameraModel,
+    /// Shared acceleration structure when nothing moves in the whole render
+    /// window; otherwise each task builds one for its own window.
+    shared: Option<Arc<Accel>>,
+}
+
+/// A world restricted to one time window: the acceleration structure valid
+/// for rays in it.
+pub struct WindowView<'w> {
+    pub world: &'w World,
+    pub accel: Arc<Accel>,
+}
+
+impl World {
+    pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> World {
+        let window = settings.render_window();
+        let effects = effects::analyze(&scene, window, settings.shutter);
+        let lights = LightSet::new(&scene, window.0);
+        let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);
+        let shared = (!effects.object_motion.enabled).then(|| Arc::new(Accel::build(&scene, window)));
+        World { scene, settings, effects, lights, camera, shared }
+    }
+
+    /// The view for rays with times in `window`. A static scene shares one
+    /// structure; a moving one gets a structure in which everything that is
+    /// still during `window` (all of it, at a zero shutter) is baked in world
+    /// space, so rays only pay for transforms where motion is real.
+    pub fn view(&self, window: (f32, f32)) -> WindowView<'_> {
+        let accel = match &self.shared {
+            Some(a) => a.clone(),
+            None => Arc::new(Accel::build(&self.scene, window)),
+        };
+        WindowView { world: self, accel }
+    }
+}
+
+impl WindowView<'_> {
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<(Hit, SurfacePoint)> {
+        let h = self.accel.intersect(ray)?;
+        Some((h, self.accel.surface(&self.world.scene, &h, ray.time)))
+    }
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.accel.occluded(ray)
+    }
+}

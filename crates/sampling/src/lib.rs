@@ -1,0 +1,14 @@
+//! L0: deterministic random streams and the warps that turn uniform numbers
+//! into the densities the integrators need.
+//!
+//! Determinism is a contract (architecture.md, "the distributed contract"):
+//! a stream is a pure function of the keys it is built from (seed, frame,
+//! iteration, pixel, sample, …), never of the thread or worker that runs it.
+
+pub mod distribution;
+pub mod mis;
+pub mod rng;
+pub mod warp;
+
+pub use distribution::Distribution1D;
+pub use rng::Stream;

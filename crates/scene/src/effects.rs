@@ -1,0 +1,107 @@
+//! "Simulate only the effects a scene calls for": decided once from the
+//! loaded scene and the render settings, reported in `render.json`, and
+//! obeyed by the integrators (no per-ray interpolation for a static scene,
+//! no caustic machinery without specular surfaces, no motion blur at a zero
+//! shutter).
+
+use crate::model::{MaterialKind, Scene};
+use serde::Serialize;
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Decision {
+    pub enabled: bool,
+    pub reason: String,
+}
+
+impl Decision {
+    fn yes(reason: impl Into<String>) -> Self {
+        Decision { enabled: true, reason: reason.into() }
+    }
+    fn no(reason: impl Into<String>) -> Self {
+        Decision { enabled: false, reason: reason.into() }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Effects {
+    /// Some object moves inside the rendered time window.
+    pub object_motion: Decision,
+    /// The camera moves inside the rendered time window.
+    pub camera_motion: Decision,
+    /// Motion blur: shutter > 0 and something (object or camera) moves.
+    pub motion_blur: Decision,
+    /// Mirror or glass anywhere: specular chains, caustics.
+    pub specular: Decision,
+    /// Glass anywhere: refraction and total internal reflection.
+    pub transmission: Decision,
+    /// Some moving object's scale changes: not rigid, area is not preserved.
+    pub nonrigid_scale: Decision,
+}
+
+/// `window` is [first shutter open, last shutter close] of the frames rendered.
+pub fn analyze(scene: &Scene, window: (f32, f32), shutter: f32) -> Effects {
+    let (t0, t1) = window;
+    let moving: Vec<&str> = scene
+        .instances
+        .iter()
+        .filter(|i| i.transform.varies_in(t0, t1))
+        .map(|i| i.name.as_str())
+        .collect();
+    let object_motion = if moving.is_empty() {
+        Decision::no(format!("no instance's transform changes in [{t0}, {t1}] s"))
+    } else {
+        Decision::yes(format!("{} instance(s) move in [{t0}, {t1}] s: {}", moving.len(), list(&moving)))
+    };
+    let camera_motion = if scene.camera.transform.varies_in(t0, t1) {
+        Decision::yes(format!("camera '{}' is animated in [{t0}, {t1}] s", scene.camera.name))
+    } else {
+        Decision::no("the camera does not move in the window")
+    };
+    let any_motion = object_motion.enabled || camera_motion.enabled;
+    let motion_blur = match (shutter > 0.0, any_motion) {
+        (true, true) => Decision::yes(format!("shutter {shutter} s and motion in the window")),
+        (true, false) => Decision::no(format!("shutter {shutter} s but nothing moves: blur would be invisible")),
+        (false, _) => Decision::no("shutter 0: each frame is the instant T_k"),
+    };
+    let used: Vec<&crate::model::Material> = {
+        let mut seen = vec![false; scene.materials.len()];
+        for i in &scene.instances {
+            seen[scene.meshes[i.mesh as usize].material as usize] = true;
+        }
+        scene.materials.iter().zip(seen).filter(|(_, s)| *s).map(|(m, _)| m).collect()
+    };
+    let spec: Vec<&str> = used.iter().filter(|m| m.kind.is_specular()).map(|m| m.name.as_str()).collect();
+    let specular = if spec.is_empty() {
+        Decision::no("every material in use is diffuse")
+    } else {
+        Decision::yes(format!("specular material(s): {}", list(&spec)))
+    };
+    let glass: Vec<&str> =
+        used.iter().filter(|m| matches!(m.kind, MaterialKind::Glass { .. })).map(|m| m.name.as_str()).collect();
+    let transmission = if glass.is_empty() {
+        Decision::no("no glass in use")
+    } else {
+        Decision::yes(format!("glass material(s): {}", list(&glass)))
+    };
+    let scaling: Vec<&str> = scene
+        .instances
+        .iter()
+        .filter(|i| i.transform.scale_varies_in(t0, t1))
+        .map(|i| i.name.as_str())
+        .collect();
+    let nonrigid_scale = if scaling.is_empty() {
+        Decision::no("all motion is rigid (no animated scale in the window)")
+    } else {
+        Decision::yes(format!("animated scale on: {}", list(&scaling)))
+    };
+    Effects { object_motion, camera_motion, motion_blur, specular, transmission, nonrigid_scale }
+}
+
+fn list(names: &[&str]) -> String {
+    const MAX: usize = 6;
+    let mut s = names.iter().take(MAX).map(|n| if n.is_empty() { "(unnamed)" } else { n }).collect::<Vec<_>>().join(", ");
+    if names.len() > MAX {
+        s.push_str(&format!(" and {} more", names.len() - MAX));
+    }
+    s
+}

@@ -1,0 +1,15 @@
+//! L1: the scene model, its glTF 2.0 loader, and the effect analysis that
+//! decides which light-transport machinery a render needs.
+
+pub mod builder;
+pub mod effects;
+pub mod error;
+pub mod load;
+pub mod model;
+pub mod shapes;
+
+pub use builder::SceneBuilder;
+pub use effects::{Decision, Effects};
+pub use error::SceneError;
+pub use load::load;
+pub use model::*;

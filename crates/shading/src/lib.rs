@@ -1,0 +1,11 @@
+//! L2: how surfaces scatter and emit light.
+//!
+//! A closed set of BSDFs dispatched by `match` (the per-ray hot path), each
+//! working in a local shading frame with z = shading normal.
+
+pub mod bsdf;
+pub mod fresnel;
+pub mod lights;
+
+pub use bsdf::{Bsdf, BsdfSample, Lobe};
+pub use lights::{LightSample, LightSet};
