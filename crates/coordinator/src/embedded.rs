@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use sweep_film::FrameBuffer;
-use sweep_render::{Integrator, RenderSettings, TaskKey, TaskResult, TaskStats, World, pt};
+use sweep_render::{RenderSettings, TaskKey, TaskResult, TaskStats, World, run_task};
 use sweep_scene::Scene;
 
 use crate::output;
@@ -44,14 +44,6 @@ pub struct Options<'a> {
     /// Total threads (None: every core).
     pub threads: Option<usize>,
     pub progress: &'a (dyn Fn(Progress) + Sync),
-}
-
-fn run_task(world: &World, key: TaskKey) -> TaskResult {
-    match world.settings.integrator {
-        Integrator::Pt => pt::run_task(world, key),
-        // resolve_settings refuses the others until they exist.
-        other => unreachable!("integrator {} has no task runner", other.name()),
-    }
 }
 
 pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Options<'_>) -> Result<RenderReport> {

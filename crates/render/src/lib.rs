@@ -12,3 +12,13 @@ pub use camera::CameraModel;
 pub use settings::{Integrator, RenderSettings};
 pub use task::{TaskKey, TaskResult, TaskStats};
 pub use world::World;
+
+/// Run one task with the integrator the settings name. The one entry point
+/// every scheduler (embedded or distributed) calls.
+pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
+    match world.settings.integrator {
+        Integrator::Pt => pt::run_task(world, key),
+        // The coordinator's settings resolution refuses these until they exist.
+        other => panic!("integrator {} has no task runner in this build", other.name()),
+    }
+}
