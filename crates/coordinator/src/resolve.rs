@@ -56,7 +56,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     let h = &scene.hints;
     let integrator = match f.integrator.as_deref() {
         None | Some("pt") => Integrator::Pt,
-        Some("pmcer") => return Err(ResolveError::NotYet("pmcer")),
+        Some("pmcer") => Integrator::Pmcer,
         Some("pmcer-time") => return Err(ResolveError::NotYet("pmcer-time")),
         Some(other) => return Err(ResolveError::Integrator(other.to_string())),
     };
@@ -117,6 +117,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         seed: f.seed.unwrap_or(d.seed),
         max_depth,
         rr_depth: d.rr_depth,
+        pmcer: d.pmcer,
     })
 }
 

@@ -3,13 +3,16 @@
 //! function of (world, settings, task key).
 
 pub mod camera;
+pub mod path;
+pub mod perturb;
+pub mod pmcer;
 pub mod pt;
 pub mod settings;
 pub mod task;
 pub mod world;
 
 pub use camera::CameraModel;
-pub use settings::{Integrator, RenderSettings};
+pub use settings::{Integrator, PmcerSettings, RenderSettings};
 pub use task::{TaskKey, TaskResult, TaskStats};
 pub use world::World;
 
@@ -18,6 +21,7 @@ pub use world::World;
 pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
     match world.settings.integrator {
         Integrator::Pt => pt::run_task(world, key),
+        Integrator::Pmcer => pmcer::run_task(world, key),
         // The coordinator's settings resolution refuses these until they exist.
         other => panic!("integrator {} has no task runner in this build", other.name()),
     }

@@ -12,6 +12,7 @@ use sweep_math::{Ray, Rgb};
 use sweep_sampling::{Stream, mis::power_heuristic};
 use sweep_shading::{Bsdf, bsdf::Mode, lights::emitted};
 
+use crate::path::{Vertex, VertexKind};
 use crate::task::{TaskKey, TaskResult, TaskStats};
 use crate::world::{WindowView, World};
 
@@ -28,8 +29,31 @@ pub struct PathCounters {
     pub rays: u64,
 }
 
+/// Observes the individual light paths a path-traced sample is made of.
+/// Each event's `contrib` is that path's MIS-weighted contribution
+/// w·f/p, so the contributions of one sample sum to its estimate and each
+/// path can seed Markov chains with energy E = lum(contrib): Σ_t w_t = 1
+/// keeps the weighted seeds unbiased for f (algorithm.md §3.2 (a)).
+pub trait Recorder {
+    /// The path ends on the emitter at `v` (hit by a scattered ray).
+    fn emitter_hit(&mut self, _v: &Vertex, _contrib: Rgb) {}
+    /// Next-event estimation from diffuse vertex `v` to light vertex `light`.
+    fn nee(&mut self, _v: &Vertex, _light: &Vertex, _contrib: Rgb) {}
+    /// The path continues through `v` (with its kind and lobe).
+    fn scattered(&mut self, _v: Vertex) {}
+}
+
+/// Plain path tracing records nothing.
+pub struct NoRecord;
+impl Recorder for NoRecord {}
+
 /// Radiance arriving along `ray` (one path-traced estimate).
 pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathCounters) -> Rgb {
+    trace(view, ray, rng, c, &mut NoRecord)
+}
+
+/// Path tracing with a recorder (monomorphised: `NoRecord` costs nothing).
+pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathCounters, rec: &mut R) -> Rgb {
     let world = view.world;
     let scene = &*world.scene;
     let s = &world.settings;
@@ -47,16 +71,18 @@ pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathC
         if mat.is_emissive() {
             let le = emitted(mat.emission, mat.double_sided, sp.ng, wo);
             if !le.is_black() {
-                if specular_bounce {
-                    l += beta * le;
+                let contrib = if specular_bounce {
+                    beta * le
                 } else {
                     // MIS weight of BSDF sampling against light sampling, both
                     // as solid-angle densities at the previous vertex.
                     let d2 = (sp.p - prev_p).length_squared();
                     let cos_l = sp.ng.dot(wo).abs();
                     let pdf_light = world.lights.pmf(hit.instance, hit.prim) / sp.tri_area * d2 / cos_l;
-                    l += beta * le * power_heuristic(prev_pdf, pdf_light);
-                }
+                    beta * le * power_heuristic(prev_pdf, pdf_light)
+                };
+                l += contrib;
+                rec.emitter_hit(&Vertex::on_surface(VertexKind::Light, &sp), contrib);
             }
         }
         let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
@@ -77,13 +103,28 @@ pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathC
                         let shadow = Ray::segment(o, target - o, 1.0 - SHADOW_EPS, ray.time);
                         if !view.occluded(&shadow) {
                             let w = power_heuristic(pdf_dir, bsdf.pdf(wo, wi));
-                            l += beta * f * le * (w / pdf_dir);
+                            let contrib = beta * f * le * (w / pdf_dir);
+                            l += contrib;
+                            let lv = Vertex {
+                                kind: VertexKind::Light,
+                                p: ls.p,
+                                p_err: ls.p_err,
+                                ng: ls.n,
+                                ns: ls.n,
+                                instance: ls.instance,
+                                prim: ls.prim,
+                                b1: ls.b1,
+                                b2: ls.b2,
+                            };
+                            rec.nee(&Vertex::on_surface(VertexKind::Diffuse, &sp), &lv, contrib);
                         }
                     }
                 }
             }
         }
         let Some(bs) = bsdf.sample(wo, rng.next_f32(), rng.next_2d(), Mode::Radiance) else { break };
+        let kind = if bs.delta { VertexKind::Specular(bs.lobe) } else { VertexKind::Diffuse };
+        rec.scattered(Vertex::on_surface(kind, &sp));
         beta *= bs.weight;
         specular_bounce = bs.delta;
         prev_pdf = bs.pdf;
@@ -178,6 +219,6 @@ pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
         });
     let mut stats = stats;
     stats.seconds = t.elapsed().as_secs_f64();
-    TaskResult { key, buffer, stats }
+    TaskResult { key, buffer, stats, chains: None }
 }
 

@@ -47,6 +47,49 @@ pub struct RenderSettings {
     pub max_depth: u32,
     /// Bounces before Russian roulette may end a path.
     pub rr_depth: u32,
+    /// PMC-ER-E parameters (the paper's Table 1 values by default).
+    #[serde(default)]
+    pub pmcer: PmcerSettings,
+}
+
+/// Parameters of PMC-ER-E (seed Fig. 2, Table 1; algorithm.md §4, §8).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PmcerSettings {
+    /// Population size per task.
+    pub population: u32,
+    /// Perturbations per chain (N_equal = N_MCMC).
+    pub n_equal: u32,
+    /// Fraction of the population eliminated per inner iteration.
+    pub elimination: f32,
+    /// Stratified pixel positions per pixel per task (N_uniform).
+    pub n_uniform: u32,
+    /// Variance-driven positions over the whole animation (N_variance),
+    /// shared among frames by their total variance.
+    pub n_variance: u64,
+    /// Image-plane radii of the lens and caustic perturbations, pixels.
+    pub radii_px: Vec<f32>,
+    /// Samples per pixel of the path-traced preprocess.
+    pub preprocess_spp: u32,
+    /// Use the lens perturbation.
+    pub lens: bool,
+    /// Use the caustic perturbation (only where the scene has specular surfaces).
+    pub caustic: bool,
+}
+
+impl Default for PmcerSettings {
+    fn default() -> Self {
+        PmcerSettings {
+            population: 5000,
+            n_equal: 20,
+            elimination: 0.4,
+            n_uniform: 4,
+            n_variance: 0,
+            radii_px: vec![5.0, 10.0, 50.0],
+            preprocess_spp: 16,
+            lens: true,
+            caustic: true,
+        }
+    }
 }
 
 impl RenderSettings {
@@ -84,6 +127,7 @@ impl Default for RenderSettings {
             seed: 0,
             max_depth: 64,
             rr_depth: 4,
+            pmcer: PmcerSettings::default(),
         }
     }
 }

@@ -36,4 +36,7 @@ pub struct TaskResult {
     /// the frame is the mean over iterations of these buffers.
     pub buffer: FrameBuffer,
     pub stats: TaskStats,
+    /// Markov-chain statistics (PMC-ER integrators only).
+    #[serde(default)]
+    pub chains: Option<crate::pmcer::ChainStats>,
 }

@@ -1,6 +1,6 @@
 //! Scene + acceleration + lights + camera: what an integrator queries.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use sweep_accel::{Accel, Hit, SurfacePoint};
 use sweep_math::Ray;
 use sweep_scene::{Effects, Scene, effects};
@@ -17,6 +17,9 @@ pub struct World {
     /// Shared acceleration structure when nothing moves in the whole render
     /// window; otherwise each task builds one for its own window.
     shared: Option<Arc<Accel>>,
+    /// PMC-ER's preprocess, computed on first use: a pure function of
+    /// scene, settings and seed, so every worker that needs it gets the same.
+    preprocess: OnceLock<crate::pmcer::Preprocess>,
 }
 
 /// A world restricted to one time window: the acceleration structure valid
@@ -33,7 +36,11 @@ impl World {
         let lights = LightSet::new(&scene, window.0);
         let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);
         let shared = (!effects.object_motion.enabled).then(|| Arc::new(Accel::build(&scene, window)));
-        World { scene, settings, effects, lights, camera, shared }
+        World { scene, settings, effects, lights, camera, shared, preprocess: OnceLock::new() }
+    }
+
+    pub fn preprocess(&self) -> &crate::pmcer::Preprocess {
+        self.preprocess.get_or_init(|| crate::pmcer::preprocess::run(self))
     }
 
     /// The view for rays with times in `window`. A static scene shares one

@@ -1,0 +1,210 @@
+//! Light paths as the Markov chains see them (algorithm.md §2).
+//!
+//! Stored eye first: `v[0]` is the pinhole, `v[n-1]` the emitting vertex.
+//! Each surface vertex keeps its object-space identity (instance, triangle,
+//! barycentrics) next to its world position at the path's time, so a path can
+//! be re-evaluated exactly, and moved rigidly in time.
+//!
+//! The target function f is the luminance of the path's RGB contribution.
+//! Every factor of f is either a colour (albedo, Fresnel-weighted specular
+//! weight ρ, emitted radiance) or a scalar geometric factor. The colour
+//! product [`Path::color`] is evaluated over the whole path; each
+//! perturbation multiplies it by the geometric factors of the measure it
+//! samples in (see `perturb/`), since unchanged factors cancel in the
+//! Metropolis–Hastings ratio and scalars cancel in the deposit colour
+//! c = f_RGB / f (eq. 2 of the paper, algorithm.md §3.2).
+
+use sweep_accel::SurfacePoint;
+use sweep_math::{Rgb, Vec3A};
+use sweep_scene::{MaterialKind, Scene};
+use sweep_shading::{Lobe, fresnel::fr_dielectric};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VertexKind {
+    Eye,
+    /// Connectable (Lambertian) scattering vertex: "D".
+    Diffuse,
+    /// Ideal specular vertex with the lobe the path took: "S".
+    Specular(Lobe),
+    /// The emitting end of the path: "L".
+    Light,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Vertex {
+    pub kind: VertexKind,
+    pub p: Vec3A,
+    pub p_err: Vec3A,
+    pub ng: Vec3A,
+    pub ns: Vec3A,
+    pub instance: u32,
+    pub prim: u32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+impl Vertex {
+    pub fn eye(p: Vec3A) -> Self {
+        Vertex {
+            kind: VertexKind::Eye,
+            p,
+            p_err: Vec3A::ZERO,
+            ng: Vec3A::ZERO,
+            ns: Vec3A::ZERO,
+            instance: u32::MAX,
+            prim: u32::MAX,
+            b1: 0.0,
+            b2: 0.0,
+        }
+    }
+    pub fn on_surface(kind: VertexKind, sp: &SurfacePoint) -> Self {
+        Vertex {
+            kind,
+            p: sp.p,
+            p_err: sp.p_err,
+            ng: sp.ng,
+            ns: sp.ns,
+            instance: sp.instance,
+            prim: sp.prim,
+            b1: sp.b1,
+            b2: sp.b2,
+        }
+    }
+    pub fn is_specular(&self) -> bool {
+        matches!(self.kind, VertexKind::Specular(_))
+    }
+    /// Spawn origin for a ray toward `w`, off this surface.
+    pub fn spawn(&self, w: Vec3A) -> Vec3A {
+        if self.kind == VertexKind::Eye {
+            self.p
+        } else {
+            sweep_math::float::offset_ray_origin(self.p, self.p_err, self.ng, w)
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Path {
+    pub v: Vec<Vertex>,
+    /// Continuous image position in pixels, (0,0) top-left.
+    pub pixel: [f32; 2],
+    pub time: f32,
+}
+
+/// Path classes by Heckbert's notation read from the eye (algorithm.md §5).
+impl Path {
+    pub fn len(&self) -> usize {
+        self.v.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.v.is_empty()
+    }
+    pub fn pixel_index(&self, width: u32, height: u32) -> Option<usize> {
+        let (x, y) = (self.pixel[0].floor(), self.pixel[1].floor());
+        if x < 0.0 || y < 0.0 || x >= width as f32 || y >= height as f32 {
+            return None;
+        }
+        Some(y as usize * width as usize + x as usize)
+    }
+    /// Index of the first non-specular vertex after the eye.
+    pub fn first_connectable(&self) -> Option<usize> {
+        (1..self.v.len()).find(|&i| !self.v[i].is_specular())
+    }
+    /// "E D S+ (D|L)": the eye sees a diffuse point lit through a specular chain
+    /// — the caustic class (R_C2G counts these).
+    pub fn is_caustic(&self) -> bool {
+        let n = self.v.len();
+        n >= 4
+            && self.v[1].kind == VertexKind::Diffuse
+            && self.v[2].is_specular()
+            && (2..n).find(|&i| !self.v[i].is_specular()).is_some_and(|j| j >= 3)
+    }
+    /// Textual signature (for tests and logs): e.g. "EDSSL".
+    pub fn signature(&self) -> String {
+        self.v
+            .iter()
+            .map(|v| match v.kind {
+                VertexKind::Eye => 'E',
+                VertexKind::Diffuse => 'D',
+                VertexKind::Specular(Lobe::Transmit) => 'T',
+                VertexKind::Specular(_) => 'S',
+                VertexKind::Light => 'L',
+            })
+            .collect()
+    }
+
+    /// The colour product of f (everything but scalar geometry): emitted
+    /// radiance ⊙ albedos ⊙ specular lobe weights ρ.
+    pub fn color(&self, scene: &Scene) -> Rgb {
+        let n = self.v.len();
+        if n < 2 || self.v[n - 1].kind != VertexKind::Light {
+            return Rgb::BLACK;
+        }
+        let last = &self.v[n - 1];
+        let mat = scene.material_of(last.instance);
+        let w_out = (self.v[n - 2].p - last.p).normalize_or_zero();
+        let mut c = sweep_shading::lights::emitted(mat.emission, mat.double_sided, last.ng, w_out);
+        for i in 1..n - 1 {
+            let (to_eye, to_light) = self.dirs(i);
+            c *= vertex_color(scene, &self.v[i], to_eye, to_light);
+        }
+        c
+    }
+
+    /// Unit directions from vertex i toward the eye side and the light side.
+    pub fn dirs(&self, i: usize) -> (Vec3A, Vec3A) {
+        let p = self.v[i].p;
+        ((self.v[i - 1].p - p).normalize_or_zero(), (self.v[i + 1].p - p).normalize_or_zero())
+    }
+}
+
+/// Colour factor of one scattering vertex for light arriving from
+/// `to_light` and leaving toward `to_eye`: the albedo of a diffuse vertex
+/// (its 1/π is a scalar), ρ of a specular one. Zero where the geometric
+/// normal says the pair is impossible (no leaks through shading normals).
+pub fn vertex_color(scene: &Scene, v: &Vertex, to_eye: Vec3A, to_light: Vec3A) -> Rgb {
+    let mat = scene.material_of(v.instance);
+    let (ge, gl) = (to_eye.dot(v.ng), to_light.dot(v.ng));
+    match (&mat.kind, v.kind) {
+        (MaterialKind::Diffuse { albedo }, VertexKind::Diffuse) => {
+            if ge * gl > 0.0 { *albedo } else { Rgb::BLACK }
+        }
+        (_, VertexKind::Specular(lobe)) => specular_rho(&mat.kind, lobe, v.ns, v.ng, to_eye, to_light),
+        _ => Rgb::BLACK,
+    }
+}
+
+/// Weight ρ of a delta lobe, as the radiance-transport BSDF (Veach 1997
+/// §5.2): light from `to_light` leaving toward `to_eye`. Symmetric in the
+/// sense that any tracing direction evaluates the same physical factor.
+pub fn specular_rho(kind: &MaterialKind, lobe: Lobe, ns: Vec3A, ng: Vec3A, to_eye: Vec3A, to_light: Vec3A) -> Rgb {
+    let (ge, gl) = (to_eye.dot(ng), to_light.dot(ng));
+    match (kind, lobe) {
+        (MaterialKind::Mirror { reflectance }, Lobe::Reflect) => {
+            if ge * gl > 0.0 { *reflectance } else { Rgb::BLACK }
+        }
+        (MaterialKind::Glass { ior, tint, thin }, Lobe::Reflect) => {
+            if ge * gl <= 0.0 {
+                return Rgb::BLACK;
+            }
+            let n = if ge >= 0.0 { ns } else { -ns };
+            let c = to_eye.dot(n).max(0.0);
+            let e = if *thin || ge > 0.0 { *ior } else { 1.0 / ior };
+            let _ = tint;
+            Rgb::splat(fr_dielectric(c, e))
+        }
+        (MaterialKind::Glass { ior, tint, thin }, Lobe::Transmit) => {
+            if ge * gl >= 0.0 {
+                return Rgb::BLACK;
+            }
+            let n = if ge >= 0.0 { ns } else { -ns };
+            let c = to_eye.dot(n).max(0.0);
+            // Relative index seen from the eye side looking in.
+            let e = if *thin || ge > 0.0 { *ior } else { 1.0 / ior };
+            let f = fr_dielectric(c, e);
+            let scale = if *thin { 1.0 } else { 1.0 / (e * e) };
+            *tint * ((1.0 - f) * scale)
+        }
+        _ => Rgb::BLACK,
+    }
+}

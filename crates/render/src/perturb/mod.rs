@@ -1,0 +1,70 @@
+//! Metropolis–Hastings perturbations of a path (Veach 1997 ch. 11;
+//! algorithm.md §5–§7). One perturbation per file behind one trait.
+//!
+//! Each perturbation samples in its own measure (image plane for the lens
+//! perturbation, solid angle at the light-side anchor for the caustic one)
+//! in which its proposal is symmetric, and returns the acceptance
+//! a = min(1, Φ(Y)/Φ(X)) with Φ = f expressed in that measure (Mitsuba's
+//! Q convention, algorithm.md §7 "Φ-form"). Detailed balance then holds
+//! with respect to f dμ for each component, so any state-independent
+//! mixture of them leaves f invariant.
+
+pub mod caustic;
+pub mod chain;
+pub mod lens;
+
+use crate::path::Path;
+use crate::world::WindowView;
+use serde::Serialize;
+
+use sweep_sampling::Stream;
+
+/// Why a proposal was rejected (counted per cause in `render.json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum Reject {
+    NotApplicable,
+    OffFilm,
+    Miss,
+    /// The traced vertex has another type (D where S was, or the reverse).
+    ConfigChange,
+    /// The specular lobe could not be recreated (e.g. TIR appeared).
+    LobeLost,
+    Occluded,
+    /// f(Y) = 0 or not finite.
+    ZeroContribution,
+    /// The reverse move could not produce X (bounds of the reverse density).
+    Irreversible,
+}
+
+pub struct Proposal {
+    pub path: Path,
+    /// min(1, Φ(Y)/Φ(X)).
+    pub accept: f32,
+}
+
+pub trait Perturbation: Sync + Send {
+    fn name(&self) -> String;
+    fn applies(&self, x: &Path) -> bool;
+    fn propose(&self, view: &WindowView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject>;
+}
+
+/// Log-uniform radius on [r1, r2] (Veach 1997 p. 354; Mitsuba `mut_lens`):
+/// many small steps, some large, symmetric in the sampled offset.
+pub fn log_uniform(r1: f32, r2: f32, u: f32) -> f32 {
+    r2 * (-(r2 / r1).ln() * u).exp()
+}
+
+/// Acceptance from the two Φ values, with the guards of algorithm.md §12:
+/// zero, negative or non-finite ratios never accept.
+pub fn acceptance(phi_x: f32, phi_y: f32) -> Result<f32, Reject> {
+    if !(phi_y > 0.0) || !phi_y.is_finite() {
+        return Err(Reject::ZeroContribution);
+    }
+    if !(phi_x > 0.0) || !phi_x.is_finite() {
+        // The current state has no density under this measure: always move.
+        return Ok(1.0);
+    }
+    let a = phi_y / phi_x;
+    Ok(if a.is_finite() { a.min(1.0) } else { 1.0 })
+}

@@ -1,0 +1,386 @@
+//! Population Monte Carlo Energy Redistribution with equal deposition
+//! (PMC-ER-E), frame by frame (seed Fig. 2; algorithm.md §4 with its two
+//! corrections: every chain restarts at its seed, and a fractional remaining
+//! energy is resolved once).
+//!
+//! A task (iteration m, frame k):
+//! 1. builds the pixel pool — N_uniform stratified positions in every pixel
+//!    plus the frame's variance positions drawn ∝ γ_k — and shuffles it;
+//! 2. traces a path-traced sample per position; each of its MIS-weighted
+//!    paths is a seed X with energy E = lum(w f/p) and deposit ratio
+//!    R = 1/n_kj (n_kj = positions in its pixel, §8.3);
+//! 3. runs the population: members with E_remain ≥ Ẽ run one chain of
+//!    N_equal perturbations and pay Ẽ; a fractional remainder runs a chain
+//!    with probability E_remain/Ẽ once; the lowest 40% by remaining energy
+//!    are eliminated after spending what they still hold; the pool refills
+//!    the population until it is empty;
+//! 4. every step deposits R·e_d·c(Y), e_d = Ẽ/N_equal, at the pixel of the
+//!    current state Y, so each seed delivers R·E(X) in expectation.
+//!
+//! The pixels are cut into a fixed number of row blocks, each with its own
+//! pool and population, processed in parallel and summed in block order:
+//! the population is a scheduler (every seed spends its whole budget
+//! whatever the order, §4 "Why the population exists"), so this changes
+//! no expectation, and the bytes never depend on the thread count.
+
+pub mod preprocess;
+pub mod seeds;
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+use sweep_film::FrameBuffer;
+use sweep_math::Rgb;
+use sweep_sampling::Stream;
+
+use crate::path::Path;
+use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens};
+use crate::pt::{self, PathCounters};
+use crate::task::{TaskKey, TaskResult, TaskStats};
+use crate::world::{WindowView, World};
+use seeds::SeedRecorder;
+
+pub use preprocess::Preprocess;
+
+const TAG_POOL: u64 = 0x504f_4f4c;
+const TAG_POS: u64 = 0x504f_5349;
+const TAG_CHAIN: u64 = 0x4348_4149;
+const TAG_VAR: u64 = 0x5641_5249;
+/// Row blocks per task: fixed, so results never depend on the thread count.
+pub const BLOCKS: u32 = 16;
+
+/// The perturbations a scene calls for: lens always; caustic only where the
+/// scene has specular surfaces (effect analysis).
+pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
+    let p = &world.settings.pmcer;
+    let mut k: Vec<Box<dyn Perturbation>> = Vec::new();
+    if p.lens {
+        for &r in &p.radii_px {
+            k.push(Box::new(Lens::new(r)));
+        }
+    }
+    if p.caustic && world.effects.specular.enabled {
+        for &r in &p.radii_px {
+            k.push(Box::new(Caustic::new(r)));
+        }
+    }
+    k
+}
+
+/// Per-kernel and per-cause counters, summed over tasks into `render.json`.
+#[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
+pub struct ChainStats {
+    pub seeds: u64,
+    pub chains: u64,
+    pub steps: u64,
+    /// Steps of seeds no perturbation applies to (they stay put).
+    pub frozen_steps: u64,
+    pub proposed: BTreeMap<String, u64>,
+    /// Σ a over proposals that produced a candidate (mean acceptance = sum / proposed).
+    pub acceptance_sum: BTreeMap<String, f64>,
+    pub accepted: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<Reject, u64>,
+    /// Energy deposited in total (Σ R·e_d over steps), for bookkeeping tests.
+    pub deposited: f64,
+    /// Σ R·E over seeds: what the deposits must equal in expectation.
+    pub seed_energy: f64,
+}
+
+impl ChainStats {
+    pub fn add(&mut self, o: &ChainStats) {
+        self.seeds += o.seeds;
+        self.chains += o.chains;
+        self.steps += o.steps;
+        self.frozen_steps += o.frozen_steps;
+        for (k, v) in &o.proposed {
+            *self.proposed.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.acceptance_sum {
+            *self.acceptance_sum.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.accepted {
+            *self.accepted.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.rejected {
+            *self.rejected.entry(*k).or_default() += v;
+        }
+        self.deposited += o.deposited;
+        self.seed_energy += o.seed_energy;
+    }
+}
+
+struct Member {
+    seed: Path,
+    color: Rgb,
+    remain: f64,
+    r: f64,
+    rng: Stream,
+    kernels: Vec<usize>,
+}
+
+struct Ctx<'a> {
+    view: &'a WindowView<'a>,
+    kernels: &'a [Box<dyn Perturbation>],
+    names: Vec<String>,
+    e_tilde: f64,
+    e_d: f64,
+    n_equal: u32,
+}
+
+impl Ctx<'_> {
+    /// One Markov chain of N_equal steps from the member's seed (restart
+    /// semantics, algorithm.md §3.4 (i)).
+    fn run_chain(&self, m: &mut Member, buf: &mut FrameBuffer, st: &mut ChainStats) {
+        let (w, h) = (buf.width, buf.height);
+        let mut y = m.seed.clone();
+        let mut c = m.color;
+        st.chains += 1;
+        for _ in 0..self.n_equal {
+            st.steps += 1;
+            if m.kernels.is_empty() {
+                st.frozen_steps += 1;
+            } else {
+                let k = m.kernels[m.rng.next_below(m.kernels.len() as u32) as usize];
+                let name = &self.names[k];
+                *st.proposed.entry(name.clone()).or_default() += 1;
+                match self.kernels[k].propose(self.view, &y, &mut m.rng) {
+                    Ok(p) => {
+                        *st.acceptance_sum.entry(name.clone()).or_default() += p.accept as f64;
+                        if m.rng.next_f32() < p.accept {
+                            let col = p.path.color(&self.view.world.scene);
+                            let l = col.luminance();
+                            if l > 0.0 && col.is_valid_radiance() {
+                                c = col / l;
+                                y = p.path;
+                                *st.accepted.entry(name.clone()).or_default() += 1;
+                            } else {
+                                *st.rejected.entry(Reject::ZeroContribution).or_default() += 1;
+                            }
+                        }
+                    }
+                    Err(r) => *st.rejected.entry(r).or_default() += 1,
+                }
+            }
+            if let Some(i) = y.pixel_index(w, h) {
+                let e = m.r * self.e_d;
+                buf.add_f64(i, [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e]);
+                st.deposited += e;
+            }
+        }
+    }
+
+    /// Spend a remaining energy by equal deposition: floor(w/Ẽ + U) chains.
+    fn spend(&self, m: &mut Member, buf: &mut FrameBuffer, st: &mut ChainStats) {
+        if m.remain > 0.0 {
+            let n = (m.remain / self.e_tilde + m.rng.next_f64()).floor() as u64;
+            for _ in 0..n {
+                self.run_chain(m, buf, st);
+            }
+            m.remain = 0.0;
+        }
+    }
+}
+
+/// Variance positions per pixel for frame k (multinomial ∝ γ_k, realised
+/// counts so R uses the true n_kj).
+fn variance_counts(world: &World, pre: &Preprocess, key: TaskKey) -> Vec<u32> {
+    let s = &world.settings;
+    let npx = (s.width * s.height) as usize;
+    let mut c = vec![0u32; npx];
+    let total_v: f64 = pre.frames.iter().map(|f| f.total_variance).sum();
+    let Some(fp) = pre.frame(key.frame) else { return c };
+    if s.pmcer.n_variance == 0 || !(total_v > 0.0) || fp.gamma.is_empty() {
+        return c;
+    }
+    let n = (s.pmcer.n_variance as f64 * fp.total_variance / total_v).round() as u64;
+    let mut rng = Stream::from_keys(&[s.seed, TAG_VAR, key.frame as u64, key.iteration as u64]);
+    for _ in 0..n {
+        if let Some((i, _)) = fp.gamma.sample(rng.next_f32()) {
+            c[i] += 1;
+        }
+    }
+    c
+}
+
+pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
+    let (mut result, st) = run_task_with_stats(world, key);
+    result.chains = Some(st);
+    result
+}
+
+pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainStats) {
+    let t = Instant::now();
+    let s = &world.settings;
+    let pre = world.preprocess();
+    let view = world.view(s.frame_window(key.frame));
+    let ks = kernels(world);
+    let ctx = Ctx {
+        view: &view,
+        names: ks.iter().map(|k| k.name()).collect(),
+        kernels: &ks,
+        e_tilde: pre.e_tilde,
+        e_d: pre.e_tilde / s.pmcer.n_equal.max(1) as f64,
+        n_equal: s.pmcer.n_equal.max(1),
+    };
+    let mut buffer = FrameBuffer::new(s.width, s.height);
+    let mut stats = TaskStats::default();
+    let mut cstats = ChainStats::default();
+    if !(pre.e_tilde > 0.0 && pre.e_tilde.is_finite()) {
+        // A black animation: no seed carries energy, nothing to redistribute.
+        stats.seconds = t.elapsed().as_secs_f64();
+        return (TaskResult { key, buffer, stats, chains: None }, cstats);
+    }
+    let vcounts = variance_counts(world, pre, key);
+    let rows_per_block = s.height.div_ceil(BLOCKS);
+    let parts: Vec<(FrameBuffer, TaskStats, ChainStats)> = (0..BLOCKS)
+        .into_par_iter()
+        .map(|b| {
+            let y0 = b * rows_per_block;
+            let y1 = ((b + 1) * rows_per_block).min(s.height);
+            run_block(&ctx, world, key, y0..y1, &vcounts)
+        })
+        .collect();
+    for (b, ts, cs) in parts {
+        buffer.merge(&b);
+        stats.add(&ts);
+        cstats.add(&cs);
+    }
+    stats.seconds = t.elapsed().as_secs_f64();
+    (TaskResult { key, buffer, stats, chains: None }, cstats)
+}
+
+fn run_block(
+    ctx: &Ctx<'_>,
+    world: &World,
+    key: TaskKey,
+    rows: std::ops::Range<u32>,
+    vcounts: &[u32],
+) -> (FrameBuffer, TaskStats, ChainStats) {
+    let s = &world.settings;
+    let p = &s.pmcer;
+    let mut buf = FrameBuffer::new(s.width, s.height);
+    let mut ts = TaskStats::default();
+    let mut st = ChainStats::default();
+    // The pool: (pixel, position index, positions in that pixel).
+    let mut pool: Vec<(u32, u32, u32)> = Vec::new();
+    for y in rows.clone() {
+        for x in 0..s.width {
+            let pi = y * s.width + x;
+            let n = p.n_uniform + vcounts[pi as usize];
+            for i in 0..n {
+                pool.push((pi, i, n));
+            }
+        }
+    }
+    let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, key.frame as u64, key.iteration as u64, rows.start as u64]);
+    for i in (1..pool.len()).rev() {
+        let j = prng.next_below(i as u32 + 1) as usize;
+        pool.swap(i, j);
+    }
+    let (t_open, _) = s.frame_window(key.frame);
+    let mut next = 0usize;
+    let mut pending: Vec<Member> = Vec::new();
+    // Draw members from the pool (one position may yield several seed paths).
+    let mut draw = |pending: &mut Vec<Member>, ts: &mut TaskStats, st: &mut ChainStats| -> bool {
+        while pending.is_empty() {
+            if next >= pool.len() {
+                return false;
+            }
+            let (pi, i, n) = pool[next];
+            next += 1;
+            let (x, y) = (pi % s.width, pi / s.width);
+            let keys = [s.seed, TAG_POS, key.frame as u64, key.iteration as u64, pi as u64, i as u64];
+            let mut rng = Stream::from_keys(&keys);
+            // N_uniform positions stratified in x (Latin strata); variance
+            // positions uniform in the pixel: both uniform inside it (§8.3).
+            let fx = if i < p.n_uniform { (i as f32 + rng.next_f32()) / p.n_uniform as f32 } else { rng.next_f32() };
+            let u = [x as f32 + fx, y as f32 + rng.next_f32()];
+            let time = if s.shutter > 0.0 { t_open + s.shutter * rng.next_f32() } else { t_open };
+            let ray = world.camera.ray(u[0], u[1], time);
+            let mut rec = SeedRecorder::new(ray.o, u, time);
+            let mut pc = PathCounters::default();
+            let l = pt::trace(ctx.view, ray, &mut rng, &mut pc, &mut rec);
+            ts.samples += 1;
+            ts.rays += pc.rays;
+            if !l.is_valid_radiance() {
+                ts.non_finite += 1;
+                continue;
+            }
+            for (si, sd) in rec.seeds.into_iter().enumerate() {
+                let e = sd.contrib.luminance() as f64;
+                let r = 1.0 / n as f64;
+                st.seeds += 1;
+                st.seed_energy += r * e;
+                let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
+                let mut ck = keys.to_vec();
+                ck.push(TAG_CHAIN);
+                ck.push(si as u64);
+                pending.push(Member {
+                    color: sd.contrib / sd.contrib.luminance(),
+                    seed: sd.path,
+                    remain: e,
+                    r,
+                    rng: Stream::from_keys(&ck),
+                    kernels,
+                });
+            }
+            pending.reverse();
+        }
+        true
+    };
+    let target = (p.population / BLOCKS).max(1) as usize;
+    let mut members: Vec<Member> = Vec::with_capacity(target);
+    while members.len() < target {
+        if !draw(&mut pending, &mut ts, &mut st) {
+            break;
+        }
+        if let Some(m) = pending.pop() {
+            members.push(m);
+        }
+    }
+    while !members.is_empty() {
+        for m in members.iter_mut() {
+            if m.remain >= ctx.e_tilde {
+                ctx.run_chain(m, &mut buf, &mut st);
+                m.remain -= ctx.e_tilde;
+            } else if m.remain > 0.0 {
+                // Resolve a fractional remainder once (algorithm.md §4 note).
+                if m.rng.next_f64() < m.remain / ctx.e_tilde {
+                    ctx.run_chain(m, &mut buf, &mut st);
+                }
+                m.remain = 0.0;
+            }
+        }
+        // Eliminate the lowest fraction by remaining energy (stable order:
+        // ties keep population order), spending what they hold first.
+        let mut order: Vec<usize> = (0..members.len()).collect();
+        order.sort_by(|&a, &b| members[a].remain.total_cmp(&members[b].remain));
+        let n_elim = ((members.len() as f32 * p.elimination).ceil() as usize)
+            .max(members.iter().filter(|m| m.remain <= 0.0).count())
+            .min(members.len());
+        let mut elim = vec![false; members.len()];
+        for &i in &order[..n_elim] {
+            elim[i] = true;
+        }
+        let mut kept = Vec::with_capacity(target);
+        for (i, mut m) in members.into_iter().enumerate() {
+            if elim[i] {
+                ctx.spend(&mut m, &mut buf, &mut st);
+            } else {
+                kept.push(m);
+            }
+        }
+        members = kept;
+        while members.len() < target {
+            if !draw(&mut pending, &mut ts, &mut st) {
+                break;
+            }
+            if let Some(m) = pending.pop() {
+                members.push(m);
+            }
+        }
+    }
+    (buf, ts, st)
+}

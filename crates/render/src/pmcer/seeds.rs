@@ -1,0 +1,46 @@
+//! Seed paths from the path tracer: each MIS-weighted path of a sample is a
+//! seed X with energy E(X) = lum(w·f/p) (algorithm.md §2, §3.2 (a)).
+
+use sweep_math::{Rgb, Vec3A};
+
+use crate::path::{Path, Vertex};
+use crate::pt::Recorder;
+
+pub struct Seed {
+    pub path: Path,
+    /// w·f/p in RGB (a 1-spp pixel estimate's share).
+    pub contrib: Rgb,
+}
+
+pub struct SeedRecorder {
+    prefix: Vec<Vertex>,
+    pixel: [f32; 2],
+    time: f32,
+    pub seeds: Vec<Seed>,
+}
+
+impl SeedRecorder {
+    pub fn new(eye: Vec3A, pixel: [f32; 2], time: f32) -> Self {
+        SeedRecorder { prefix: vec![Vertex::eye(eye)], pixel, time, seeds: Vec::new() }
+    }
+    fn push(&mut self, tail: &[Vertex], contrib: Rgb) {
+        if !(contrib.luminance() > 0.0) || !contrib.is_valid_radiance() {
+            return;
+        }
+        let mut v = self.prefix.clone();
+        v.extend_from_slice(tail);
+        self.seeds.push(Seed { path: Path { v, pixel: self.pixel, time: self.time }, contrib });
+    }
+}
+
+impl Recorder for SeedRecorder {
+    fn emitter_hit(&mut self, v: &Vertex, contrib: Rgb) {
+        self.push(&[*v], contrib);
+    }
+    fn nee(&mut self, v: &Vertex, light: &Vertex, contrib: Rgb) {
+        self.push(&[*v, *light], contrib);
+    }
+    fn scattered(&mut self, v: Vertex) {
+        self.prefix.push(v);
+    }
+}

@@ -1,0 +1,273 @@
+//! PMC-ER-E against independent estimates: unbiasedness (z-tests on block
+//! means over independent seeds), energy bookkeeping, reversibility and
+//! detailed balance of the perturbations, zero-energy populations.
+
+use std::sync::Arc;
+use sweep_math::{Rgb, Vec3};
+use sweep_render::path::Path;
+use sweep_render::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
+use sweep_render::pmcer::{self, seeds::SeedRecorder};
+use sweep_render::pt::{self, PathCounters};
+use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_sampling::Stream;
+use sweep_scene::{Material, Scene, SceneBuilder, shapes};
+
+fn settings(integrator: Integrator, w: u32, seed: u64) -> RenderSettings {
+    RenderSettings { integrator, width: w, height: w, seed, spp: 16, ..RenderSettings::default() }
+}
+
+/// Luminance block means (b×b blocks) of one frame.
+fn block_means(world: &World, key: TaskKey, b: u32) -> Vec<f64> {
+    let r = sweep_render::run_task(world, key);
+    assert_eq!(r.buffer.non_finite_count(), 0);
+    assert_eq!(r.stats.non_finite, 0);
+    let w = r.buffer.width;
+    let nb = w / b;
+    let mut m = vec![0.0; (nb * nb) as usize];
+    for y in 0..nb * b {
+        for x in 0..nb * b {
+            let p = r.buffer.px[(y * w + x) as usize];
+            let l = Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64;
+            m[((y / b) * nb + x / b) as usize] += l / (b * b) as f64;
+        }
+    }
+    m
+}
+
+/// Mean and standard error over replicas, per block.
+fn mean_se(reps: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let n = reps.len() as f64;
+    (0..reps[0].len())
+        .map(|i| {
+            let m = reps.iter().map(|r| r[i]).sum::<f64>() / n;
+            let v = reps.iter().map(|r| (r[i] - m).powi(2)).sum::<f64>() / (n - 1.0);
+            (m, (v / n).sqrt())
+        })
+        .collect()
+}
+
+/// Welch z-test of every block; `crit` is chosen from the number of tests
+/// (Bonferroni at a family-wise 1e-3 for a t with ≥ 15 dof ⇒ about 4.6 for
+/// 5 tests) — not tuned to the data.
+fn assert_agree(name: &str, a: &[(f64, f64)], b: &[(f64, f64)], crit: f64) {
+    let lit = b.iter().filter(|x| x.0 > 0.0).count();
+    assert!(lit * 2 > b.len(), "{name}: reference mostly black ({lit} of {} blocks lit): the test would be vacuous", b.len());
+    let mut bad = Vec::new();
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let se = (x.1 * x.1 + y.1 * y.1).sqrt();
+        let z = (x.0 - y.0) / se.max(1e-12);
+        if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
+            eprintln!("{name} block {i}: {:.5} ± {:.5} vs {:.5} ± {:.5} z={z:.2}", x.0, x.1, y.0, y.1);
+        }
+        if z.abs() >= crit {
+            bad.push(format!("block {i}: {:.5} ± {:.5} vs {:.5} ± {:.5} (z = {z:.2})", x.0, x.1, y.0, y.1));
+        }
+    }
+    assert!(bad.is_empty(), "{name}: {} of {} blocks disagree beyond |z| = {crit}: {}", bad.len(), a.len(), bad.join("; "));
+}
+
+fn replicas(scene: &Arc<Scene>, integ: Integrator, w: u32, n: u64, b: u32, tweak: impl Fn(&mut RenderSettings)) -> Vec<(f64, f64)> {
+    let reps: Vec<Vec<f64>> = (0..n)
+        .map(|seed| {
+            let mut s = settings(integ, w, 1000 + seed);
+            tweak(&mut s);
+            let world = World::new(scene.clone(), s);
+            let mut m = block_means(&world, TaskKey { iteration: 0, frame: 0 }, b);
+            // Whole image as a last "block".
+            m.push(m.iter().sum::<f64>() / m.len() as f64);
+            m
+        })
+        .collect();
+    mean_se(&reps)
+}
+
+fn diffuse_box() -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
+    let light = b.material(Material::emitter("light", Rgb::splat(12.0)));
+    let id = sweep_math::AnimatedTransform::identity;
+    for (name, m) in [
+        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
+        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
+        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
+        ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
+        ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
+        ("light", shapes::quad("light", Vec3::new(-0.3, 1.98, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light)),
+    ] {
+        let mesh = b.mesh(m);
+        b.instance(name, mesh, id());
+    }
+    b.camera_look_at(Vec3::new(0.0, 1.0, 3.5), Vec3::new(0.0, 1.0, 0.0), Vec3::Y, 0.7);
+    b.build()
+}
+
+#[test]
+fn pmcer_is_unbiased_on_a_diffuse_box() {
+    let scene = Arc::new(diffuse_box());
+    // Long chains (200 steps) so that a wrong stationary density would show
+    // at the 4-pixel block scale; 17 tests ⇒ Bonferroni critical value 5.0
+    // at a family-wise 1e-3 (t with 15 dof ≈ normal tail at this level × 1.3).
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200);
+    assert_agree("diffuse box", &pm, &pt, 5.0);
+}
+
+#[test]
+fn pmcer_is_unbiased_with_glass_and_caustics() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 32);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| s.pmcer.n_equal = 200);
+    assert_agree("glass box", &pm, &pt, 5.0);
+}
+
+/// Almost all the light reaching the viewed floor comes through a glass
+/// ball: a caustic spot inside the ball's shadow (the focus of a ball of
+/// radius R and index 1.5 is 1.5R from its centre, near the floor).
+fn caustic_spot() -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("floor", Rgb::splat(0.8)));
+    let glass = b.material(Material {
+        name: "glass".into(),
+        kind: sweep_scene::MaterialKind::Glass { ior: 1.5, tint: Rgb::WHITE, thin: false },
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let light = b.material(Material::emitter("light", Rgb::splat(40.0)));
+    let id = sweep_math::AnimatedTransform::identity;
+    let floor = b.mesh(shapes::quad("floor", Vec3::new(-1.5, 0.0, 1.5), Vec3::new(3.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -3.0), white));
+    b.instance("floor", floor, id());
+    let ball = b.mesh(shapes::uv_sphere("ball", Vec3::new(0.0, 0.75, 0.0), 0.5, 48, 24, glass));
+    b.instance("ball", ball, id());
+    let l = b.mesh(shapes::quad("light", Vec3::new(-0.3, 3.0, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light));
+    b.instance("light", l, id());
+    b.camera_look_at(Vec3::new(0.0, 1.2, 2.2), Vec3::new(0.0, 0.0, 0.3), Vec3::Y, 0.5);
+    b.build()
+}
+
+#[test]
+fn pmcer_is_unbiased_where_almost_all_energy_is_one_caustic() {
+    let scene = Arc::new(caustic_spot());
+    // Caustics make path tracing heavy-tailed: the reference needs enough
+    // samples that its replica variance is a fair error estimate (at 64 spp
+    // it under-reports its own error by ~10% in the spot).
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 1024);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| s.pmcer.n_equal = 200);
+    assert_agree("caustic spot", &pm, &pt, 5.0);
+}
+
+#[test]
+fn zero_energy_population_gives_a_black_frame() {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let m = b.mesh(shapes::cuboid("room", Vec3::splat(-1.0), Vec3::splat(1.0), white));
+    b.instance("room", m, sweep_math::AnimatedTransform::identity());
+    b.camera_look_at(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), Vec3::Y, 0.8);
+    let world = World::new(Arc::new(b.build()), settings(Integrator::Pmcer, 8, 1));
+    let (r, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    assert_eq!(world.preprocess().e_tilde, 0.0);
+    assert!(r.buffer.px.iter().all(|p| *p == [0.0; 3]));
+    assert_eq!(st.chains, 0);
+}
+
+#[test]
+fn deposited_energy_equals_seed_energy() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene, settings(Integrator::Pmcer, 16, 3));
+    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    let e_t = world.preprocess().e_tilde;
+    // Each seed resolves at most two fractional remainders, each a
+    // Bernoulli chain of energy R·Ẽ: variance ≤ Σ (R·Ẽ)²/4 per event.
+    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
+    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
+    assert!(st.seeds > 100 && st.chains > 100, "{st:?}");
+    assert!(
+        (st.deposited - st.seed_energy).abs() < 4.0 * se,
+        "deposited {} vs seed energy {} (se {se})",
+        st.deposited,
+        st.seed_energy
+    );
+}
+
+/// Seed paths of a frame, for perturbation tests.
+fn seed_paths(world: &World, n: usize) -> Vec<Path> {
+    let view = world.view((0.0, 0.0));
+    let mut out = Vec::new();
+    let (w, h) = (world.settings.width, world.settings.height);
+    let mut rng = Stream::from_keys(&[77]);
+    for i in 0..200_000u64 {
+        let u = [rng.next_f32() * w as f32, rng.next_f32() * h as f32];
+        let ray = world.camera.ray(u[0], u[1], 0.0);
+        let mut rec = SeedRecorder::new(ray.o, u, 0.0);
+        let mut r2 = Stream::from_keys(&[78, i]);
+        pt::trace(&view, ray, &mut r2, &mut PathCounters::default(), &mut rec);
+        out.extend(rec.seeds.into_iter().map(|s| s.path));
+        if out.len() >= n {
+            break;
+        }
+    }
+    out
+}
+
+fn close(a: &Path, b: &Path, tol: f32) -> bool {
+    a.v.len() == b.v.len()
+        && a.v.iter().zip(&b.v).all(|(x, y)| x.kind == y.kind && (x.p - y.p).length() <= tol * (1.0 + x.p.length()))
+}
+
+#[test]
+fn lens_perturbation_is_reversible_and_balanced() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
+    let view = world.view((0.0, 0.0));
+    let lens = Lens::new(10.0);
+    let mut rng = Stream::from_keys(&[5]);
+    let (mut tried, mut moved) = (0, 0);
+    for x in seed_paths(&world, 3000).iter().filter(|p| lens.applies(p)) {
+        tried += 1;
+        let d = [rng.next_f32() * 6.0 - 3.0, rng.next_f32() * 6.0 - 3.0];
+        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]]) else { continue };
+        moved += 1;
+        assert_eq!(y.signature(), x.signature(), "configuration must be preserved");
+        let back = lens.perturb_to(&view, &y, x.pixel).expect("the reverse move must exist");
+        assert!(close(&back, x, 1e-4), "{} -> {} -> {}", x.signature(), y.signature(), back.signature());
+        // Detailed balance in the image-plane measure (symmetric proposal):
+        // Φ(X)·a(X→Y) = Φ(Y)·a(Y→X).
+        let c = x.first_connectable().unwrap();
+        let (px, py) = (Lens::phi(&view, x, c), Lens::phi(&view, &y, c));
+        if px > 0.0 && py > 0.0 {
+            let a_xy = acceptance(px, py).unwrap() as f64;
+            let a_yx = acceptance(py, Lens::phi(&view, &back, c)).unwrap() as f64;
+            let (l, r) = (px as f64 * a_xy, py as f64 * a_yx);
+            assert!((l - r).abs() <= 1e-3 * l.max(r), "{l} vs {r}");
+        }
+    }
+    assert!(tried > 500 && moved > tried / 2, "tried {tried} moved {moved}");
+}
+
+#[test]
+fn caustic_perturbation_is_reversible_and_balanced() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
+    let view = world.view((0.0, 0.0));
+    let ca = Caustic::new(10.0);
+    let mut rng = Stream::from_keys(&[6]);
+    let caustics: Vec<Path> = seed_paths(&world, 40_000).into_iter().filter(|p| ca.applies(p)).take(400).collect();
+    assert!(caustics.len() > 50, "only {} caustic seeds", caustics.len());
+    let mut moved = 0;
+    for x in &caustics {
+        let j = Caustic::anchor(x).unwrap();
+        let w = (x.v[j - 1].p - x.v[j].p).normalize();
+        let Ok(y) = ca.propose(&view, x, &mut rng) else { continue };
+        moved += 1;
+        assert_eq!(y.path.signature(), x.signature());
+        let wy = (y.path.v[j - 1].p - y.path.v[j].p).normalize();
+        let _ = wy;
+        let back = ca.perturb_to(&view, &y.path, w).expect("the reverse move must exist");
+        assert!(close(&back, x, 2e-3), "{:?} vs {:?}", back.v[1].p, x.v[1].p);
+        let (px, py) = (Caustic::phi(&view, x, j), Caustic::phi(&view, &y.path, j));
+        let a_yx = acceptance(py, Caustic::phi(&view, &back, j)).unwrap() as f64;
+        let (l, r) = (px as f64 * y.accept as f64, py as f64 * a_yx);
+        assert!((l - r).abs() <= 2e-3 * l.max(r), "{l} vs {r}");
+    }
+    assert!(moved > caustics.len() / 4, "moved {moved} of {}", caustics.len());
+}
