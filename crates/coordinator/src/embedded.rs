@@ -22,6 +22,9 @@ pub struct FrameReport {
     pub stats: TaskStats,
     /// Wall time of each iteration's task for this frame.
     pub task_seconds: Vec<f64>,
+    /// Markov-chain statistics summed over iterations (PMC-ER only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chains: Option<sweep_render::pmcer::ChainStats>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -109,6 +112,9 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
                     rep.iterations += 1;
                     rep.stats.add(&r.stats);
                     rep.task_seconds.push(r.stats.seconds);
+                    if let Some(c) = &r.chains {
+                        rep.chains.get_or_insert_with(Default::default).add(c);
+                    }
                 }
             }
         });

@@ -67,6 +67,50 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, r: &RenderRep
         "peak_memory_bytes": peak_rss_bytes(),
         "frames": r.frames,
     });
+    let mut v = v;
+    if s.integrator != sweep_render::Integrator::Pt {
+        v["pmcer"] = pmcer_section(world, r);
+    }
     sweep_film::write_json(&out.join("render.json"), &v)?;
     Ok(())
+}
+
+/// What PMC-ER did: the preprocess estimates, the kernels the scene called
+/// for and why, acceptance rates per perturbation and radius, rejections by
+/// cause, population statistics.
+fn pmcer_section(world: &World, r: &RenderReport) -> serde_json::Value {
+    let pre = world.preprocess();
+    let mut all = sweep_render::pmcer::ChainStats::default();
+    for f in &r.frames {
+        if let Some(c) = &f.chains {
+            all.add(c);
+        }
+    }
+    let acceptance: serde_json::Map<String, serde_json::Value> = all
+        .proposed
+        .iter()
+        .map(|(k, &n)| (k.clone(), json!(all.acceptance_sum.get(k).copied().unwrap_or(0.0) / n.max(1) as f64)))
+        .collect();
+    let kernels: Vec<String> = sweep_render::pmcer::kernels(world).iter().map(|k| k.name()).collect();
+    let caustic_reason = if !world.settings.pmcer.caustic {
+        "disabled in the settings".to_string()
+    } else if world.effects.specular.enabled {
+        format!("used: {}", world.effects.specular.reason)
+    } else {
+        format!("not used: {}", world.effects.specular.reason)
+    };
+    json!({
+        "preprocess": {
+            "e_tilde": pre.e_tilde,
+            "e_d": pre.e_tilde / world.settings.pmcer.n_equal.max(1) as f64,
+            "samples": pre.samples,
+            "seconds": pre.seconds,
+            "frames": pre.frames,
+        },
+        "kernels": kernels,
+        "caustic_perturbation": caustic_reason,
+        "mixture": "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
+        "acceptance_rate": acceptance,
+        "totals": all,
+    })
 }
