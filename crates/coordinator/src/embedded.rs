@@ -105,9 +105,7 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
             // Fixed merge order: by frame (one task per frame per iteration).
             results.sort_by_key(|r| r.key);
             for r in results {
-                if let Some(a) = acc.get_mut(&r.key.frame) {
-                    a.merge(&r.buffer);
-                }
+                r.merge_into(&mut acc);
                 if let Some(rep) = reports.get_mut(&r.key.frame) {
                     rep.iterations += 1;
                     rep.stats.add(&r.stats);

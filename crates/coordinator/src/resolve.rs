@@ -9,8 +9,6 @@ use sweep_scene::Scene;
 pub enum ResolveError {
     #[error("--integrator '{0}': expected pt, pmcer or pmcer-time")]
     Integrator(String),
-    #[error("--integrator {0}: not implemented yet in this build (only 'pt' is); see the README's status section")]
-    NotYet(&'static str),
     #[error("--frames '{0}': expected A..B (half-open) or a single frame K")]
     Frames(String),
     #[error("--frames {0}: the range is empty")]
@@ -57,7 +55,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     let integrator = match f.integrator.as_deref() {
         None | Some("pt") => Integrator::Pt,
         Some("pmcer") => Integrator::Pmcer,
-        Some("pmcer-time") => return Err(ResolveError::NotYet("pmcer-time")),
+        Some("pmcer-time") => Integrator::PmcerTime,
         Some(other) => return Err(ResolveError::Integrator(other.to_string())),
     };
     let fps = f.fps.or(h.fps).unwrap_or(d.fps);

@@ -21,8 +21,6 @@ pub use world::World;
 pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
     match world.settings.integrator {
         Integrator::Pt => pt::run_task(world, key),
-        Integrator::Pmcer => pmcer::run_task(world, key),
-        // The coordinator's settings resolution refuses these until they exist.
-        other => panic!("integrator {} has no task runner in this build", other.name()),
+        Integrator::Pmcer | Integrator::PmcerTime => pmcer::run_task(world, key),
     }
 }

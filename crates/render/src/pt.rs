@@ -219,6 +219,6 @@ pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
         });
     let mut stats = stats;
     stats.seconds = t.elapsed().as_secs_f64();
-    TaskResult { key, buffer, stats, chains: None }
+    TaskResult { key, buffer, stats, chains: None, others: Vec::new(), records: Vec::new() }
 }
 

@@ -74,6 +74,11 @@ pub struct PmcerSettings {
     pub lens: bool,
     /// Use the caustic perturbation (only where the scene has specular surfaces).
     pub caustic: bool,
+    /// Radii of the time perturbation, seconds (pmcer-time).
+    pub time_radii_s: Vec<f32>,
+    /// Frames kept in memory either side of a task's centre frame; deposits
+    /// beyond become off-center records.
+    pub window: u32,
 }
 
 impl Default for PmcerSettings {
@@ -88,6 +93,8 @@ impl Default for PmcerSettings {
             preprocess_spp: 16,
             lens: true,
             caustic: true,
+            time_radii_s: vec![0.066, 0.165],
+            window: 20,
         }
     }
 }

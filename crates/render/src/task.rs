@@ -36,7 +36,42 @@ pub struct TaskResult {
     /// the frame is the mean over iterations of these buffers.
     pub buffer: FrameBuffer,
     pub stats: TaskStats,
+    /// Other frames of the task's window (centre ± `pmcer.window`) that
+    /// received deposits, in frame order (pmcer-time only).
+    #[serde(default)]
+    pub others: Vec<(u32, FrameBuffer)>,
+    /// Deposits outside the window (pmcer-time only). Nothing deposited is dropped.
+    #[serde(default)]
+    pub records: Vec<OffCenterRecord>,
     /// Markov-chain statistics (PMC-ER integrators only).
     #[serde(default)]
     pub chains: Option<crate::pmcer::ChainStats>,
+}
+
+/// A deposit outside a task's in-memory window: frame, pixel index, radiance.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OffCenterRecord {
+    pub frame: u32,
+    pub pixel: u32,
+    pub rgb: [f32; 3],
+}
+
+impl TaskResult {
+    /// Add this result into per-frame accumulators (the merge is addition,
+    /// so any fixed order of results gives fixed bytes).
+    pub fn merge_into(&self, acc: &mut std::collections::BTreeMap<u32, FrameBuffer>) {
+        if let Some(a) = acc.get_mut(&self.key.frame) {
+            a.merge(&self.buffer);
+        }
+        for (k, b) in &self.others {
+            if let Some(a) = acc.get_mut(k) {
+                a.merge(b);
+            }
+        }
+        for r in &self.records {
+            if let Some(a) = acc.get_mut(&r.frame) {
+                a.add_f64(r.pixel as usize, [r.rgb[0] as f64, r.rgb[1] as f64, r.rgb[2] as f64]);
+            }
+        }
+    }
 }

@@ -67,3 +67,51 @@ impl WindowView<'_> {
         self.accel.occluded(ray)
     }
 }
+
+/// Views for every frame of the render, built on first use: a path at time
+/// t is traced in the structure of the frame whose shutter contains t, so
+/// at a zero shutter everything is baked at that instant (no per-ray
+/// interpolation) even though chains move between frames.
+pub struct SweepView<'w> {
+    pub world: &'w World,
+    views: Vec<OnceLock<WindowView<'w>>>,
+}
+
+impl<'w> SweepView<'w> {
+    pub fn new(world: &'w World) -> Self {
+        let n = world.settings.frames().len();
+        SweepView { world, views: (0..n).map(|_| OnceLock::new()).collect() }
+    }
+
+    /// The frame whose shutter contains `time`, if any (None: outside the
+    /// rendered range or in a closed-shutter gap).
+    pub fn frame_at(&self, time: f32) -> Option<u32> {
+        let s = &self.world.settings;
+        let x = (time - s.start) * s.fps;
+        let k = if s.shutter > 0.0 { x.floor() } else { x.round() };
+        if !k.is_finite() || k < s.first_frame as f32 || k >= s.end_frame as f32 {
+            return None;
+        }
+        let k = k as u32;
+        let (t0, t1) = s.frame_window(k);
+        let inside = if s.shutter > 0.0 { time >= t0 && time <= t1 } else { (time - t0).abs() <= 1e-4 / s.fps };
+        inside.then_some(k)
+    }
+
+    pub fn frame(&self, k: u32) -> &WindowView<'w> {
+        let s = &self.world.settings;
+        let i = (k.clamp(s.first_frame, s.end_frame - 1) - s.first_frame) as usize;
+        self.views[i].get_or_init(|| self.world.view(s.frame_window(s.first_frame + i as u32)))
+    }
+
+    /// The view for rays at `time` (that of the nearest frame if `time` is
+    /// in no frame's shutter: callers reject such times first).
+    pub fn at(&self, time: f32) -> &WindowView<'w> {
+        let s = &self.world.settings;
+        let k = self.frame_at(time).unwrap_or_else(|| {
+            let x = ((time - s.start) * s.fps).floor().max(0.0) as u32;
+            x.clamp(s.first_frame, s.end_frame - 1)
+        });
+        self.frame(k)
+    }
+}

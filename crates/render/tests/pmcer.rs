@@ -249,6 +249,7 @@ fn caustic_perturbation_is_reversible_and_balanced() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
+    let sv = sweep_render::world::SweepView::new(&world);
     let ca = Caustic::new(10.0);
     let mut rng = Stream::from_keys(&[6]);
     let caustics: Vec<Path> = seed_paths(&world, 40_000).into_iter().filter(|p| ca.applies(p)).take(400).collect();
@@ -257,7 +258,7 @@ fn caustic_perturbation_is_reversible_and_balanced() {
     for x in &caustics {
         let j = Caustic::anchor(x).unwrap();
         let w = (x.v[j - 1].p - x.v[j].p).normalize();
-        let Ok(y) = ca.propose(&view, x, &mut rng) else { continue };
+        let Ok(y) = ca.propose(&sv, x, &mut rng) else { continue };
         moved += 1;
         assert_eq!(y.path.signature(), x.signature());
         let wy = (y.path.v[j - 1].p - y.path.v[j].p).normalize();

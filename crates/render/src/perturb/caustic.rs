@@ -22,7 +22,7 @@
 
 use super::{Perturbation, Proposal, Reject, acceptance, chain, log_uniform};
 use crate::path::{Path, Vertex, VertexKind};
-use crate::world::WindowView;
+use crate::world::{SweepView, WindowView};
 use sweep_math::{Frame, Vec3A};
 use sweep_sampling::Stream;
 
@@ -123,7 +123,8 @@ impl Perturbation for Caustic {
     fn applies(&self, x: &Path) -> bool {
         Self::anchor(x).is_some()
     }
-    fn propose(&self, view: &WindowView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+        let view = sv.at(x.time);
         let j = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let (t1, t2) = self.theta_bounds(view, x, j);
         let w = (x.v[j - 1].p - x.v[j].p).normalize_or_zero();

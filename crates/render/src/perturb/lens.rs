@@ -13,7 +13,7 @@
 
 use super::{Perturbation, Proposal, Reject, acceptance, chain, log_uniform};
 use crate::path::{Path, Vertex, VertexKind};
-use crate::world::WindowView;
+use crate::world::{SweepView, WindowView};
 use sweep_sampling::Stream;
 
 pub struct Lens {
@@ -96,7 +96,8 @@ impl Perturbation for Lens {
     fn applies(&self, x: &Path) -> bool {
         Self::anchor(x).is_some()
     }
-    fn propose(&self, view: &WindowView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+        let view = sv.at(x.time);
         let c = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let r = log_uniform(self.r1, self.r2, rng.next_f32());
         let phi = std::f32::consts::TAU * rng.next_f32();

@@ -12,9 +12,10 @@
 pub mod caustic;
 pub mod chain;
 pub mod lens;
+pub mod time;
 
 use crate::path::Path;
-use crate::world::WindowView;
+use crate::world::SweepView;
 use serde::Serialize;
 
 use sweep_sampling::Stream;
@@ -35,6 +36,10 @@ pub enum Reject {
     ZeroContribution,
     /// The reverse move could not produce X (bounds of the reverse density).
     Irreversible,
+    /// The new time is outside the rendered frames or in a closed shutter.
+    OutOfSweep,
+    /// An object is scaled to nothing (or a transform is singular) at the new time.
+    Degenerate,
 }
 
 pub struct Proposal {
@@ -46,7 +51,7 @@ pub struct Proposal {
 pub trait Perturbation: Sync + Send {
     fn name(&self) -> String;
     fn applies(&self, x: &Path) -> bool;
-    fn propose(&self, view: &WindowView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject>;
+    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject>;
 }
 
 /// Log-uniform radius on [r1, r2] (Veach 1997 p. 354; Mitsuba `mut_lens`):

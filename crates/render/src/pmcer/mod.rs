@@ -36,10 +36,11 @@ use sweep_math::Rgb;
 use sweep_sampling::Stream;
 
 use crate::path::Path;
-use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens};
+use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens, time::TimeShift};
 use crate::pt::{self, PathCounters};
-use crate::task::{TaskKey, TaskResult, TaskStats};
-use crate::world::{WindowView, World};
+use crate::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
+use crate::world::{SweepView, World};
+use crate::Integrator;
 use seeds::SeedRecorder;
 
 pub use preprocess::Preprocess;
@@ -66,7 +67,22 @@ pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
             k.push(Box::new(Caustic::new(r)));
         }
     }
+    // The time perturbation needs more than one frame; on a single frame
+    // pmcer-time is exactly pmcer.
+    if world.settings.integrator == Integrator::PmcerTime && world.settings.frames().len() > 1 {
+        for &r in &p.time_radii_s {
+            k.push(Box::new(TimeShift::new(r)));
+        }
+    }
     k
+}
+
+/// Where a chain's deposits go: straight into the task's frame
+/// (frame-by-frame), or into a list by frame (the image sweep), merged into
+/// the window and the off-center records after the blocks finish.
+enum Sink {
+    Frame(FrameBuffer),
+    Sweep(Vec<(u32, u32, [f32; 3])>),
 }
 
 /// Per-kernel and per-cause counters, summed over tasks into `render.json`.
@@ -121,7 +137,7 @@ struct Member {
 }
 
 struct Ctx<'a> {
-    view: &'a WindowView<'a>,
+    sv: &'a SweepView<'a>,
     kernels: &'a [Box<dyn Perturbation>],
     names: Vec<String>,
     e_tilde: f64,
@@ -132,8 +148,9 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// One Markov chain of N_equal steps from the member's seed (restart
     /// semantics, algorithm.md §3.4 (i)).
-    fn run_chain(&self, m: &mut Member, buf: &mut FrameBuffer, st: &mut ChainStats) {
-        let (w, h) = (buf.width, buf.height);
+    fn run_chain(&self, m: &mut Member, buf: &mut Sink, st: &mut ChainStats) {
+        let s = &self.sv.world.settings;
+        let (w, h) = (s.width, s.height);
         let mut y = m.seed.clone();
         let mut c = m.color;
         st.chains += 1;
@@ -145,11 +162,11 @@ impl Ctx<'_> {
                 let k = m.kernels[m.rng.next_below(m.kernels.len() as u32) as usize];
                 let name = &self.names[k];
                 *st.proposed.entry(name.clone()).or_default() += 1;
-                match self.kernels[k].propose(self.view, &y, &mut m.rng) {
+                match self.kernels[k].propose(self.sv, &y, &mut m.rng) {
                     Ok(p) => {
                         *st.acceptance_sum.entry(name.clone()).or_default() += p.accept as f64;
                         if m.rng.next_f32() < p.accept {
-                            let col = p.path.color(&self.view.world.scene);
+                            let col = p.path.color(&self.sv.world.scene);
                             let l = col.luminance();
                             if l > 0.0 && col.is_valid_radiance() {
                                 c = col / l;
@@ -165,14 +182,21 @@ impl Ctx<'_> {
             }
             if let Some(i) = y.pixel_index(w, h) {
                 let e = m.r * self.e_d;
-                buf.add_f64(i, [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e]);
+                let rgb = [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e];
+                match buf {
+                    Sink::Frame(b) => b.add_f64(i, rgb),
+                    Sink::Sweep(list) => {
+                        let Some(k) = self.sv.frame_at(y.time) else { continue };
+                        list.push((k, i as u32, rgb.map(|v| v as f32)));
+                    }
+                }
                 st.deposited += e;
             }
         }
     }
 
     /// Spend a remaining energy by equal deposition: floor(w/Ẽ + U) chains.
-    fn spend(&self, m: &mut Member, buf: &mut FrameBuffer, st: &mut ChainStats) {
+    fn spend(&self, m: &mut Member, buf: &mut Sink, st: &mut ChainStats) {
         if m.remain > 0.0 {
             let n = (m.remain / self.e_tilde + m.rng.next_f64()).floor() as u64;
             for _ in 0..n {
@@ -214,10 +238,10 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
     let t = Instant::now();
     let s = &world.settings;
     let pre = world.preprocess();
-    let view = world.view(s.frame_window(key.frame));
+    let sv = SweepView::new(world);
     let ks = kernels(world);
     let ctx = Ctx {
-        view: &view,
+        sv: &sv,
         names: ks.iter().map(|k| k.name()).collect(),
         kernels: &ks,
         e_tilde: pre.e_tilde,
@@ -230,11 +254,11 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
     if !(pre.e_tilde > 0.0 && pre.e_tilde.is_finite()) {
         // A black animation: no seed carries energy, nothing to redistribute.
         stats.seconds = t.elapsed().as_secs_f64();
-        return (TaskResult { key, buffer, stats, chains: None }, cstats);
+        return (TaskResult { key, buffer, stats, chains: None, others: Vec::new(), records: Vec::new() }, cstats);
     }
     let vcounts = variance_counts(world, pre, key);
     let rows_per_block = s.height.div_ceil(BLOCKS);
-    let parts: Vec<(FrameBuffer, TaskStats, ChainStats)> = (0..BLOCKS)
+    let parts: Vec<(Sink, TaskStats, ChainStats)> = (0..BLOCKS)
         .into_par_iter()
         .map(|b| {
             let y0 = b * rows_per_block;
@@ -242,13 +266,33 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
             run_block(&ctx, world, key, y0..y1, &vcounts)
         })
         .collect();
+    // Fixed merge order (block order, then deposit order): the bytes never
+    // depend on threads. Deposits in frames within ±window of the centre go
+    // to in-memory buffers; the rest become off-center records (§9).
+    let half = s.pmcer.window as i64;
+    let mut others: BTreeMap<u32, FrameBuffer> = BTreeMap::new();
+    let mut records = Vec::new();
     for (b, ts, cs) in parts {
-        buffer.merge(&b);
+        match b {
+            Sink::Frame(b) => buffer.merge(&b),
+            Sink::Sweep(list) => {
+                for (k, i, rgb) in list {
+                    let c = [rgb[0] as f64, rgb[1] as f64, rgb[2] as f64];
+                    if k == key.frame {
+                        buffer.add_f64(i as usize, c);
+                    } else if (k as i64 - key.frame as i64).abs() <= half {
+                        others.entry(k).or_insert_with(|| FrameBuffer::new(s.width, s.height)).add_f64(i as usize, c);
+                    } else {
+                        records.push(OffCenterRecord { frame: k, pixel: i, rgb });
+                    }
+                }
+            }
+        }
         stats.add(&ts);
         cstats.add(&cs);
     }
     stats.seconds = t.elapsed().as_secs_f64();
-    (TaskResult { key, buffer, stats, chains: None }, cstats)
+    (TaskResult { key, buffer, stats, chains: None, others: others.into_iter().collect(), records }, cstats)
 }
 
 fn run_block(
@@ -257,10 +301,15 @@ fn run_block(
     key: TaskKey,
     rows: std::ops::Range<u32>,
     vcounts: &[u32],
-) -> (FrameBuffer, TaskStats, ChainStats) {
+) -> (Sink, TaskStats, ChainStats) {
     let s = &world.settings;
     let p = &s.pmcer;
-    let mut buf = FrameBuffer::new(s.width, s.height);
+    let mut buf = if s.integrator == Integrator::PmcerTime {
+        Sink::Sweep(Vec::new())
+    } else {
+        Sink::Frame(FrameBuffer::new(s.width, s.height))
+    };
+    let view = ctx.sv.frame(key.frame);
     let mut ts = TaskStats::default();
     let mut st = ChainStats::default();
     // The pool: (pixel, position index, positions in that pixel).
@@ -301,7 +350,7 @@ fn run_block(
             let ray = world.camera.ray(u[0], u[1], time);
             let mut rec = SeedRecorder::new(ray.o, u, time);
             let mut pc = PathCounters::default();
-            let l = pt::trace(ctx.view, ray, &mut rng, &mut pc, &mut rec);
+            let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
             ts.samples += 1;
             ts.rays += pc.rays;
             if !l.is_valid_radiance() {

@@ -1,0 +1,182 @@
+//! The time perturbation (the paper's §3.2; algorithm.md §7.4).
+//!
+//! Moves a path X at time t0 to Y at t1 = t0 + Δ. Every vertex that is not
+//! the landing point of a specular bounce follows its object rigidly,
+//! y = M(t1)·M(t0)⁻¹·x — computed exactly from the vertex's object-space
+//! identity (triangle and barycentrics) — the eye follows the camera, and
+//! light vertices their emitter. Each specular run is rebuilt *backward*,
+//! from its eye-side anchor: the anchor and the run's first specular vertex
+//! move rigidly, the link between them gives the first ray, and the rest of
+//! the run is re-traced with the same lobes; the vertex it lands on (D or L)
+//! is whatever the ray hits. Every linked edge is re-tested for visibility.
+//!
+//! Deviation from the paper, on purpose: the paper rebuilds a run between
+//! two diffuse vertices forward or backward with probability ½ and uses the
+//! density ½T_f + ½T_b, which is right only when both directions reproduce
+//! Y (algorithm.md §7.4, "Case 3"). Rebuilding every run backward is a valid
+//! kernel with one density, and it traces in the path tracer's own
+//! orientation (eye to light), so no Jacobian of a reversed specular chain
+//! is needed. Runs that end on the light (L S+ D, the paper's case 2) are
+//! rebuilt backward too: the traced ray lands anywhere on an emitter.
+//!
+//! The move is a deterministic bijection for a given Δ with Δ symmetric, so
+//! a = min(1, Φ(Y)/Φ(X) · |∂A(y)/∂A(x)|), where Φ is f in the area measure of
+//! the rigid vertices — the path tracer's integrand with each specular
+//! factor f_s·G to a traced vertex collapsed to its lobe weight ρ — and the
+//! Jacobian is 1 for rigid motion, the product of triangle area ratios where
+//! an animated scale makes it non-rigid (a zero area is a rejection).
+
+use super::{Perturbation, Proposal, Reject, acceptance, chain};
+use crate::path::{Path, Vertex, VertexKind};
+use crate::world::SweepView;
+use sweep_accel::surface::surface_at;
+use sweep_math::Ray;
+use sweep_sampling::Stream;
+use sweep_shading::{Bsdf, bsdf::Mode};
+
+pub struct TimeShift {
+    /// Largest offset, seconds (0.066 and 0.165 in the paper).
+    pub radius_s: f32,
+}
+
+impl TimeShift {
+    pub fn new(radius_s: f32) -> Self {
+        TimeShift { radius_s }
+    }
+
+    /// Φ of a path: lum(colour) · W(z₁) · Π over diffuse vertices of
+    /// |n_s·ω| |n_g'·ω| / r² on the edge toward the light.
+    pub fn phi(sv: &SweepView<'_>, z: &Path) -> f32 {
+        let world = sv.world;
+        let lum = z.color(&world.scene).luminance();
+        if !(lum > 0.0) {
+            return 0.0;
+        }
+        let Some(pr) = world.camera.project(z.v[1].p, z.time) else { return 0.0 };
+        let mut phi = lum * world.camera.importance_area(&pr, z.v[1].ng);
+        for i in 1..z.v.len() - 1 {
+            if z.v[i].kind != VertexKind::Diffuse {
+                continue;
+            }
+            let (a, b) = (&z.v[i], &z.v[i + 1]);
+            let d = b.p - a.p;
+            let r2 = d.length_squared();
+            if !(r2 > 0.0) {
+                return 0.0;
+            }
+            let w = d / r2.sqrt();
+            phi *= a.ns.dot(w).abs() * b.ng.dot(w).abs() / r2;
+        }
+        phi
+    }
+
+    /// Rebuild X at time `t1`; also returns the area Jacobian of the move.
+    pub fn perturb_to(&self, sv: &SweepView<'_>, x: &Path, t1: f32) -> Result<(Path, f32), Reject> {
+        sv.frame_at(t1).ok_or(Reject::OutOfSweep)?;
+        let world = sv.world;
+        let fx = &world.effects;
+        if !fx.object_motion.enabled && !fx.camera_motion.enabled {
+            // Nothing moves: Y is X at another instant, f(Y) = f(X), a = 1.
+            // No transforms, no re-tracing (effects decided from the scene).
+            return Ok((Path { v: x.v.clone(), pixel: x.pixel, time: t1 }, 1.0));
+        }
+        let scene = &*world.scene;
+        let view = sv.at(t1);
+        let view0 = sv.at(x.time);
+        let nonrigid = fx.nonrigid_scale.enabled;
+        let cam = world.camera.camera.transform.eval(t1);
+        let mut y: Vec<Vertex> = Vec::with_capacity(x.v.len());
+        y.push(Vertex::eye(cam.translation));
+        let mut jac = 1.0f32;
+        for i in 1..x.v.len() {
+            let xi = &x.v[i];
+            let prev = y[i - 1];
+            let traced = x.v[i - 1].is_specular();
+            let yi = if !traced {
+                let m1 = view.accel.world_from_object(scene, xi.instance, t1);
+                if !(m1.matrix3.determinant().abs() > f32::MIN_POSITIVE) {
+                    return Err(Reject::Degenerate);
+                }
+                let sp = surface_at(scene, &m1, xi.instance, xi.prim, xi.b1, xi.b2, t1);
+                if nonrigid {
+                    let m0 = view0.accel.world_from_object(scene, xi.instance, x.time);
+                    let a0 = surface_at(scene, &m0, xi.instance, xi.prim, xi.b1, xi.b2, x.time).tri_area;
+                    if !(sp.tri_area > 0.0 && a0 > 0.0) {
+                        return Err(Reject::Degenerate);
+                    }
+                    jac *= sp.tri_area / a0;
+                }
+                let yi = Vertex::on_surface(xi.kind, &sp);
+                if !chain::visible(view, &prev, &yi, t1) {
+                    return Err(Reject::Occluded);
+                }
+                yi
+            } else {
+                // Re-trace from the specular vertex y[i-1] with its lobe.
+                let VertexKind::Specular(lobe) = x.v[i - 1].kind else { unreachable!() };
+                let s = &y[i - 1];
+                let wo = (y[i - 2].p - s.p).normalize_or_zero();
+                let mat = scene.material_of(s.instance);
+                let bsdf = Bsdf::new(&mat.kind, s.ns, s.ng);
+                let (wi, _, _) = bsdf.follow(wo, lobe, Mode::Radiance).ok_or(Reject::LobeLost)?;
+                let ray = Ray::new(s.spawn(wi), wi, t1);
+                let (hit, sp) = view.intersect(&ray).ok_or(Reject::Miss)?;
+                let m = scene.material_of(hit.instance);
+                let ok = match xi.kind {
+                    VertexKind::Specular(_) => m.kind.is_specular() && hit.instance == xi.instance,
+                    VertexKind::Diffuse => !m.kind.is_specular(),
+                    VertexKind::Light => m.is_emissive(),
+                    VertexKind::Eye => false,
+                };
+                if !ok {
+                    return Err(Reject::ConfigChange);
+                }
+                Vertex::on_surface(xi.kind, &sp)
+            };
+            y.push(yi);
+        }
+        let pr = world.camera.project(y[1].p, t1).ok_or(Reject::OffFilm)?;
+        Ok((Path { v: y, pixel: pr.pixel, time: t1 }, jac))
+    }
+
+    /// A symmetric offset: whole frames at a zero shutter (a continuous Δ
+    /// would almost never land on a frame instant), uniform in
+    /// [−radius, radius] otherwise (algorithm.md §7.4, step 0).
+    pub fn sample_offset(&self, sv: &SweepView<'_>, rng: &mut Stream) -> f32 {
+        let s = &sv.world.settings;
+        if s.shutter > 0.0 {
+            (2.0 * rng.next_f32() - 1.0) * self.radius_s
+        } else {
+            let nh = (self.radius_s * s.fps).round().max(1.0) as u32;
+            let n = 1 + rng.next_below(nh) as i32;
+            let sign = if rng.next_f32() < 0.5 { -1 } else { 1 };
+            (sign * n) as f32 / s.fps
+        }
+    }
+}
+
+impl Perturbation for TimeShift {
+    fn name(&self) -> String {
+        format!("time_{}s", self.radius_s)
+    }
+    fn applies(&self, x: &Path) -> bool {
+        x.v.len() >= 2
+    }
+    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+        let dt = self.sample_offset(sv, rng);
+        let t1 = x.time + dt;
+        // Snap to the frame instant so times never drift by rounding.
+        let t1 = if sv.world.settings.shutter > 0.0 {
+            t1
+        } else {
+            let s = &sv.world.settings;
+            s.start + ((t1 - s.start) * s.fps).round() / s.fps
+        };
+        let (y, jac) = self.perturb_to(sv, x, t1)?;
+        if jac == 1.0 && y.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p) && y.pixel == x.pixel {
+            return Ok(Proposal { path: y, accept: 1.0 });
+        }
+        let a = acceptance(Self::phi(sv, x), Self::phi(sv, &y) * jac)?;
+        Ok(Proposal { path: y, accept: a })
+    }
+}

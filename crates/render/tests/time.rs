@@ -1,0 +1,316 @@
+//! The time perturbation and the image sweep: reversibility, static scenes,
+//! per-frame unbiasedness against path tracing (first and last frames
+//! included), off-center records, hard cases.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use sweep_film::FrameBuffer;
+use sweep_math::{AnimatedTransform, Interpolation, Quat, Rgb, Vec3};
+use sweep_render::path::Path;
+use sweep_render::perturb::time::TimeShift;
+use sweep_render::perturb::{Perturbation, Reject};
+use sweep_render::pmcer::seeds::SeedRecorder;
+use sweep_render::pt::{self, PathCounters};
+use sweep_render::world::SweepView;
+use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_sampling::Stream;
+use sweep_scene::builder::{rotate_keys, translate_keys};
+use sweep_scene::{Material, MaterialKind, Scene, SceneBuilder, shapes};
+
+fn glass() -> Material {
+    Material {
+        name: "glass".into(),
+        kind: MaterialKind::Glass { ior: 1.5, tint: Rgb::WHITE, thin: false },
+        emission: Rgb::BLACK,
+        double_sided: false,
+    }
+}
+
+/// A box with a moving diffuse block, a moving glass ball and a rotating
+/// mirror: every vertex kind moves somewhere. `camera_moves` animates the camera.
+fn animated_box(camera_moves: bool, ball_interp: Interpolation) -> Scene {
+    animated_box_with(camera_moves, ball_interp, Vec3::new(-0.1, 1.05, 3.3))
+}
+
+/// `eye1`: where the camera is at 0.2 s (a large move makes a wrong
+/// density visible).
+fn animated_box_with(camera_moves: bool, ball_interp: Interpolation, eye1: Vec3) -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
+    let light = b.material(Material::emitter("light", Rgb::splat(15.0)));
+    let g = b.material(glass());
+    let mirror = b.material(Material {
+        name: "mirror".into(),
+        kind: MaterialKind::Mirror { reflectance: Rgb::splat(0.9) },
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let id = AnimatedTransform::identity;
+    for (name, m) in [
+        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
+        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
+        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
+        ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
+        ("light", shapes::quad("light", Vec3::new(-0.4, 1.98, -0.4), Vec3::new(0.8, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.8), light)),
+    ] {
+        let mesh = b.mesh(m);
+        b.instance(name, mesh, id());
+    }
+    let blk = b.mesh(shapes::cuboid("block", Vec3::new(-0.2, 0.0, -0.2), Vec3::new(0.2, 0.5, 0.2), white));
+    b.instance("block", blk, AnimatedTransform::new(vec![translate_keys(&[0.0, 0.2], &[Vec3::new(0.5, 0.0, -0.4), Vec3::new(0.3, 0.0, -0.3)], Interpolation::Linear)]));
+    let ball = b.mesh(shapes::uv_sphere("ball", Vec3::ZERO, 0.3, 32, 16, g));
+    b.instance("ball", ball, AnimatedTransform::new(vec![translate_keys(&[0.0, 0.2], &[Vec3::new(-0.4, 0.3, 0.2), Vec3::new(-0.1, 0.3, 0.3)], ball_interp)]));
+    let mir = b.mesh(shapes::quad("mirror", Vec3::new(-0.3, 0.0, 0.0), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.6, 0.0), mirror));
+    b.instance("mirror", mir, AnimatedTransform::new(vec![
+        translate_keys(&[0.0], &[Vec3::new(0.0, 0.6, -0.95)], Interpolation::Linear),
+        rotate_keys(&[0.0, 0.2], &[Quat::from_rotation_y(0.3), Quat::from_rotation_y(-0.3)], Interpolation::Linear),
+    ]));
+    if camera_moves {
+        let eye = [Vec3::new(0.1, 1.0, 3.4), eye1];
+        let rot = eye.map(|e| sweep_scene::builder::look_at_rotation(e, Vec3::new(0.0, 0.8, 0.0), Vec3::Y));
+        b.camera(sweep_scene::Camera {
+            name: "cam".into(),
+            yfov: 0.75,
+            transform: AnimatedTransform::new(vec![sweep_math::NodeMotion {
+                translation: Some(sweep_math::Track::new(vec![0.0, 0.2], eye.to_vec(), Interpolation::Linear).unwrap()),
+                rotation: Some(sweep_math::Track::new(vec![0.0, 0.2], rot.to_vec(), Interpolation::Linear).unwrap()),
+                ..sweep_math::NodeMotion::from_trs(sweep_math::Trs::default())
+            }]),
+        });
+    } else {
+        b.camera_look_at(Vec3::new(0.0, 1.0, 3.4), Vec3::new(0.0, 0.8, 0.0), Vec3::Y, 0.75);
+    }
+    b.build()
+}
+
+fn settings(integrator: Integrator, w: u32, frames: u32, seed: u64) -> RenderSettings {
+    RenderSettings { integrator, width: w, height: w, seed, spp: 16, end_frame: frames, ..RenderSettings::default() }
+}
+
+fn seeds_at(world: &World, frame: u32, n: usize) -> Vec<Path> {
+    let sv = SweepView::new(world);
+    let view = sv.frame(frame);
+    let t = world.settings.frame_time(frame);
+    let (w, h) = (world.settings.width as f32, world.settings.height as f32);
+    let mut rng = Stream::from_keys(&[91, frame as u64]);
+    let mut out = Vec::new();
+    for i in 0..100_000u64 {
+        let u = [rng.next_f32() * w, rng.next_f32() * h];
+        let ray = world.camera.ray(u[0], u[1], t);
+        let mut rec = SeedRecorder::new(ray.o, u, t);
+        pt::trace(view, ray, &mut Stream::from_keys(&[92, i]), &mut PathCounters::default(), &mut rec);
+        out.extend(rec.seeds.into_iter().map(|s| s.path));
+        if out.len() >= n {
+            break;
+        }
+    }
+    out
+}
+
+fn close(a: &Path, b: &Path, tol: f32) -> bool {
+    a.v.len() == b.v.len()
+        && a.v.iter().zip(&b.v).all(|(x, y)| x.kind == y.kind && (x.p - y.p).length() <= tol * (1.0 + x.p.length()))
+}
+
+#[test]
+fn time_perturbation_is_reversible_for_every_path_class() {
+    for camera_moves in [false, true] {
+        let world = World::new(Arc::new(animated_box(camera_moves, Interpolation::Linear)), settings(Integrator::PmcerTime, 48, 6, 0));
+        let sv = SweepView::new(&world);
+        let ts = TimeShift::new(0.1);
+        let t0 = world.settings.frame_time(2);
+        let mut by_class: BTreeMap<String, (u32, u32)> = BTreeMap::new();
+        for x in seeds_at(&world, 2, 4000) {
+            for dk in [-2i32, 1, 3] {
+                let t1 = world.settings.frame_time((2 + dk) as u32);
+                let e = by_class.entry(x.signature()).or_default();
+                e.0 += 1;
+                let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1) else { continue };
+                assert_eq!(jac, 1.0, "rigid motion has a unit Jacobian");
+                assert_eq!(y.signature(), x.signature());
+                let (back, _) = ts.perturb_to(&sv, &y, t0).expect("the reverse move must exist");
+                assert!(close(&back, &x, 2e-4), "{}: {:?} vs {:?}", x.signature(), back.v.iter().map(|v| v.p).collect::<Vec<_>>(), x.v.iter().map(|v| v.p).collect::<Vec<_>>());
+                assert!((back.pixel[0] - x.pixel[0]).abs() < 1e-2 && (back.pixel[1] - x.pixel[1]).abs() < 1e-2);
+                // Detailed balance: Φ(X)·a(X→Y) = Φ(Y)·a(Y→X) with a = min(1, ratio).
+                let (px, py, pb) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &y), TimeShift::phi(&sv, &back));
+                assert!((pb - px).abs() <= 1e-3 * px.max(1e-30), "Φ is a function of the state");
+                if px > 0.0 && py > 0.0 {
+                    let (l, r) = (px as f64 * (py / px).min(1.0) as f64, py as f64 * (pb / py).min(1.0) as f64);
+                    assert!((l - r).abs() <= 2e-3 * l.max(r));
+                }
+                e.1 += 1;
+            }
+        }
+        // Diffuse paths, eye-side specular runs (E S..) and caustic runs
+        // (E D S.. L) must all have been exercised.
+        let moved = |pred: &dyn Fn(&str) -> bool| by_class.iter().filter(|(k, _)| pred(k)).map(|(_, v)| v.1).sum::<u32>();
+        assert!(moved(&|k| !k.contains('S') && !k.contains('T')) > 100, "{by_class:?}");
+        assert!(moved(&|k| k.starts_with("ES") || k.starts_with("ET")) > 10, "{by_class:?}");
+        assert!(moved(&|k| k.starts_with("ED") && (k.contains('S') || k.contains('T'))) > 10, "{by_class:?}");
+    }
+}
+
+#[test]
+fn static_scene_time_moves_keep_f_and_pixel_and_always_accept() {
+    let scene = sweep_scenegen::demos::cornell();
+    let s = RenderSettings { end_frame: 10, ..settings(Integrator::PmcerTime, 32, 10, 0) };
+    let world = World::new(Arc::new(scene), s);
+    let sv = SweepView::new(&world);
+    let ts = TimeShift::new(0.165);
+    let mut rng = Stream::from_keys(&[3]);
+    let mut n = 0;
+    for x in seeds_at(&world, 5, 500) {
+        match ts.propose(&sv, &x, &mut rng) {
+            Ok(p) => {
+                assert_eq!(p.accept, 1.0);
+                assert_eq!(p.path.pixel, x.pixel);
+                assert!(p.path.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p));
+                assert_eq!(p.path.color(&world.scene), x.color(&world.scene));
+                assert_ne!(p.path.time, x.time);
+                n += 1;
+            }
+            Err(r) => assert_eq!(r, Reject::OutOfSweep),
+        }
+    }
+    assert!(n > 300);
+}
+
+/// Render every frame of one iteration, merging tasks as the coordinator does.
+fn render_frames(world: &World) -> (BTreeMap<u32, FrameBuffer>, f64, usize) {
+    let s = &world.settings;
+    let mut acc: BTreeMap<u32, FrameBuffer> = s.frames().map(|k| (k, FrameBuffer::new(s.width, s.height))).collect();
+    let (mut deposited, mut records) = (0.0, 0);
+    for k in s.frames() {
+        let r = sweep_render::run_task(world, TaskKey { iteration: 0, frame: k });
+        assert_eq!(r.stats.non_finite, 0);
+        if let Some(c) = &r.chains {
+            deposited += c.deposited;
+        }
+        records += r.records.len();
+        for rec in &r.records {
+            assert!((rec.frame as i64 - k as i64).abs() > s.pmcer.window as i64, "a record inside the window");
+        }
+        r.merge_into(&mut acc);
+    }
+    (acc, deposited, records)
+}
+
+fn lum_blocks(b: &FrameBuffer, bs: u32) -> Vec<f64> {
+    let nb = b.width / bs;
+    let mut m = vec![0.0; (nb * nb) as usize + 1];
+    for y in 0..nb * bs {
+        for x in 0..nb * bs {
+            let p = b.px[(y * b.width + x) as usize];
+            let l = 0.212_671 * p[0] + 0.715_160 * p[1] + 0.072_169 * p[2];
+            m[((y / bs) * nb + x / bs) as usize] += l / (bs * bs) as f64;
+            *m.last_mut().unwrap() += l / (b.width * b.height) as f64;
+        }
+    }
+    m
+}
+
+#[test]
+fn records_carry_every_deposit_outside_the_window() {
+    let scene = Arc::new(animated_box(true, Interpolation::Linear));
+    let mut s = settings(Integrator::PmcerTime, 16, 7, 5);
+    s.pmcer.window = 1;
+    let world = World::new(scene, s);
+    let (acc, deposited, records) = render_frames(&world);
+    assert!(records > 0, "chains must reach beyond ±1 frame");
+    // Energy in = energy out: the luminance of everything merged equals the
+    // energy deposited (deposits carry R·e_d·c with lum(c) = 1).
+    let total: f64 = acc.values().map(|b| *lum_blocks(b, 16).last().unwrap() * 256.0).sum();
+    assert!((total - deposited).abs() <= 1e-4 * deposited, "{total} vs {deposited}");
+}
+
+#[test]
+fn pmcer_time_is_unbiased_in_every_frame() {
+    // A fast dolly and pan: the camera term and every edge change between
+    // frames, so a wrong Φ would bias the frames.
+    let scene = Arc::new(animated_box_with(true, Interpolation::Linear, Vec3::new(-0.9, 1.4, 1.6)));
+    let frames = 5;
+    let reps = 16;
+    let mut pt_r: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut pm_r: Vec<Vec<Vec<f64>>> = Vec::new();
+    for rep in 0..reps {
+        let w = World::new(scene.clone(), settings(Integrator::Pt, 16, frames, 500 + rep));
+        pt_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
+        let mut s = settings(Integrator::PmcerTime, 16, frames, 900 + rep);
+        s.pmcer.n_equal = 100;
+        s.pmcer.window = 2;
+        let w = World::new(scene.clone(), s);
+        pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
+    }
+    // 5 frames × 5 blocks = 25 tests: Bonferroni at family-wise 1e-3 ⇒ |z| < 5.2.
+    let mut bad = Vec::new();
+    for k in 0..frames as usize {
+        for blk in 0..5 {
+            let ms = |r: &Vec<Vec<Vec<f64>>>| {
+                let v: Vec<f64> = r.iter().map(|x| x[k][blk]).collect();
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+                (m, (var / v.len() as f64).sqrt())
+            };
+            let (a, b) = (ms(&pm_r), ms(&pt_r));
+            let z = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
+            if z.abs() >= 5.2 {
+                bad.push(format!("frame {k} block {blk}: {:.4}±{:.4} vs {:.4}±{:.4} z={z:.2}", a.0, a.1, b.0, b.1));
+            }
+            assert!(b.0 > 0.0);
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("; "));
+}
+
+#[test]
+fn hard_cases_step_keys_vanishing_objects_and_times_outside() {
+    // A STEP key inside the perturbation radius: positions jump; the move is
+    // still a rigid bijection per Δ and must stay reversible.
+    let world = World::new(Arc::new(animated_box(false, Interpolation::Step)), settings(Integrator::PmcerTime, 32, 7, 1));
+    let sv = SweepView::new(&world);
+    let ts = TimeShift::new(0.2);
+    let t0 = world.settings.frame_time(1);
+    let t1 = world.settings.frame_time(6); // past the ball's STEP key at 0.2 s
+    let mut moved = 0;
+    for x in seeds_at(&world, 1, 2000) {
+        if let Ok((y, _)) = ts.perturb_to(&sv, &x, t1) {
+            let (back, _) = ts.perturb_to(&sv, &y, t0).expect("reverse");
+            assert!(close(&back, &x, 2e-4));
+            moved += 1;
+        }
+        // Outside the rendered frames: rejected, never clamped.
+        assert_eq!(ts.perturb_to(&sv, &x, world.settings.frame_time(7)).unwrap_err(), Reject::OutOfSweep);
+        assert_eq!(ts.perturb_to(&sv, &x, -1.0 / 30.0).unwrap_err(), Reject::OutOfSweep);
+    }
+    assert!(moved > 1000);
+
+    // An object that shrinks to nothing: not rigid. Its vertices get the
+    // area Jacobian; at zero scale the move is refused, never a wrong density.
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let light = b.material(Material::emitter("light", Rgb::splat(5.0)));
+    let floor = b.mesh(shapes::quad("floor", Vec3::new(-2.0, 0.0, 2.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -4.0), white));
+    b.instance("floor", floor, AnimatedTransform::new(vec![sweep_scene::builder::scale_keys(&[0.0, 0.1], &[Vec3::ONE, Vec3::ZERO], Interpolation::Linear)]));
+    let l = b.mesh(shapes::quad("light", Vec3::new(-0.5, 2.0, -0.5), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), light));
+    b.instance("light", l, AnimatedTransform::identity());
+    b.camera_look_at(Vec3::new(0.0, 1.5, 3.0), Vec3::ZERO, Vec3::Y, 0.6);
+    let world = World::new(Arc::new(b.build()), settings(Integrator::PmcerTime, 16, 4, 1));
+    assert!(world.effects.nonrigid_scale.enabled);
+    let sv = SweepView::new(&world);
+    let (mut jac_seen, mut refused) = (false, 0);
+    for x in seeds_at(&world, 0, 300) {
+        if let Ok((_, j)) = ts.perturb_to(&sv, &x, world.settings.frame_time(1)) {
+            assert!(j.is_finite() && j > 0.0 && j < 1.0, "shrinking: area ratio in (0,1), got {j}");
+            jac_seen = true;
+        }
+        match ts.perturb_to(&sv, &x, world.settings.frame_time(3)) {
+            Err(Reject::Degenerate) | Err(Reject::Miss) | Err(Reject::Occluded) | Err(Reject::OffFilm) => refused += 1,
+            other => panic!("a vanished floor cannot hold a vertex: {:?}", other.map(|p| p.0.signature())),
+        }
+    }
+    assert!(jac_seen && refused > 100);
+    // And the render stays finite.
+    let (acc, _, _) = render_frames(&world);
+    assert!(acc.values().all(|b| b.non_finite_count() == 0));
+}
