@@ -99,7 +99,24 @@ fn pmcer_section(world: &World, r: &RenderReport) -> serde_json::Value {
     } else {
         format!("not used: {}", world.effects.specular.reason)
     };
+    let fx = &world.effects;
+    let time_branch = if world.settings.integrator != sweep_render::Integrator::PmcerTime {
+        "not used: frame-by-frame integrator".to_string()
+    } else if world.settings.frames().len() < 2 {
+        "not used: a single frame is rendered, so pmcer-time is exactly pmcer".to_string()
+    } else if !fx.object_motion.enabled && !fx.camera_motion.enabled {
+        "shift only: nothing moves, so a time move re-deposits the same path in another frame (a = 1) with no transforms or re-tracing".to_string()
+    } else {
+        format!(
+            "full: rigid transforms and backward re-tracing of specular runs ({}; {}){}",
+            fx.object_motion.reason,
+            fx.camera_motion.reason,
+            if fx.nonrigid_scale.enabled { "; animated scale: area Jacobians applied" } else { "" }
+        )
+    };
     json!({
+        "time_perturbation": time_branch,
+        "window_frames_each_side": world.settings.pmcer.window,
         "preprocess": {
             "e_tilde": pre.e_tilde,
             "e_d": pre.e_tilde / world.settings.pmcer.n_equal.max(1) as f64,

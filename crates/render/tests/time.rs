@@ -314,3 +314,40 @@ fn hard_cases_step_keys_vanishing_objects_and_times_outside() {
     let (acc, _, _) = render_frames(&world);
     assert!(acc.values().all(|b| b.non_finite_count() == 0));
 }
+
+#[test]
+fn motion_blur_pmcer_time_matches_path_tracing() {
+    // Shutter 1/60 s at 30 fps: paths live at continuous times inside open
+    // shutters; time moves that land in a closed gap are rejected.
+    let scene = Arc::new(animated_box_with(true, Interpolation::Linear, Vec3::new(-0.9, 1.4, 1.6)));
+    let frames = 3;
+    let reps = 16;
+    let mut pt_r = Vec::new();
+    let mut pm_r = Vec::new();
+    for rep in 0..reps {
+        let mut s = settings(Integrator::Pt, 16, frames, 700 + rep);
+        s.shutter = 1.0 / 60.0;
+        let w = World::new(scene.clone(), s.clone());
+        assert!(w.effects.motion_blur.enabled);
+        pt_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect::<Vec<_>>());
+        s.integrator = Integrator::PmcerTime;
+        s.seed = 1700 + rep;
+        s.pmcer.n_equal = 100;
+        let w = World::new(scene.clone(), s);
+        pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect::<Vec<_>>());
+    }
+    // 3 frames × 5 blocks = 15 tests ⇒ |z| < 5.0 (family-wise 1e-3).
+    for k in 0..frames as usize {
+        for blk in 0..5 {
+            let ms = |r: &Vec<Vec<Vec<f64>>>| {
+                let v: Vec<f64> = r.iter().map(|x| x[k][blk]).collect();
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+                (m, (var / v.len() as f64).sqrt())
+            };
+            let (a, b) = (ms(&pm_r), ms(&pt_r));
+            let z = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
+            assert!(z.abs() < 5.0, "frame {k} block {blk}: {:.4}±{:.4} vs {:.4}±{:.4} z={z:.2}", a.0, a.1, b.0, b.1);
+        }
+    }
+}
