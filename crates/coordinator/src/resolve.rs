@@ -53,9 +53,9 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     let d = RenderSettings::default();
     let h = &scene.hints;
     let integrator = match f.integrator.as_deref() {
-        None | Some("pt") => Integrator::Pt,
+        Some("pt") => Integrator::Pt,
         Some("pmcer") => Integrator::Pmcer,
-        Some("pmcer-time") => Integrator::PmcerTime,
+        None | Some("pmcer-time") => Integrator::PmcerTime,
         Some(other) => return Err(ResolveError::Integrator(other.to_string())),
     };
     let fps = f.fps.or(h.fps).unwrap_or(d.fps);

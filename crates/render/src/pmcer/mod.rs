@@ -23,6 +23,7 @@
 //! whatever the order, §4 "Why the population exists"), so this changes
 //! no expectation, and the bytes never depend on the thread count.
 
+pub mod population;
 pub mod preprocess;
 pub mod seeds;
 
@@ -41,6 +42,7 @@ use crate::pt::{self, PathCounters};
 use crate::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
 use crate::world::{SweepView, World};
 use crate::Integrator;
+use population::Member;
 use seeds::SeedRecorder;
 
 pub use preprocess::Preprocess;
@@ -127,12 +129,13 @@ impl ChainStats {
     }
 }
 
-struct Member {
-    seed: Path,
+/// What a chain needs of its seed.
+struct Seed {
+    path: Path,
     color: Rgb,
-    remain: f64,
+    /// Deposit ratio R (§8.3).
     r: f64,
-    rng: Stream,
+    /// The perturbations that apply to the seed's class (preserved by all).
     kernels: Vec<usize>,
 }
 
@@ -148,10 +151,10 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// One Markov chain of N_equal steps from the member's seed (restart
     /// semantics, algorithm.md §3.4 (i)).
-    fn run_chain(&self, m: &mut Member, buf: &mut Sink, st: &mut ChainStats) {
+    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut ChainStats) {
         let s = &self.sv.world.settings;
         let (w, h) = (s.width, s.height);
-        let mut y = m.seed.clone();
+        let mut y = m.path.clone();
         let mut c = m.color;
         st.chains += 1;
         for _ in 0..self.n_equal {
@@ -159,13 +162,13 @@ impl Ctx<'_> {
             if m.kernels.is_empty() {
                 st.frozen_steps += 1;
             } else {
-                let k = m.kernels[m.rng.next_below(m.kernels.len() as u32) as usize];
+                let k = m.kernels[rng.next_below(m.kernels.len() as u32) as usize];
                 let name = &self.names[k];
                 *st.proposed.entry(name.clone()).or_default() += 1;
-                match self.kernels[k].propose(self.sv, &y, &mut m.rng) {
+                match self.kernels[k].propose(self.sv, &y, rng) {
                     Ok(p) => {
                         *st.acceptance_sum.entry(name.clone()).or_default() += p.accept as f64;
-                        if m.rng.next_f32() < p.accept {
+                        if rng.next_f32() < p.accept {
                             let col = p.path.color(&self.sv.world.scene);
                             let l = col.luminance();
                             if l > 0.0 && col.is_valid_radiance() {
@@ -192,17 +195,6 @@ impl Ctx<'_> {
                 }
                 st.deposited += e;
             }
-        }
-    }
-
-    /// Spend a remaining energy by equal deposition: floor(w/Ẽ + U) chains.
-    fn spend(&self, m: &mut Member, buf: &mut Sink, st: &mut ChainStats) {
-        if m.remain > 0.0 {
-            let n = (m.remain / self.e_tilde + m.rng.next_f64()).floor() as u64;
-            for _ in 0..n {
-                self.run_chain(m, buf, st);
-            }
-            m.remain = 0.0;
         }
     }
 }
@@ -330,12 +322,13 @@ fn run_block(
     }
     let (t_open, _) = s.frame_window(key.frame);
     let mut next = 0usize;
-    let mut pending: Vec<Member> = Vec::new();
+    let mut pending: Vec<Member<Seed>> = Vec::new();
+    let mut seed_stats = ChainStats::default();
     // Draw members from the pool (one position may yield several seed paths).
-    let mut draw = |pending: &mut Vec<Member>, ts: &mut TaskStats, st: &mut ChainStats| -> bool {
+    let mut draw = || -> Option<Member<Seed>> {
         while pending.is_empty() {
             if next >= pool.len() {
-                return false;
+                return None;
             }
             let (pi, i, n) = pool[next];
             next += 1;
@@ -360,76 +353,27 @@ fn run_block(
             for (si, sd) in rec.seeds.into_iter().enumerate() {
                 let e = sd.contrib.luminance() as f64;
                 let r = 1.0 / n as f64;
-                st.seeds += 1;
-                st.seed_energy += r * e;
+                seed_stats.seeds += 1;
+                seed_stats.seed_energy += r * e;
                 let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
                 let mut ck = keys.to_vec();
                 ck.push(TAG_CHAIN);
                 ck.push(si as u64);
                 pending.push(Member {
-                    color: sd.contrib / sd.contrib.luminance(),
-                    seed: sd.path,
+                    seed: Seed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels },
                     remain: e,
-                    r,
                     rng: Stream::from_keys(&ck),
-                    kernels,
                 });
             }
             pending.reverse();
         }
-        true
+        pending.pop()
     };
     let target = (p.population / BLOCKS).max(1) as usize;
-    let mut members: Vec<Member> = Vec::with_capacity(target);
-    while members.len() < target {
-        if !draw(&mut pending, &mut ts, &mut st) {
-            break;
-        }
-        if let Some(m) = pending.pop() {
-            members.push(m);
-        }
-    }
-    while !members.is_empty() {
-        for m in members.iter_mut() {
-            if m.remain >= ctx.e_tilde {
-                ctx.run_chain(m, &mut buf, &mut st);
-                m.remain -= ctx.e_tilde;
-            } else if m.remain > 0.0 {
-                // Resolve a fractional remainder once (algorithm.md §4 note).
-                if m.rng.next_f64() < m.remain / ctx.e_tilde {
-                    ctx.run_chain(m, &mut buf, &mut st);
-                }
-                m.remain = 0.0;
-            }
-        }
-        // Eliminate the lowest fraction by remaining energy (stable order:
-        // ties keep population order), spending what they hold first.
-        let mut order: Vec<usize> = (0..members.len()).collect();
-        order.sort_by(|&a, &b| members[a].remain.total_cmp(&members[b].remain));
-        let n_elim = ((members.len() as f32 * p.elimination).ceil() as usize)
-            .max(members.iter().filter(|m| m.remain <= 0.0).count())
-            .min(members.len());
-        let mut elim = vec![false; members.len()];
-        for &i in &order[..n_elim] {
-            elim[i] = true;
-        }
-        let mut kept = Vec::with_capacity(target);
-        for (i, mut m) in members.into_iter().enumerate() {
-            if elim[i] {
-                ctx.spend(&mut m, &mut buf, &mut st);
-            } else {
-                kept.push(m);
-            }
-        }
-        members = kept;
-        while members.len() < target {
-            if !draw(&mut pending, &mut ts, &mut st) {
-                break;
-            }
-            if let Some(m) = pending.pop() {
-                members.push(m);
-            }
-        }
-    }
+    population::run(ctx.e_tilde, target, p.elimination, &mut draw, &mut |seed, rng| {
+        ctx.run_chain(seed, rng, &mut buf, &mut st)
+    });
+    drop(draw);
+    st.add(&seed_stats);
     (buf, ts, st)
 }
