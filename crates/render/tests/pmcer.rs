@@ -272,3 +272,104 @@ fn caustic_perturbation_is_reversible_and_balanced() {
     }
     assert!(moved > caustics.len() / 4, "moved {moved} of {}", caustics.len());
 }
+
+/// An independent check of the caustic perturbation's density: Φ must be
+/// f in the measure dA(X)·dω(X) — the path tracer's own f (in its measure
+/// du·dω₁₂: lum(colour)·|n_s·ω₁₂|/π) times the Jacobian |∂(u, ω₁₂)/∂(A, ω)|
+/// of the map from the light-side anchor to the image, computed here by
+/// finite differences of real ray casts. Their ratio must be one constant
+/// (the η² factors of the lobe sequence) for every path of a signature.
+#[test]
+fn caustic_phi_equals_path_tracer_f_times_numerical_jacobian() {
+    use sweep_math::{Frame, Vec3A};
+    use sweep_render::path::Vertex;
+    use sweep_render::perturb::chain;
+    let scene = Arc::new(caustic_spot());
+    let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
+    let view = world.view((0.0, 0.0));
+    let paths: Vec<Path> = seed_paths(&world, 60_000).into_iter().filter(|p| p.signature() == "EDTTL").take(40).collect();
+    assert!(paths.len() >= 20, "only {} EDTTL paths", paths.len());
+    let mut ratios = Vec::new();
+    for z in &paths {
+        let j = Caustic::anchor(z).unwrap();
+        let xj = z.v[j];
+        let w0 = (z.v[j - 1].p - xj.p).normalize();
+        let fl = Frame::from_z(xj.ng);
+        let fw = Frame::from_z(w0);
+        let w12_0 = (z.v[2].p - z.v[1].p).normalize();
+        let f12 = Frame::from_z(w12_0);
+        let template: Vec<Vertex> = z.v[2..j].iter().rev().copied().collect();
+        // (u, ω₁₂ in the tangent plane of the base ω₁₂) for anchor offset a and direction offset d.
+        let eval = |a: [f32; 2], d: [f32; 2]| -> Option<[f64; 4]> {
+            let mut from = xj;
+            from.p = xj.p + fl.x * a[0] + fl.y * a[1];
+            let dir = (w0 + fw.x * d[0] + fw.y * d[1]).normalize();
+            let (spec, sp, _) = chain::retrace(&view, &from, dir, 0.0, &template).ok()?;
+            let pr = world.camera.project(sp.p, 0.0)?;
+            let w12 = (spec.last()?.p - sp.p).normalize();
+            Some([pr.pixel[0] as f64, pr.pixel[1] as f64, w12.dot(f12.x) as f64, w12.dot(f12.y) as f64])
+        };
+        let h = 2e-4f32;
+        let mut jac = [[0.0f64; 4]; 4];
+        let mut ok = true;
+        for c in 0..4 {
+            let mut a = [[0.0f32; 2]; 2];
+            let mut d = [[0.0f32; 2]; 2];
+            if c < 2 {
+                a[0][c] = h;
+                a[1][c] = -h;
+            } else {
+                d[0][c - 2] = h;
+                d[1][c - 2] = -h;
+            }
+            match (eval(a[0], d[0]), eval(a[1], d[1])) {
+                (Some(p), Some(m)) => {
+                    for r in 0..4 {
+                        jac[r][c] = (p[r] - m[r]) / (2.0 * h as f64);
+                    }
+                }
+                _ => ok = false,
+            }
+        }
+        if !ok {
+            continue;
+        }
+        let det = det4(jac).abs();
+        let y1 = &z.v[1];
+        let f_pt = z.color(&world.scene).luminance() as f64 * y1.ns.dot(w12_0).abs() as f64;
+        let phi = Caustic::phi(&view, z, j) as f64;
+        ratios.push(phi / (f_pt * det));
+        let _ = Vec3A::ZERO;
+    }
+    assert!(ratios.len() >= 15, "only {} finite-difference Jacobians", ratios.len());
+    ratios.sort_by(f64::total_cmp);
+    let med = ratios[ratios.len() / 2];
+    let spread: Vec<f64> = ratios.iter().map(|r| r / med).collect();
+    // Finite differences in f32 at h = 2e-4 are good to about a percent; a
+    // missing cosine or camera term would spread the ratios by tens of percent.
+    let bad: Vec<&f64> = spread.iter().filter(|r| (**r - 1.0).abs() > 0.05).collect();
+    assert!(bad.len() * 10 <= spread.len(), "Φ/(f·|J|) not constant: {spread:?}");
+}
+
+fn det4(m: [[f64; 4]; 4]) -> f64 {
+    let mut a = m;
+    let mut det = 1.0;
+    for c in 0..4 {
+        let p = (c..4).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs())).unwrap();
+        if a[p][c] == 0.0 {
+            return 0.0;
+        }
+        if p != c {
+            a.swap(p, c);
+            det = -det;
+        }
+        det *= a[c][c];
+        for r in c + 1..4 {
+            let f = a[r][c] / a[c][c];
+            for k in c..4 {
+                a[r][k] -= f * a[c][k];
+            }
+        }
+    }
+    det
+}
