@@ -139,6 +139,45 @@ struct Seed {
     kernels: Vec<usize>,
 }
 
+/// Hot-loop counters by kernel index and rejection cause, folded into the
+/// named [`ChainStats`] once per block (no string keys per step).
+#[derive(Default)]
+struct Counters {
+    proposed: Vec<u64>,
+    acceptance_sum: Vec<f64>,
+    accepted: Vec<u64>,
+    rejected: BTreeMap<Reject, u64>,
+    chains: u64,
+    steps: u64,
+    frozen_steps: u64,
+    deposited: f64,
+}
+
+impl Counters {
+    fn new(n: usize) -> Self {
+        Counters { proposed: vec![0; n], acceptance_sum: vec![0.0; n], accepted: vec![0; n], ..Default::default() }
+    }
+    fn reject(&mut self, r: Reject) {
+        *self.rejected.entry(r).or_default() += 1;
+    }
+    fn into_stats(self, names: &[String], st: &mut ChainStats) {
+        for (i, n) in names.iter().enumerate() {
+            if self.proposed[i] > 0 {
+                *st.proposed.entry(n.clone()).or_default() += self.proposed[i];
+                *st.acceptance_sum.entry(n.clone()).or_default() += self.acceptance_sum[i];
+                *st.accepted.entry(n.clone()).or_default() += self.accepted[i];
+            }
+        }
+        for (k, v) in self.rejected {
+            *st.rejected.entry(k).or_default() += v;
+        }
+        st.chains += self.chains;
+        st.steps += self.steps;
+        st.frozen_steps += self.frozen_steps;
+        st.deposited += self.deposited;
+    }
+}
+
 struct Ctx<'a> {
     sv: &'a SweepView<'a>,
     kernels: &'a [Box<dyn Perturbation>],
@@ -151,7 +190,7 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// One Markov chain of N_equal steps from the member's seed (restart
     /// semantics, algorithm.md §3.4 (i)).
-    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut ChainStats) {
+    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut Counters) {
         let s = &self.sv.world.settings;
         let (w, h) = (s.width, s.height);
         let mut y = m.path.clone();
@@ -163,24 +202,23 @@ impl Ctx<'_> {
                 st.frozen_steps += 1;
             } else {
                 let k = m.kernels[rng.next_below(m.kernels.len() as u32) as usize];
-                let name = &self.names[k];
-                *st.proposed.entry(name.clone()).or_default() += 1;
+                st.proposed[k] += 1;
                 match self.kernels[k].propose(self.sv, &y, rng) {
                     Ok(p) => {
-                        *st.acceptance_sum.entry(name.clone()).or_default() += p.accept as f64;
+                        st.acceptance_sum[k] += p.accept as f64;
                         if rng.next_f32() < p.accept {
                             let col = p.path.color(&self.sv.world.scene);
                             let l = col.luminance();
                             if l > 0.0 && col.is_valid_radiance() {
                                 c = col / l;
                                 y = p.path;
-                                *st.accepted.entry(name.clone()).or_default() += 1;
+                                st.accepted[k] += 1;
                             } else {
-                                *st.rejected.entry(Reject::ZeroContribution).or_default() += 1;
+                                st.reject(Reject::ZeroContribution);
                             }
                         }
                     }
-                    Err(r) => *st.rejected.entry(r).or_default() += 1,
+                    Err(r) => st.reject(r),
                 }
             }
             if let Some(i) = y.pixel_index(w, h) {
@@ -370,10 +408,12 @@ fn run_block(
         pending.pop()
     };
     let target = (p.population / BLOCKS).max(1) as usize;
+    let mut counters = Counters::new(ctx.kernels.len());
     population::run(ctx.e_tilde, target, p.elimination, &mut draw, &mut |seed, rng| {
-        ctx.run_chain(seed, rng, &mut buf, &mut st)
+        ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
+    counters.into_stats(&ctx.names, &mut st);
     st.add(&seed_stats);
     (buf, ts, st)
 }
