@@ -22,8 +22,14 @@
 //! (`2t`, the machine's core count).
 //!
 //! Run: `cargo bench -p sweep-accel --bench raycast -- --warm-up-time 1 --measurement-time 3`
+//!
+//! On a machine shared with other builds, wall-clock figures swing with the
+//! load. `SWEEP_BENCH_CLOCK=cpu` times with the process's CPU clock instead
+//! (groups prefixed `cpu/`, one thread only): rays per CPU-second, which a
+//! neighbour's compile hardly moves (it still pollutes caches a little).
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
@@ -178,7 +184,7 @@ fn run(threads: usize, rays: &[Ray], f: &(dyn Fn(&[Ray]) -> u64 + Sync)) -> u64 
     })
 }
 
-fn bench_scene(c: &mut Criterion, name: &str, scene: &Scene) {
+fn bench_scene<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, threads_list: &[usize], name: &str, scene: &Scene) {
     let t = Instant::now();
     let rays = make_rays(scene);
     let end = scene.animation_end.max(0.0);
@@ -201,18 +207,18 @@ fn bench_scene(c: &mut Criterion, name: &str, scene: &Scene) {
         );
     }
 
-    let mut g = c.benchmark_group(format!("build/{name}"));
+    let mut g = c.benchmark_group(format!("{prefix}build/{name}"));
     g.sample_size(10);
     for &(b, w) in &builds {
         g.bench_function(b, |bn| bn.iter(|| Accel::build(black_box(scene), w)));
     }
     g.finish();
 
-    let mut g = c.benchmark_group(format!("raycast/{name}"));
+    let mut g = c.benchmark_group(format!("{prefix}raycast/{name}"));
     g.throughput(Throughput::Elements(N_RAYS as u64));
     g.sample_size(10);
     for (b, a) in &accels {
-        for threads in [1usize, 2] {
+        for &threads in threads_list {
             let closest = |rs: &[Ray]| count_hits(a, rs);
             let any = |rs: &[Ray]| count_occluded(a, rs);
             for (kind, set, f) in [
@@ -228,10 +234,66 @@ fn bench_scene(c: &mut Criterion, name: &str, scene: &Scene) {
     g.finish();
 }
 
-fn benches(c: &mut Criterion) {
-    bench_scene(c, "cornell-caustics", &caustics());
-    bench_scene(c, "sphere-field", &sphere_field());
+/// CPU time of the whole process (`clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`),
+/// in nanoseconds, formatted like wall time.
+struct CpuTime;
+
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
 }
 
-criterion_group!(raycast, benches);
-criterion_main!(raycast);
+unsafe extern "C" {
+    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+}
+
+fn cpu_ns() -> u64 {
+    const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid out-pointer to a timespec laid out as on x86_64/aarch64 Linux.
+    let r = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    assert_eq!(r, 0, "clock_gettime(CLOCK_PROCESS_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        cpu_ns() - i
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        static WALL: WallTime = WallTime;
+        WALL.formatter()
+    }
+}
+
+fn run_all<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, threads: &[usize]) {
+    bench_scene(c, prefix, threads, "cornell-caustics", &caustics());
+    bench_scene(c, prefix, threads, "sphere-field", &sphere_field());
+}
+
+fn main() {
+    if std::env::var("SWEEP_BENCH_CLOCK").is_ok_and(|v| v == "cpu") {
+        let mut c = Criterion::default().with_measurement(CpuTime).configure_from_args();
+        run_all(&mut c, "cpu/", &[1]);
+        c.final_summary();
+    } else {
+        let mut c = Criterion::default().configure_from_args();
+        run_all(&mut c, "", &[1, 2]);
+        c.final_summary();
+    }
+}

@@ -14,6 +14,67 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene on this machine with in-process workers (the embedded default).
     Render(RenderArgs),
+    /// Serve a render to workers over gRPC (`worker join --host URL`); exits 0 once every frame is final.
+    Serve(ServeArgs),
+    /// Progress of a serving coordinator: a live dashboard, or one JSON snapshot with --once.
+    Status(StatusArgs),
+    /// `worker join`, built into this binary (the same code as the `worker` program).
+    #[command(hide = true)]
+    JoinWorker(sweep_worker::JoinArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ServeArgs {
+    /// The scene: a .gltf (with its .bin) or .glb file.
+    pub scene: PathBuf,
+    /// Output folder (created if missing). A folder holding a stopped render of the same
+    /// scene and settings is resumed; one of another render is refused.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Address to listen on (port 0 picks a free one; the bound address is written to OUT/.sweep/addr).
+    #[arg(long, default_value = "127.0.0.1:7878")]
+    pub listen: String,
+    #[command(flatten)]
+    pub flags: RenderFlags,
+    /// Shared token required from workers and operators (prefer the environment variable).
+    #[arg(long, env = "SWEEP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Heartbeat period asked of workers, in milliseconds.
+    #[arg(long, default_value_t = 1000)]
+    pub heartbeat_ms: u64,
+    /// Lease lifetime without a heartbeat, in milliseconds (at least 3 heartbeats).
+    #[arg(long, default_value_t = 5000)]
+    pub lease_ms: u64,
+    /// First retry backoff of a lost or failed task, in milliseconds (doubles per retry).
+    #[arg(long, default_value_t = 500)]
+    pub backoff_ms: u64,
+    /// PEM certificate for TLS (with --tls-key).
+    #[arg(long, requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// PEM private key for TLS (with --tls-cert).
+    #[arg(long, requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+    /// How long to wait after the last frame for workers to hear that the job is done (ms).
+    #[arg(long, default_value_t = 3000)]
+    pub linger_ms: u64,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct StatusArgs {
+    /// The coordinator, e.g. http://127.0.0.1:7878.
+    #[arg(long)]
+    pub host: String,
+    /// Print one JSON snapshot and exit (for scripts).
+    #[arg(long)]
+    pub once: bool,
+    #[arg(long, env = "SWEEP_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// PEM CA certificate for an https:// coordinator.
+    #[arg(long)]
+    pub tls_ca: Option<PathBuf>,
+    /// Hold the job (with a reason), release it, or cancel it, then print the state.
+    #[arg(long, value_parser = ["hold", "release", "cancel"])]
+    pub action: Option<String>,
 }
 
 #[derive(Args, Debug, Clone, Default)]

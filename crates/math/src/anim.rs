@@ -186,7 +186,9 @@ impl<T: Keyable> Track<T> {
     /// LINEAR; for CUBICSPLINE any non-zero tangent in range counts as motion).
     pub fn varies_in(&self, t0: f32, t1: f32) -> bool {
         let n = self.times.len();
-        if n == 1 || t1 <= self.times[0] || t0 >= self.times[n - 1] {
+        // A single instant never varies (a zero-shutter frame is rendered at
+        // one pose whether or not it falls between keys).
+        if n == 1 || t1 <= t0 || t1 <= self.times[0] || t0 >= self.times[n - 1] {
             return false;
         }
         let lo = self.segment(t0);

@@ -12,8 +12,14 @@
 //! task are printed once, so rays/s = samples/s × rays per sample.
 //!
 //! Run: `cargo bench -p sweep-render --bench pt -- --warm-up-time 1 --measurement-time 3`
+//!
+//! On a machine shared with other builds, `SWEEP_BENCH_CLOCK=cpu` runs each
+//! task on a one-thread rayon pool timed by the process's CPU clock (group
+//! `cpu/pt`): samples per CPU-second of one core, which a neighbour's load
+//! hardly moves. The default group `pt` is wall-clock on every core.
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{Criterion, Throughput};
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::Arc;
@@ -29,10 +35,14 @@ fn settings_for(scene: &sweep_scene::Scene) -> RenderSettings {
     RenderSettings { width: SIZE, height: SIZE, spp: SPP, fps, first_frame: 0, end_frame: frames, ..d }
 }
 
-fn benches(c: &mut Criterion) {
-    let mut g = c.benchmark_group("pt");
+fn benches<M: Measurement + 'static>(c: &mut Criterion<M>, group: &str, pool: Option<&rayon::ThreadPool>) {
+    let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements((SIZE * SIZE * SPP) as u64));
     g.sample_size(10);
+    let run = |world: &World, key: TaskKey| match pool {
+        Some(p) => p.install(|| pt::run_task(world, key)),
+        None => pt::run_task(world, key),
+    };
     for name in ["cornell", "cornell-caustics", "cornell-camera"] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenes/{name}/{name}.gltf"));
         let scene = Arc::new(sweep_scene::load(&path).unwrap_or_else(|e| panic!("loading {}: {e}", path.display())));
@@ -40,9 +50,9 @@ fn benches(c: &mut Criterion) {
         let settings = settings_for(&scene);
         let world = World::new(scene, settings);
         let key = TaskKey { iteration: 0, frame: 0 };
-        let r = pt::run_task(&world, key);
+        let r = run(&world, key);
         eprintln!(
-            "{name}: {tris} triangles, frames 0..{}, object motion {}; one task: {} samples, {} rays ({:.2} rays/sample), {} non-finite, {:.1} ms",
+            "{name}: {tris} triangles, frames 0..{}, object motion {}; one task: {} samples, {} rays ({:.3} rays/sample), {} non-finite, {:.1} ms",
             world.settings.end_frame,
             world.effects.object_motion.enabled,
             r.stats.samples,
@@ -51,10 +61,67 @@ fn benches(c: &mut Criterion) {
             r.stats.non_finite,
             r.stats.seconds * 1e3
         );
-        g.bench_function(name, |b| b.iter(|| black_box(pt::run_task(black_box(&world), key))));
+        g.bench_function(name, |b| b.iter(|| black_box(run(black_box(&world), key))));
     }
     g.finish();
 }
 
-criterion_group!(pt_bench, benches);
-criterion_main!(pt_bench);
+/// CPU time of the whole process (`clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`),
+/// in nanoseconds, formatted like wall time.
+struct CpuTime;
+
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+unsafe extern "C" {
+    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+}
+
+fn cpu_ns() -> u64 {
+    const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid out-pointer to a timespec laid out as on 64-bit Linux.
+    let r = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    assert_eq!(r, 0, "clock_gettime(CLOCK_PROCESS_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        cpu_ns() - i
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        static WALL: WallTime = WallTime;
+        WALL.formatter()
+    }
+}
+
+fn main() {
+    if std::env::var("SWEEP_BENCH_CLOCK").is_ok_and(|v| v == "cpu") {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one-thread pool");
+        let mut c = Criterion::default().with_measurement(CpuTime).configure_from_args();
+        benches(&mut c, "cpu/pt", Some(&pool));
+        c.final_summary();
+    } else {
+        let mut c = Criterion::default().configure_from_args();
+        benches(&mut c, "pt", None);
+        c.final_summary();
+    }
+}

@@ -63,7 +63,10 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
     let mut specular_bounce = true;
     let mut prev_pdf = 0.0f32;
     let mut prev_p = ray.o;
-    for depth in 0..s.max_depth {
+    // Vertices 1..=max_depth: the last one only adds what it emits, with no
+    // light sampling (whose MIS weight assumes a BSDF continuation) and no
+    // further bounce — so a path of exactly max_depth bounces is complete.
+    for depth in 0..=s.max_depth {
         c.rays += 1;
         let Some((hit, sp)) = view.intersect(&ray) else { break };
         let mat = scene.material_of(hit.instance);
@@ -84,6 +87,9 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
                 l += contrib;
                 rec.emitter_hit(&Vertex::on_surface(VertexKind::Light, &sp), contrib);
             }
+        }
+        if depth == s.max_depth {
+            break;
         }
         let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
         if !bsdf.is_delta() {

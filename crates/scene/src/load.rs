@@ -117,7 +117,7 @@ const MAX_UNBACKED_COMPONENTS: usize = 1 << 28;
 /// (node, primitive) pair an [`Instance`] whose transform chains the
 /// [`NodeMotion`]s of the node's ancestors, root first. See the module docs
 /// for what is approximated; each approximation adds one line to
-/// [`Scene::warnings`] (also logged with `tracing::warn!`).
+/// [`Scene::warnings`] (the binary prints them once, after a successful load).
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
     let bytes = std::fs::read(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })?;
     let malformed = |message: String| SceneError::Malformed { path: path.to_path_buf(), message };
@@ -411,7 +411,6 @@ struct Loader<'a> {
 
 impl<'a> Loader<'a> {
     fn warn(&mut self, msg: String) {
-        tracing::warn!("{}: {}", self.path.display(), msg);
         self.warnings.push(msg);
     }
 

@@ -6,6 +6,7 @@
 //! every run.
 
 pub mod demos;
+pub mod paper;
 
 use anyhow::{Context, Result, bail, ensure};
 use serde_json::{Map, Value, json};

@@ -1,4 +1,5 @@
-//! `scenegen [--out DIR]`: write the bundled demo scenes to
+//! `scenegen [--out DIR]`: write the bundled demo scenes and the paper's
+//! scene set (`paper`) to
 //! `DIR/<name>/<name>.gltf` (+ `.bin`).
 
 use anyhow::Context;
@@ -15,7 +16,7 @@ struct Args {
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    for (name, scene) in sweep_scenegen::demos::all() {
+    for (name, scene) in sweep_scenegen::demos::all().into_iter().chain(sweep_scenegen::paper::all()) {
         let dir = args.out.join(name);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join(format!("{name}.gltf"));

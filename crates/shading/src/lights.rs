@@ -44,8 +44,13 @@ pub fn emitted(emission: Rgb, double_sided: bool, n_front: Vec3A, w: Vec3A) -> R
 }
 
 pub struct LightSet {
+    /// One entry per distinct emitting triangle (exact duplicates within an
+    /// instance share one entry: a ray sees the surface once, so light
+    /// sampling must count it once too).
     tris: Vec<LightTri>,
     dist: Distribution1D,
+    /// Per light triangle of each emitting instance (in mesh order): its entry in `tris`.
+    entry: Vec<u32>,
     /// Per instance: index of its first light triangle, if it emits.
     base: Vec<Option<u32>>,
     transforms: Vec<AnimatedTransform>,
@@ -56,6 +61,7 @@ impl LightSet {
     pub fn new(scene: &Scene, t0: f32) -> Self {
         let mut tris = Vec::new();
         let mut weights = Vec::new();
+        let mut entry = Vec::new();
         let mut base = vec![None; scene.instances.len()];
         let mut emission = Vec::new();
         for (ii, inst) in scene.instances.iter().enumerate() {
@@ -66,19 +72,30 @@ impl LightSet {
                 continue;
             }
             emission.push((mat.emission, mat.double_sided));
-            base[ii] = Some(tris.len() as u32);
+            base[ii] = Some(entry.len() as u32);
             let m = inst.transform.eval(t0);
             let sides = if mat.double_sided { 2.0 } else { 1.0 };
+            let mut seen: std::collections::HashMap<[u32; 9], u32> = std::collections::HashMap::new();
             for (pi, t) in mesh.triangles.iter().enumerate() {
                 let v = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
+                // Same three points in any order: the same surface.
+                let mut pts = v.map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]);
+                pts.sort();
+                let key: [u32; 9] = [pts[0], pts[1], pts[2]].concat().try_into().unwrap_or([0; 9]);
+                if let Some(&e) = seen.get(&key) {
+                    entry.push(e);
+                    continue;
+                }
                 let w = v.map(|p| m.transform_point3a(p));
                 let area = 0.5 * (w[1] - w[0]).cross(w[2] - w[0]).length();
                 weights.push(mat.emission.luminance() as f64 * area as f64 * sides);
+                seen.insert(key, tris.len() as u32);
+                entry.push(tris.len() as u32);
                 tris.push(LightTri { instance: ii as u32, prim: pi as u32, v });
             }
         }
         let transforms = scene.instances.iter().map(|i| i.transform.clone()).collect();
-        LightSet { tris, dist: Distribution1D::new(&weights), base, transforms, emission }
+        LightSet { tris, dist: Distribution1D::new(&weights), entry, base, transforms, emission }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -91,7 +108,7 @@ impl LightSet {
     /// Selection probability of a triangle (0 if it does not emit).
     pub fn pmf(&self, instance: u32, prim: u32) -> f32 {
         match self.base.get(instance as usize).copied().flatten() {
-            Some(b) => self.dist.pmf((b + prim) as usize),
+            Some(b) => self.entry.get((b + prim) as usize).map_or(0.0, |&e| self.dist.pmf(e as usize)),
             None => 0.0,
         }
     }

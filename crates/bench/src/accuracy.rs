@@ -1,0 +1,357 @@
+//! `sweep-bench accuracy`: error and flicker against measured wall time.
+//!
+//! For each integrator and each time budget, the same frames are rendered
+//! through the coordinator's own embedded render loop with
+//! `time_budget = Some(b)` and unbounded iterations: it stops after the
+//! first iteration that ends past its budget, so a run overshoots by at
+//! most one iteration. To make equal budgets take equal time whatever an
+//! integrator's iteration size, each integrator is first timed over two
+//! iterations (a calibration run, not counted) and its runs are aimed at
+//! b − T_it/2, which centres the expected end on b. The measured times are
+//! what the CSV, the plots and the table report.
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use sweep_coordinator::embedded::{Options, Progress};
+use sweep_metrics::{AnimationErrors, BlockBias};
+use sweep_render::{Integrator, RenderSettings};
+use sweep_scene::Scene;
+
+use crate::common::{self, Machine, sci};
+use crate::reference::{self, RefOptions, Reference};
+
+#[derive(Clone, Debug)]
+pub struct AccuracyOptions {
+    pub scene: PathBuf,
+    pub out: PathBuf,
+    pub frames: Option<String>,
+    pub resolution: Option<String>,
+    pub integrators: Vec<Integrator>,
+    pub budgets: Vec<f64>,
+    /// Samples per pixel of one `pt` iteration.
+    pub pt_spp: u32,
+    /// PMC-ER stratified positions per pixel per iteration (N_uniform).
+    pub pmcer_uniform: u32,
+    pub pmcer_preprocess_spp: Option<u32>,
+    pub seed: u64,
+    pub reference: RefOptions,
+    /// Bias-check block side, pixels.
+    pub block: u32,
+    pub command_line: String,
+}
+
+/// One row of `accuracy.csv`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub scene: String,
+    pub integrator: String,
+    pub budget_s: f64,
+    /// Wall time of the whole render call (setup, preprocess, iterations, frame writes).
+    pub seconds: f64,
+    pub iterations: u32,
+    /// Calibrated time of one iteration over all frames.
+    pub iteration_s: f64,
+    pub frames: u32,
+    pub width: u32,
+    pub height: u32,
+    /// Path-traced samples per pixel per frame (pt: iterations × spp; PMC-ER: its seed samples).
+    pub samples_per_pixel: f64,
+    pub relmse: f64,
+    /// relMSE without the 0.1% largest pixel terms per frame.
+    pub relmse_trimmed: f64,
+    pub relmse_floor: f64,
+    pub tvi_err: f64,
+    pub tvi_floor: f64,
+    pub tfe: f64,
+    pub tfe_floor: f64,
+    pub flicker_index: f64,
+    pub tfe_tvi: f64,
+    pub flicker_index_tvi: f64,
+    pub bias_global_rel: f64,
+    pub bias_global_z: f64,
+    pub bias_rms_z: f64,
+    pub bias_ref_noise_share: f64,
+    pub non_finite: u64,
+    /// Mean LDR-FLIP over frames (only in builds with the `flip` feature).
+    pub flip: Option<f64>,
+}
+
+pub struct Report {
+    pub rows: Vec<Row>,
+    pub skipped: Vec<(String, String)>,
+}
+
+fn render_once(
+    scene: &Arc<Scene>,
+    s: RenderSettings,
+    out: &Path,
+) -> Result<(sweep_coordinator::RenderReport, f64, Vec<f64>)> {
+    let ends = Mutex::new(Vec::new());
+    let progress = |p: Progress| {
+        if let Progress::IterationDone { elapsed, .. } = p {
+            ends.lock().unwrap().push(elapsed);
+        }
+    };
+    let opts = Options { workers: 1, threads: None, progress: &progress };
+    let t = Instant::now();
+    let rep = sweep_coordinator::render(scene.clone(), s, out, &opts)?;
+    let wall = t.elapsed().as_secs_f64();
+    Ok((rep, wall, ends.into_inner().unwrap()))
+}
+
+pub fn settings_for(base: &RenderSettings, i: Integrator, o: &AccuracyOptions) -> RenderSettings {
+    let mut s = base.clone();
+    s.integrator = i;
+    s.seed = o.seed;
+    s.spp = o.pt_spp.max(1);
+    s.pmcer.n_uniform = o.pmcer_uniform.max(1);
+    if let Some(p) = o.pmcer_preprocess_spp {
+        s.pmcer.preprocess_spp = p.max(2);
+    }
+    s
+}
+
+pub fn run(o: &AccuracyOptions) -> Result<Report> {
+    let mut machine: Machine = common::machine_start();
+    let scene = common::load_scene(&o.scene)?;
+    let base = common::base_settings(&scene, o.frames.as_deref(), o.resolution.as_deref())?;
+    common::ensure_dir(&o.out)?;
+    let name = common::scene_name(&o.scene);
+    eprintln!(
+        "accuracy: {name}, {}x{}, frames {:?}, budgets {:?} s, integrators {:?}",
+        base.width,
+        base.height,
+        base.frames(),
+        o.budgets,
+        o.integrators.iter().map(|i| i.name()).collect::<Vec<_>>()
+    );
+    let t_ref = Instant::now();
+    let reference = reference::ensure(&o.scene, &scene, &base, &o.reference)?;
+    eprintln!(
+        "reference: {} ({} spp per frame at least, mean rel. stderr {:.4}, {:.1} s this run)",
+        reference.dir.display(),
+        reference.min_spp(),
+        reference.mean_rel_stderr(),
+        t_ref.elapsed().as_secs_f64()
+    );
+    let runs = common::ensure_dir(&o.out.join("runs"))?;
+    let mut rows = Vec::new();
+    let mut skipped = Vec::new();
+    for &i in &o.integrators {
+        if !common::implemented(&scene, i) {
+            eprintln!("{}: not implemented in this build, skipped", i.name());
+            skipped.push((i.name().to_string(), "not implemented in this build".to_string()));
+            continue;
+        }
+        // Calibration: two iterations, not counted.
+        let cal_dir = runs.join(format!("{}-calibration", i.name()));
+        let mut cs = settings_for(&base, i, o);
+        cs.iterations = 2;
+        cs.time_budget = None;
+        let (_, _, ends) = render_once(&scene, cs, &cal_dir)?;
+        let t_it = if ends.len() >= 2 { (ends[1] - ends[0]).max(0.0) } else { ends.first().copied().unwrap_or(0.0) };
+        eprintln!("{}: one iteration over {} frames takes {:.3} s (first, with setup: {:.3} s)", i.name(), base.frames().len(), t_it, ends.first().copied().unwrap_or(0.0));
+        for &b in &o.budgets {
+            let dir = runs.join(format!("{}-{}s", i.name(), b));
+            let mut s = settings_for(&base, i, o);
+            s.iterations = u32::MAX;
+            s.time_budget = Some((b - 0.5 * t_it).max(1e-3));
+            let (rep, wall, _) = render_once(&scene, s.clone(), &dir)?;
+            let test = common::read_frames(&dir, base.frames())?;
+            let a = sweep_metrics::animation(&test, &reference.mean, Some(&reference.stderr));
+            let bb = sweep_metrics::block_bias(&test, &reference.mean, Some(&reference.stderr), o.block);
+            let px = (base.width * base.height) as f64 * base.frames().len() as f64;
+            let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
+            row.flip = flip_mean(&test, &reference.mean);
+            eprintln!(
+                "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}",
+                i.name(),
+                b,
+                wall,
+                rep.iterations_completed,
+                sci(row.relmse),
+                sci(row.relmse_trimmed),
+                sci(row.tvi_err),
+                sci(row.tfe),
+                row.flicker_index
+            );
+            rows.push(row);
+        }
+        let _ = std::fs::remove_dir_all(&cal_dir);
+    }
+    machine.load_end = common::load_average();
+    write_csv(&o.out.join("accuracy.csv"), &rows)?;
+    crate::plot::plots(&o.out, &name, &rows)?;
+    write_markdown(&o.out.join("accuracy.md"), o, &base, &reference, &machine, &rows, &skipped)?;
+    sweep_film::write_json(
+        &o.out.join("accuracy.json"),
+        &serde_json::json!({ "machine": machine, "command": o.command_line, "reference": reference.dir.display().to_string(), "rows": rows, "skipped": skipped }),
+    )?;
+    Ok(Report { rows, skipped })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn make_row(
+    scene: &str,
+    i: Integrator,
+    budget: f64,
+    wall: f64,
+    iterations: u32,
+    t_it: f64,
+    base: &RenderSettings,
+    spp: f64,
+    a: &AnimationErrors,
+    b: &BlockBias,
+    non_finite: u64,
+) -> Row {
+    Row {
+        scene: scene.to_string(),
+        integrator: i.name().to_string(),
+        budget_s: budget,
+        seconds: wall,
+        iterations,
+        iteration_s: t_it,
+        frames: base.frames().len() as u32,
+        width: base.width,
+        height: base.height,
+        samples_per_pixel: spp,
+        relmse: a.relmse,
+        relmse_trimmed: a.relmse_trimmed,
+        relmse_floor: a.relmse_floor.unwrap_or(0.0),
+        tvi_err: a.tvi,
+        tvi_floor: a.tvi_floor.unwrap_or(0.0),
+        tfe: a.temporal.tfe,
+        tfe_floor: a.tfe_floor.unwrap_or(0.0),
+        flicker_index: a.temporal.flicker_index,
+        tfe_tvi: a.temporal.tfe_tvi,
+        flicker_index_tvi: a.temporal.flicker_index_tvi,
+        bias_global_rel: b.global_rel_diff,
+        bias_global_z: b.global_z,
+        bias_rms_z: b.rms_z,
+        bias_ref_noise_share: b.ref_noise_share.unwrap_or(0.0),
+        non_finite,
+        flip: None,
+    }
+}
+
+#[cfg(feature = "flip")]
+fn flip_mean(test: &[sweep_metrics::Image], reference: &[sweep_metrics::Image]) -> Option<f64> {
+    let n = test.len().max(1) as f64;
+    Some(test.iter().zip(reference).map(|(a, r)| sweep_metrics::flip_ldr(a, r)).sum::<f64>() / n)
+}
+
+#[cfg(not(feature = "flip"))]
+fn flip_mean(_: &[sweep_metrics::Image], _: &[sweep_metrics::Image]) -> Option<f64> {
+    None
+}
+
+pub fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    if rows.is_empty() {
+        w.write_record(["scene"])?;
+    }
+    let bytes = w.into_inner().context("writing CSV")?;
+    sweep_film::io::write_bytes(path, &bytes)?;
+    Ok(())
+}
+
+fn write_markdown(
+    path: &Path,
+    o: &AccuracyOptions,
+    base: &RenderSettings,
+    r: &Reference,
+    m: &Machine,
+    rows: &[Row],
+    skipped: &[(String, String)],
+) -> Result<()> {
+    let mut s = String::new();
+    let name = common::scene_name(&o.scene);
+    writeln!(s, "# Accuracy against time: `{name}`\n")?;
+    writeln!(s, "Command: `{}`\n", o.command_line)?;
+    writeln!(
+        s,
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, seed {}.",
+        base.width,
+        base.height,
+        base.first_frame,
+        base.end_frame,
+        base.frames().len(),
+        o.pt_spp,
+        o.pmcer_uniform,
+        o.seed
+    )?;
+    writeln!(
+        s,
+        "Reference: path tracing, {} spp per frame at least ({} passes of {} spp, seed {:#x}), mean relative standard error {:.4}; `{}`.",
+        r.min_spp(),
+        r.passes.iter().min().unwrap_or(&0),
+        r.spp_per_pass,
+        reference::REF_SEED,
+        r.mean_rel_stderr(),
+        r.dir.display()
+    )?;
+    writeln!(s, "Machine: {} cores ({}); load average {} at the start, {} at the end.\n", m.cores, m.cpu, m.load_start, m.load_end)?;
+    for (i, why) in skipped {
+        writeln!(s, "- `{i}`: {why}.")?;
+    }
+    if !skipped.is_empty() {
+        writeln!(s)?;
+    }
+    writeln!(s, "| integrator | budget s | measured s | iterations | spp-equiv | relMSE | relMSE trimmed | ref floor | TVI err | TFE | F | F (TVI) | global bias | bias z | rms block z | FLIP |")?;
+    writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    for r in rows {
+        writeln!(
+            s,
+            "| {} | {} | {:.2} | {} | {:.1} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:+.4} | {:+.1} | {:.2} | {} |",
+            r.integrator,
+            r.budget_s,
+            r.seconds,
+            r.iterations,
+            r.samples_per_pixel,
+            sci(r.relmse),
+            sci(r.relmse_trimmed),
+            sci(r.relmse_floor),
+            sci(r.tvi_err),
+            sci(r.tfe),
+            r.flicker_index,
+            r.flicker_index_tvi,
+            r.bias_global_rel,
+            r.bias_global_z,
+            r.bias_rms_z,
+            r.flip.map_or("–".to_string(), |f| format!("{f:.4}"))
+        )?;
+    }
+    writeln!(s, "\n## Equal time\n")?;
+    writeln!(s, "| budget s | measured s per integrator | spread |")?;
+    writeln!(s, "|---|---|---|")?;
+    for &b in &o.budgets {
+        let ts: Vec<&Row> = rows.iter().filter(|r| r.budget_s == b).collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let (lo, hi) = ts.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(r.seconds), hi.max(r.seconds)));
+        let list: Vec<String> = ts.iter().map(|r| format!("{} {:.2}", r.integrator, r.seconds)).collect();
+        let spread = (hi - lo) / hi.max(1e-9);
+        writeln!(s, "| {b} | {} | {:.1}%{} |", list.join(", "), 100.0 * spread, if spread > 0.1 { " (over 10%)" } else { "" })?;
+    }
+    writeln!(
+        s,
+        "\nColumns: relMSE = mean (I−R)²/(R²+0.01) over pixels, channels and frames; relMSE trimmed = the same without the 0.1% largest pixel terms \
+         of each frame (robust to fireflies); ref floor = the part of it the reference's own noise explains \
+         (judge only errors well above it); TVI err = [Fan06] (ΔY/tvi(Y_R))² at 1.0 = 100 cd/m²; TFE = temporal flicker error of frame differences \
+         in relMSE units; F = flicker index (1 = independent from frame to frame, 0 = error that stays put); global bias = Σ(Y_I−Y_R)/ΣY_R over \
+         all pixels and frames with its z; rms block z = RMS of {0}×{0}-block z-scores (≈1 when unbiased and pixel errors are independent); FLIP = mean LDR-FLIP of the sRGB previews \
+         (67 px/degree; only in builds with `--features flip`).",
+        o.block
+    )?;
+    writeln!(s, "\nPlots: `relmse.svg`/`.png` (relMSE and TVI error against measured seconds), `flicker.svg`/`.png` (TFE and F).")?;
+    sweep_film::io::write_bytes(path, s.as_bytes())?;
+    Ok(())
+}

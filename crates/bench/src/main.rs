@@ -1,0 +1,215 @@
+//! `sweep-bench`: what accuracy costs in time (issue 6).
+//!
+//! ```text
+//! sweep-bench reference --scene S [--frames A..B] [--resolution WxH] [--spp N] [--max-seconds S]
+//! sweep-bench accuracy  --scene S --out DIR [--frames A..B] [--integrators pt,pmcer] [--budgets 2,4,8] [--quick]
+//! sweep-bench table1    --scene S --out DIR [--frames A..B] [--resolution WxH] [--iterations N]
+//! ```
+//!
+//! See docs/accuracy.md for what each column means and the figures.
+
+mod accuracy;
+mod common;
+mod plot;
+mod reference;
+mod table1;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "sweep-bench", about = "Error and flicker against render time; converged references; the paper's Table 1")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render (or resume) a converged path-traced reference with its per-pixel standard error.
+    Reference(RefArgs),
+    /// Error and flicker against measured wall time for each integrator and time budget.
+    Accuracy(AccuracyArgs),
+    /// The paper's Table 1 columns (Clt, Dt, Dk, Mk, Err) for frame-by-frame and time perturbation.
+    Table1(Table1Args),
+}
+
+#[derive(Args, Debug, Clone)]
+struct RefFlags {
+    /// Reference cache folder (outside git).
+    #[arg(long, default_value = "refs")]
+    refs: PathBuf,
+    /// Reference samples per pixel per frame (default 2048).
+    #[arg(long)]
+    ref_spp: Option<u64>,
+    /// Samples per pixel of one independent reference pass.
+    #[arg(long, default_value_t = 16)]
+    ref_pass_spp: u32,
+    /// Stop the reference after this many seconds in this run (it resumes next time).
+    #[arg(long)]
+    ref_max_seconds: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+struct RefArgs {
+    #[arg(long)]
+    scene: PathBuf,
+    /// Half-open range A..B of frame indices, or a single frame K.
+    #[arg(long)]
+    frames: Option<String>,
+    /// Image size WxH (default: the scene's hint).
+    #[arg(long)]
+    resolution: Option<String>,
+    #[command(flatten)]
+    r: RefFlags,
+}
+
+#[derive(Args, Debug)]
+struct AccuracyArgs {
+    #[arg(long)]
+    scene: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames (default 0..8; --quick 0..4).
+    #[arg(long)]
+    frames: Option<String>,
+    /// Image size (default 128x128; --quick 64x64).
+    #[arg(long)]
+    resolution: Option<String>,
+    /// Comma-separated: pt, pmcer, pmcer-time (those this build cannot render are reported and skipped).
+    #[arg(long, default_value = "pt,pmcer,pmcer-time")]
+    integrators: String,
+    /// Time budgets in seconds (default 4,8,16,32,64; --quick 1,2,4,8).
+    #[arg(long)]
+    budgets: Option<String>,
+    /// CI-sized run: 64x64, 4 frames, budgets 1,2,4,8 s, a 2048-spp reference.
+    #[arg(long)]
+    quick: bool,
+    /// Samples per pixel of one pt iteration.
+    #[arg(long, default_value_t = 2)]
+    pt_spp: u32,
+    /// PMC-ER stratified positions per pixel per iteration (N_uniform; the paper's 4 makes iterations 4x coarser).
+    #[arg(long, default_value_t = 1)]
+    pmcer_uniform: u32,
+    /// PMC-ER preprocess samples per pixel (default: the paper's 16).
+    #[arg(long)]
+    pmcer_preprocess_spp: Option<u32>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Block side in pixels of the bias check.
+    #[arg(long, default_value_t = 8)]
+    block: u32,
+    #[command(flatten)]
+    r: RefFlags,
+}
+
+#[derive(Args, Debug)]
+struct Table1Args {
+    #[arg(long)]
+    scene: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames (default 0..8).
+    #[arg(long)]
+    frames: Option<String>,
+    /// Image size (default 128x128).
+    #[arg(long)]
+    resolution: Option<String>,
+    /// Host iterations of the animation whose error is reported.
+    #[arg(long, default_value_t = 1)]
+    iterations: u32,
+    /// N_variance (variance-driven positions over the whole animation; default 0).
+    #[arg(long)]
+    n_variance: Option<u64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    r: RefFlags,
+}
+
+fn ref_options(r: &RefFlags, default_spp: u64) -> reference::RefOptions {
+    reference::RefOptions {
+        refs: r.refs.clone(),
+        spp_per_pass: r.ref_pass_spp.max(1),
+        target_spp: r.ref_spp.unwrap_or(default_spp),
+        max_seconds: r.ref_max_seconds,
+        verbose: true,
+    }
+}
+
+fn command_line() -> String {
+    std::env::args().map(|a| if a.contains(' ') { format!("'{a}'") } else { a }).collect::<Vec<_>>().join(" ")
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Reference(a) => {
+            let scene = common::load_scene(&a.scene)?;
+            let base = common::base_settings(&scene, a.frames.as_deref(), a.resolution.as_deref())?;
+            let r = reference::ensure(&a.scene, &scene, &base, &ref_options(&a.r, 2048))?;
+            println!(
+                "{}: {} frame(s), {} spp per frame at least, mean relative standard error {:.4}",
+                r.dir.display(),
+                r.frames.len(),
+                r.min_spp(),
+                r.mean_rel_stderr()
+            );
+        }
+        Command::Accuracy(a) => {
+            let (res, frames, budgets, spp) = if a.quick { ("64x64", "0..4", "1,2,4,8", 2048) } else { ("128x128", "0..8", "4,8,16,32,64", 2048) };
+            let integrators = common::parse_list::<String>(&a.integrators, "--integrators")?
+                .iter()
+                .map(|s| common::parse_integrator(s))
+                .collect::<Result<Vec<_>>>()?;
+            let budgets = common::parse_list::<f64>(a.budgets.as_deref().unwrap_or(budgets), "--budgets")?;
+            anyhow::ensure!(budgets.iter().all(|b| b.is_finite() && *b > 0.0), "--budgets: every budget must be a positive number of seconds");
+            let o = accuracy::AccuracyOptions {
+                scene: a.scene,
+                out: a.out,
+                frames: Some(a.frames.unwrap_or_else(|| frames.into())),
+                resolution: Some(a.resolution.unwrap_or_else(|| res.into())),
+                integrators,
+                budgets,
+                pt_spp: a.pt_spp,
+                pmcer_uniform: a.pmcer_uniform,
+                pmcer_preprocess_spp: a.pmcer_preprocess_spp,
+                seed: a.seed,
+                reference: ref_options(&a.r, spp),
+                block: a.block,
+                command_line: command_line(),
+            };
+            let rep = accuracy::run(&o)?;
+            for (i, why) in &rep.skipped {
+                println!("{i}: {why}");
+            }
+            println!("wrote {} rows to {}", rep.rows.len(), o.out.join("accuracy.csv").display());
+        }
+        Command::Table1(a) => {
+            let o = table1::Table1Options {
+                scene: a.scene,
+                out: a.out,
+                frames: Some(a.frames.unwrap_or_else(|| "0..8".into())),
+                resolution: Some(a.resolution.unwrap_or_else(|| "128x128".into())),
+                iterations: a.iterations,
+                n_variance: a.n_variance,
+                seed: a.seed,
+                reference: ref_options(&a.r, 2048),
+                command_line: command_line(),
+            };
+            table1::run(&o)?;
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,918 @@
+//! The coordinator's service: the job's shared state, the gRPC handlers
+//! (worker-facing `Coordinator`, operator-facing `Control`), the lease
+//! sweeper and the merger thread.
+//!
+//! The commit path of a result: stream checks (header, chunk order, CRC-32
+//! per chunk, size, SHA-256 of the whole, dimensions, finite values) → the
+//! ledger's verdict under the store lock → result file renamed into place →
+//! `Committed` appended to the journal and fsynced → the scheduler commits
+//! → reply. The merger thread then folds results into each frame strictly
+//! in iteration order and rewrites that frame's EXR/PNG and snapshot.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::pin::Pin;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::SyncSender;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use sweep_film::FrameBuffer;
+use sweep_job::journal::Record;
+use sweep_job::{Grant, Scheduler, Submit, TaskKey};
+use sweep_proto::pb::{self, result_chunk::Part};
+use sweep_proto::{ApiError, MAX_CHUNK_BYTES, PROTOCOL_VERSION, codec};
+use sweep_render::{RenderSettings, TaskResult, TaskStats, World};
+use sweep_scene::Scene;
+use tokio::sync::{Notify, Semaphore, watch};
+use tokio_stream::Stream;
+use tonic::{Request, Response, Status, Streaming};
+
+use crate::embedded::{FrameReport, RenderReport};
+use crate::journal::{self, Store};
+
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    pub heartbeat_ms: u64,
+    pub lease_ms: u64,
+    pub backoff_base_ms: u64,
+    pub backoff_cap_ms: u64,
+    pub token: Option<String>,
+    /// Concurrent uploads; past this a SubmitResult gets RESOURCE_EXHAUSTED.
+    pub max_uploads: usize,
+    /// How long `serve` waits after the last frame for workers to hear "done".
+    pub linger_ms: u64,
+}
+
+impl Default for ServeConfig {
+    fn default() -> Self {
+        ServeConfig {
+            heartbeat_ms: 1000,
+            lease_ms: 3000,
+            backoff_base_ms: 500,
+            backoff_cap_ms: 30_000,
+            token: None,
+            max_uploads: 64,
+            linger_ms: 3000,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    Done,
+    Cancelled,
+    Failed(String),
+}
+
+#[derive(Clone, Debug)]
+pub struct WorkerRec {
+    pub hostname: String,
+    pub threads: u32,
+    pub last_seen: Instant,
+    pub left: bool,
+    pub busy: bool,
+    pub tasks_committed: u64,
+    pub samples: u64,
+    pub task_seconds: f64,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameState {
+    pub merged: u32,
+    pub committed: u32,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Metrics {
+    pub iterations_merged: u64,
+    pub iteration_merge_ms_sum: f64,
+    /// Per result: from its arrival to its iteration's frames being written.
+    pub merges: u64,
+    pub merge_ms_sum: f64,
+    pub merge_ms_max: f64,
+    pub result_bytes: u64,
+    pub results_received: u64,
+}
+
+/// A committed result, durable in `results/`: the merger reads it back
+/// when its whole iteration is committed.
+pub struct MergeItem {
+    pub key: TaskKey,
+    pub received: Instant,
+}
+
+pub enum MergeMsg {
+    Item(MergeItem),
+    /// Re-check whether the job is complete (after a time budget stopped it).
+    Check,
+}
+
+/// Everything the handlers share.
+pub struct Job {
+    pub settings: RenderSettings,
+    pub world: Arc<World>,
+    pub scene: Arc<Scene>,
+    pub out: PathBuf,
+    pub state_dir: PathBuf,
+    pub scene_label: String,
+    pub bundle: Arc<Vec<u8>>,
+    pub bundle_digest: [u8; 32],
+    pub scene_name: String,
+    pub job_digest: [u8; 32],
+    pub cfg: ServeConfig,
+    pub epoch: u32,
+    pub sched: Mutex<Scheduler>,
+    pub workers: Mutex<BTreeMap<u64, WorkerRec>>,
+    next_worker: AtomicU64,
+    pub wake: Notify,
+    pub seq: watch::Sender<u64>,
+    pub store: Mutex<Store>,
+    pub merge_tx: Mutex<Option<SyncSender<MergeMsg>>>,
+    pub frames: Mutex<BTreeMap<u32, FrameState>>,
+    pub metrics: Mutex<Metrics>,
+    pub started: Instant,
+    pub finished: watch::Sender<Option<Outcome>>,
+    uploads: Semaphore,
+}
+
+/// Results travel as the postcard encoding of `sweep_render::TaskResult`
+/// (f64 buffers bit for bit: the coordinator sums exactly what the worker computed).
+pub const CODEC_TASK_RESULT: &str = sweep_worker::CODEC_TASK_RESULT;
+/// Largest result accepted (the centre frame ±20 frames at 1024² is ~1 GiB; refuse beyond 2 GiB).
+pub const MAX_RESULT_BYTES: u64 = 2 << 30;
+
+pub(crate) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Job {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        settings: RenderSettings,
+        world: Arc<World>,
+        scene: Arc<Scene>,
+        out: PathBuf,
+        scene_label: String,
+        bundle: Vec<u8>,
+        scene_name: String,
+        cfg: ServeConfig,
+        sched: Scheduler,
+        store: Store,
+        frames: BTreeMap<u32, FrameState>,
+    ) -> Job {
+        let bundle_digest = codec::sha256(&bundle);
+        let settings_json = serde_json::to_string(&settings).unwrap_or_default();
+        let mut jd = bundle_digest.to_vec();
+        jd.extend_from_slice(settings_json.as_bytes());
+        let job_digest = codec::sha256(&jd);
+        let epoch = sched.epoch();
+        Job {
+            state_dir: store.dir().to_path_buf(),
+            settings,
+            world,
+            scene,
+            out,
+            scene_label,
+            bundle: Arc::new(bundle),
+            bundle_digest,
+            scene_name,
+            job_digest,
+            uploads: Semaphore::new(cfg.max_uploads.max(1)),
+            cfg,
+            epoch,
+            sched: Mutex::new(sched),
+            workers: Mutex::new(BTreeMap::new()),
+            next_worker: AtomicU64::new(1),
+            wake: Notify::new(),
+            seq: watch::channel(0).0,
+            store: Mutex::new(store),
+            merge_tx: Mutex::new(None),
+            frames: Mutex::new(frames),
+            metrics: Mutex::new(Metrics::default()),
+            started: Instant::now(),
+            finished: watch::channel(None).0,
+        }
+    }
+
+    pub fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    /// Something changed: wake long-polls and dashboards.
+    pub fn changed(&self) {
+        self.wake.notify_waiters();
+        self.seq.send_modify(|s| *s += 1);
+    }
+
+    pub fn finish(&self, o: Outcome) {
+        self.finished.send_if_modified(|f| {
+            if f.is_none() {
+                *f = Some(o);
+                true
+            } else {
+                false
+            }
+        });
+        self.changed();
+    }
+
+    fn journal(&self, r: Record) {
+        if let Err(e) = lock(&self.store).append(&r) {
+            tracing::error!("journal: {e:#}");
+            self.finish(Outcome::Failed(format!("cannot write the journal: {e:#}")));
+        }
+    }
+
+    fn touch(&self, worker: u64) -> Result<(), ApiError> {
+        let mut ws = lock(&self.workers);
+        match ws.get_mut(&worker) {
+            Some(w) if !w.left => {
+                w.last_seen = Instant::now();
+                Ok(())
+            }
+            _ => Err(ApiError::UnknownWorker(worker)),
+        }
+    }
+
+    /// The sweeper: expire leases, notice the time budget. Runs every lease/4.
+    pub fn sweep(&self) {
+        let now = self.now_ms();
+        let (expired, held_now, stop) = {
+            let mut s = lock(&self.sched);
+            let had_hold = s.hold_reason().is_some();
+            let expired = s.expire(now);
+            let held_now = (!had_hold).then(|| s.hold_reason().map(str::to_string)).flatten();
+            let mut stop = None;
+            if let Some(b) = self.settings.time_budget {
+                if !s.is_stopped() && self.started.elapsed().as_secs_f64() >= b {
+                    s.stop_opening();
+                    stop = Some(s.opened());
+                }
+            }
+            (expired, held_now, stop)
+        };
+        for (k, w) in &expired {
+            tracing::warn!(iteration = k.iteration, frame = k.frame, worker = w, "lease expired: task requeued");
+        }
+        if let Some(r) = held_now {
+            tracing::error!("job on hold: {r}");
+            self.journal(Record::Held { reason: r });
+        }
+        if let Some(opened) = stop {
+            tracing::info!(opened, "time budget reached: no new iterations");
+            self.journal(Record::StopOpening { opened });
+            if let Some(tx) = lock(&self.merge_tx).as_ref() {
+                let _ = tx.send(MergeMsg::Check);
+            }
+        }
+        if !expired.is_empty() || stop.is_some() {
+            self.changed();
+        }
+    }
+
+    pub fn status(&self) -> pb::JobStatus {
+        let s = lock(&self.sched);
+        let counts = s.counts();
+        let c = s.counters.clone();
+        let fi = s.final_iterations();
+        let hold = s.hold_reason().unwrap_or("").to_string();
+        let opened = s.opened();
+        let frames: Vec<pb::FrameStatus> = lock(&self.frames)
+            .iter()
+            .map(|(&f, st)| pb::FrameStatus { frame: f, merged_iterations: st.merged, committed_iterations: st.committed })
+            .collect();
+        let now = Instant::now();
+        let workers: Vec<pb::WorkerStatus> = lock(&self.workers)
+            .iter()
+            .map(|(&id, w)| {
+                let leases: Vec<pb::TaskKey> = s.leases_of(id).into_iter().map(|(k, _)| k.into()).collect();
+                let ago = now.duration_since(w.last_seen).as_millis() as u64;
+                let state = if w.left {
+                    "left"
+                } else if ago > self.cfg.lease_ms {
+                    "lost"
+                } else if !leases.is_empty() {
+                    "busy"
+                } else {
+                    "idle"
+                };
+                pb::WorkerStatus {
+                    id,
+                    hostname: w.hostname.clone(),
+                    threads: w.threads,
+                    state: state.into(),
+                    tasks_committed: w.tasks_committed,
+                    samples_per_second: if w.task_seconds > 0.0 { w.samples as f64 / w.task_seconds } else { 0.0 },
+                    leases,
+                    last_seen_ms_ago: ago,
+                }
+            })
+            .collect();
+        drop(s);
+        let finished = self.finished.borrow().clone();
+        let state = match finished {
+            Some(Outcome::Done) => "done",
+            Some(Outcome::Cancelled) => "cancelled",
+            Some(Outcome::Failed(_)) => "failed",
+            None if !hold.is_empty() => "held",
+            None => "running",
+        };
+        let m = lock(&self.metrics).clone();
+        let frames_merged = frames.iter().map(|f| f.merged_iterations).min().unwrap_or(0);
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let total = counts.total.unwrap_or(0);
+        let done_here = c.committed;
+        let left = total.saturating_sub(counts.committed);
+        let eta = if total > 0 && done_here > 0 { elapsed * left as f64 / done_here as f64 } else { -1.0 };
+        pb::JobStatus {
+            state: state.into(),
+            hold_reason: hold,
+            scene: self.scene_label.clone(),
+            iterations_total: if fi == u32::MAX { 0 } else { fi },
+            iterations_opened: opened,
+            frames,
+            workers,
+            tasks_total: total,
+            tasks_pending: counts.pending,
+            tasks_leased: counts.leased,
+            tasks_committed: counts.committed,
+            requeued: c.requeued,
+            expired: c.expired,
+            refused: c.refused,
+            duplicates: c.duplicates,
+            failures: c.failures,
+            elapsed_seconds: elapsed,
+            eta_seconds: eta,
+            merge_ms_mean: if m.merges > 0 { m.merge_ms_sum / m.merges as f64 } else { 0.0 },
+            merge_ms_max: m.merge_ms_max,
+            result_bytes_received: m.result_bytes,
+            epoch: self.epoch,
+            seq: *self.seq.borrow(),
+            iteration_merge_ms_mean: if m.iterations_merged > 0 { m.iteration_merge_ms_sum / m.iterations_merged as f64 } else { 0.0 },
+            iterations_merged: frames_merged,
+        }
+    }
+
+    /// `OUT/.sweep/status.json`: the last status, for scripts once the server is gone.
+    pub fn write_status_file(&self) {
+        let v = crate::status::status_json(&self.status());
+        if let Err(e) = sweep_film::write_json(&self.state_dir.join("status.json"), &v) {
+            tracing::warn!("status.json: {e}");
+        }
+    }
+
+    fn job_info(&self) -> pb::JobInfo {
+        pb::JobInfo {
+            scene_digest: self.bundle_digest.to_vec(),
+            scene_name: self.scene_name.clone(),
+            settings_json: serde_json::to_string(&self.settings).unwrap_or_default(),
+            job_digest: self.job_digest.to_vec(),
+            heartbeat_ms: self.cfg.heartbeat_ms as u32,
+            lease_ms: self.cfg.lease_ms as u32,
+            max_chunk_bytes: MAX_CHUNK_BYTES as u32,
+        }
+    }
+
+    /// Every field of a decoded result, checked before it can touch a frame.
+    pub fn validate(&self, key: TaskKey, r: &TaskResult) -> Result<(), ApiError> {
+        let s = &self.settings;
+        let (w, h) = (s.width, s.height);
+        if r.key.iteration != key.iteration || r.key.frame != key.frame {
+            return Err(ApiError::Invalid(format!("the payload is the result of ({}, {}), the header says {key}", r.key.iteration, r.key.frame)));
+        }
+        let bufs = std::iter::once((key.frame, &r.buffer)).chain(r.others.iter().map(|(f, b)| (*f, b)));
+        for (f, b) in bufs {
+            if (b.width, b.height) != (w, h) || b.px.len() != (w as usize) * (h as usize) {
+                return Err(ApiError::Invalid(format!(
+                    "frame {f} of the result of {key} is {}x{} ({} pixels), the job renders {w}x{h}",
+                    b.width,
+                    b.height,
+                    b.px.len()
+                )));
+            }
+            if let Some(i) = b.px.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+                return Err(ApiError::Invalid(format!(
+                    "non-finite value at pixel ({}, {}) of frame {f} in the result of {key}: refused",
+                    i % w as usize,
+                    i / w as usize
+                )));
+            }
+        }
+        let n = w as u64 * h as u64;
+        if let Some(rec) = r.records.iter().find(|rec| rec.pixel as u64 >= n || rec.rgb.iter().any(|v| !v.is_finite())) {
+            return Err(ApiError::Invalid(format!(
+                "off-center record (frame {}, pixel {}) of {key} is out of range or not finite: refused",
+                rec.frame, rec.pixel
+            )));
+        }
+        Ok(())
+    }
+
+    /// Verify a complete upload and commit it (blocking: file I/O + fsync).
+    fn commit_blocking(&self, h: &pb::ResultHeader, data: Vec<u8>, received: Instant) -> Result<pb::SubmitResultResponse, ApiError> {
+        let key: TaskKey = sweep_proto::required(h.key, "header.key")?.into();
+        let lease = sweep_proto::required(h.lease, "header.lease")?.into();
+        let result: TaskResult = postcard::from_bytes(&data)
+            .map_err(|e| ApiError::Invalid(format!("the result of {key} does not decode: {e}")))?;
+        self.validate(key, &result)?;
+        let digest = codec::sha256(&data);
+        let stats = result.stats.clone();
+        let mut store = lock(&self.store);
+        let verdict = lock(&self.sched).check_submit(h.worker_id, key, lease, self.now_ms());
+        match verdict {
+            Err(r) => {
+                tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
+                drop(store);
+                self.changed();
+                return Err(r.into());
+            }
+            Ok(Submit::Duplicate) => return Ok(pb::SubmitResultResponse { committed: false, already_committed: true }),
+            Ok(Submit::Accept) => {}
+        }
+        store.write_result(key, &data).map_err(|e| ApiError::Internal(format!("{e:#}")))?;
+        store
+            .append(&Record::Committed {
+                key,
+                lease,
+                sha256: digest,
+                worker: h.worker_id,
+                samples: stats.samples,
+                rays: stats.rays,
+                non_finite: stats.non_finite,
+                seconds: stats.seconds,
+            })
+            .map_err(|e| ApiError::Internal(format!("{e:#}")))?;
+        let outcome = lock(&self.sched).commit(key, Some(lease), digest);
+        drop(store);
+        if outcome == Submit::Duplicate {
+            return Ok(pb::SubmitResultResponse { committed: false, already_committed: true });
+        }
+        if let Some(w) = lock(&self.workers).get_mut(&h.worker_id) {
+            w.tasks_committed += 1;
+            w.samples += stats.samples;
+            w.task_seconds += stats.seconds;
+        }
+        if let Some(f) = lock(&self.frames).get_mut(&key.frame) {
+            f.committed += 1;
+        }
+        let tx = lock(&self.merge_tx).clone();
+        if let Some(tx) = tx {
+            let _ = tx.send(MergeMsg::Item(MergeItem { key, received }));
+        }
+        self.changed();
+        Ok(pb::SubmitResultResponse { committed: true, already_committed: false })
+    }
+}
+
+#[derive(Clone)]
+pub struct Svc {
+    pub job: Arc<Job>,
+}
+
+type BoxStream<T> = Pin<Box<dyn Stream<Item = Result<T, Status>> + Send + 'static>>;
+
+fn blob_stream(bytes: Arc<Vec<u8>>) -> BoxStream<pb::BlobChunk> {
+    let total = bytes.len() as u64;
+    let n = bytes.len().div_ceil(MAX_CHUNK_BYTES).max(1);
+    Box::pin(tokio_stream::iter((0..n).map(move |i| {
+        let a = i * MAX_CHUNK_BYTES;
+        let b = (a + MAX_CHUNK_BYTES).min(bytes.len());
+        Ok(pb::BlobChunk { total_bytes: total, offset: a as u64, data: bytes[a..b].to_vec() })
+    })))
+}
+
+#[tonic::async_trait]
+impl pb::coordinator_server::Coordinator for Svc {
+    async fn register(&self, req: Request<pb::RegisterRequest>) -> Result<Response<pb::RegisterResponse>, Status> {
+        let r = req.into_inner();
+        if r.protocol_version != PROTOCOL_VERSION {
+            return Err(ApiError::Version { got: r.protocol_version, want: PROTOCOL_VERSION }.into());
+        }
+        let j = &self.job;
+        let id = ((j.epoch as u64) << 32) | j.next_worker.fetch_add(1, Ordering::Relaxed);
+        lock(&j.workers).insert(
+            id,
+            WorkerRec {
+                hostname: r.hostname.clone(),
+                threads: r.threads,
+                last_seen: Instant::now(),
+                left: false,
+                busy: false,
+                tasks_committed: 0,
+                samples: 0,
+                task_seconds: 0.0,
+            },
+        );
+        tracing::info!(worker = id, host = %r.hostname, threads = r.threads, version = %r.worker_version, "worker joined");
+        j.changed();
+        Ok(Response::new(pb::RegisterResponse { worker_id: id, job: Some(j.job_info()) }))
+    }
+
+    async fn heartbeat(&self, req: Request<pb::HeartbeatRequest>) -> Result<Response<pb::HeartbeatResponse>, Status> {
+        let r = req.into_inner();
+        let j = &self.job;
+        j.touch(r.worker_id)?;
+        let now = j.now_ms();
+        let mut revoked = Vec::new();
+        let done = {
+            let mut s = lock(&j.sched);
+            for l in r.leases {
+                let (Some(k), Some(lease)) = (l.key, l.lease) else { continue };
+                if !s.renew(r.worker_id, lease.into(), now) {
+                    revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease) });
+                }
+            }
+            s.is_done()
+        };
+        Ok(Response::new(pb::HeartbeatResponse { revoked, done, next_ms: j.cfg.heartbeat_ms as u32 }))
+    }
+
+    async fn lease_task(&self, req: Request<pb::LeaseTaskRequest>) -> Result<Response<pb::LeaseTaskResponse>, Status> {
+        use pb::lease_task_response::Outcome as O;
+        let r = req.into_inner();
+        let j = &self.job;
+        let deadline = Instant::now() + Duration::from_millis(r.wait_ms.min(20_000) as u64);
+        loop {
+            j.touch(r.worker_id)?;
+            let notified = j.wake.notified();
+            tokio::pin!(notified);
+            notified.as_mut().enable();
+            if j.finished.borrow().is_some() {
+                return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Done(true)) }));
+            }
+            let g = lock(&j.sched).grant(r.worker_id, j.now_ms());
+            let wait = match g {
+                Grant::Task(g) => {
+                    if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
+                        w.busy = true;
+                    }
+                    tracing::debug!(worker = r.worker_id, key = %g.key, "leased");
+                    j.changed();
+                    return Ok(Response::new(pb::LeaseTaskResponse {
+                        outcome: Some(O::Task(pb::TaskGrant {
+                            key: Some(g.key.into()),
+                            lease: Some(g.lease.into()),
+                            job_digest: j.job_digest.to_vec(),
+                            lease_ms: j.cfg.lease_ms as u32,
+                        })),
+                    }));
+                }
+                Grant::Done => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Done(true)) })),
+                Grant::Held(reason) => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(reason)) })),
+                Grant::Wait { retry_after_ms } => retry_after_ms,
+            };
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::RetryAfterMs(wait.min(5000) as u32)) }));
+            }
+            let sleep = Duration::from_millis(wait).min(deadline - now);
+            let _ = tokio::time::timeout(sleep, notified).await;
+        }
+    }
+
+    type FetchBlobStream = BoxStream<pb::BlobChunk>;
+
+    async fn fetch_blob(&self, req: Request<pb::FetchBlobRequest>) -> Result<Response<Self::FetchBlobStream>, Status> {
+        let r = req.into_inner();
+        if r.digest != self.job.bundle_digest {
+            return Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into());
+        }
+        Ok(Response::new(blob_stream(self.job.bundle.clone())))
+    }
+
+    async fn submit_result(&self, req: Request<Streaming<pb::ResultChunk>>) -> Result<Response<pb::SubmitResultResponse>, Status> {
+        let j = self.job.clone();
+        let Ok(_permit) = j.uploads.try_acquire() else {
+            return Err(ApiError::Busy { retry_after_ms: 200 }.into());
+        };
+        let mut stream = req.into_inner();
+        let first = stream.message().await?.ok_or_else(|| ApiError::Invalid("empty result stream".into()))?;
+        let Some(Part::Header(h)) = first.part else {
+            return Err(ApiError::Invalid("a result stream must start with its header".into()).into());
+        };
+        j.touch(h.worker_id)?;
+        let key: TaskKey = sweep_proto::required(h.key, "header.key")?.into();
+        let lease: sweep_job::LeaseId = sweep_proto::required(h.lease, "header.lease")?.into();
+        let s = &j.settings;
+        if h.job_digest != j.job_digest {
+            return Err(ApiError::StaleLease("the result is for another job (scene or settings changed)".into()).into());
+        }
+        if h.codec != CODEC_TASK_RESULT {
+            return Err(ApiError::Invalid(format!("codec '{}' is not supported (expected {CODEC_TASK_RESULT})", h.codec)).into());
+        }
+        if (h.width, h.height) != (s.width, s.height) {
+            return Err(ApiError::Invalid(format!(
+                "result is {}x{}, the job renders {}x{}",
+                h.width, h.height, s.width, s.height
+            ))
+            .into());
+        }
+        if !s.frames().contains(&key.frame) || key.iteration >= s.iterations {
+            return Err(ApiError::Invalid(format!("{key} is outside the job (frames {:?})", s.frames())).into());
+        }
+        let expect = h.total_bytes;
+        if expect == 0 || expect > MAX_RESULT_BYTES {
+            return Err(ApiError::Invalid(format!("total_bytes {expect} is outside (0, {MAX_RESULT_BYTES}]")).into());
+        }
+        // Refuse a dead lease before receiving the data; acknowledge a duplicate at once.
+        match lock(&j.sched).check_submit(h.worker_id, key, lease, j.now_ms()) {
+            Err(r) => {
+                tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
+                j.changed();
+                return Err(ApiError::from(r).into());
+            }
+            Ok(Submit::Duplicate) => {
+                tracing::info!(worker = h.worker_id, %key, "duplicate result acknowledged and dropped");
+                j.changed();
+                return Ok(Response::new(pb::SubmitResultResponse { committed: false, already_committed: true }));
+            }
+            Ok(Submit::Accept) => {}
+        }
+        let mut data: Vec<u8> = Vec::with_capacity(expect.min(64 << 20) as usize);
+        let mut trailer = None;
+        while let Some(m) = stream.message().await? {
+            match m.part {
+                Some(Part::Data(c)) => {
+                    if trailer.is_some() {
+                        return Err(ApiError::Invalid("data after the trailer".into()).into());
+                    }
+                    if c.offset != data.len() as u64 {
+                        return Err(ApiError::Invalid(format!("chunk at offset {} but {} bytes received", c.offset, data.len())).into());
+                    }
+                    if c.data.len() > MAX_CHUNK_BYTES || data.len() as u64 + c.data.len() as u64 > expect {
+                        return Err(ApiError::Invalid("chunk too large or past the announced size".into()).into());
+                    }
+                    if codec::crc32(&c.data) != c.crc32 {
+                        return Err(ApiError::DataLoss(format!("corrupt chunk at offset {} (CRC-32 mismatch)", c.offset)).into());
+                    }
+                    data.extend_from_slice(&c.data);
+                    // An upload in progress is proof of life: keep the lease.
+                    lock(&j.sched).renew(h.worker_id, lease, j.now_ms());
+                }
+                Some(Part::Trailer(t)) => trailer = Some(t),
+                Some(Part::Header(_)) => return Err(ApiError::Invalid("a second header".into()).into()),
+                None => return Err(ApiError::Invalid("an empty message".into()).into()),
+            }
+        }
+        let received = Instant::now();
+        let t = trailer.ok_or_else(|| ApiError::Invalid("stream ended before the trailer".into()))?;
+        if data.len() as u64 != expect {
+            return Err(ApiError::Invalid(format!("{} bytes received, {expect} announced", data.len())).into());
+        }
+        if t.sha256 != codec::sha256(&data) {
+            return Err(ApiError::DataLoss(format!("SHA-256 of the result of {key} does not match its trailer")).into());
+        }
+        {
+            let mut m = lock(&j.metrics);
+            m.result_bytes += data.len() as u64;
+            m.results_received += 1;
+        }
+        let jj = j.clone();
+        let resp = tokio::task::spawn_blocking(move || jj.commit_blocking(&h, data, received))
+            .await
+            .map_err(|e| ApiError::Internal(e.to_string()))??;
+        if resp.committed {
+            tracing::debug!(%key, "committed");
+        }
+        Ok(Response::new(resp))
+    }
+
+    async fn report_failure(&self, req: Request<pb::ReportFailureRequest>) -> Result<Response<pb::ReportFailureResponse>, Status> {
+        let r = req.into_inner();
+        let j = &self.job;
+        j.touch(r.worker_id)?;
+        let key: TaskKey = sweep_proto::required(r.key, "key")?.into();
+        let lease = sweep_proto::required(r.lease, "lease")?.into();
+        tracing::warn!(worker = r.worker_id, %key, error = %r.error, "task failed on a worker");
+        let held = {
+            let mut s = lock(&j.sched);
+            let before = s.hold_reason().is_some();
+            s.fail(r.worker_id, key, lease, &r.error, j.now_ms()).map_err(ApiError::from)?;
+            (!before).then(|| s.hold_reason().map(str::to_string)).flatten()
+        };
+        if let Some(reason) = held {
+            tracing::error!("job on hold: {reason}");
+            j.journal(Record::Held { reason });
+        }
+        j.changed();
+        Ok(Response::new(pb::ReportFailureResponse {}))
+    }
+
+    async fn deregister(&self, req: Request<pb::DeregisterRequest>) -> Result<Response<pb::DeregisterResponse>, Status> {
+        let r = req.into_inner();
+        let j = &self.job;
+        let keys = lock(&j.sched).release_worker(r.worker_id);
+        if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
+            w.left = true;
+        }
+        tracing::info!(worker = r.worker_id, requeued = keys.len(), "worker left");
+        j.changed();
+        Ok(Response::new(pb::DeregisterResponse {}))
+    }
+}
+
+#[tonic::async_trait]
+impl pb::control_server::Control for Svc {
+    async fn get_status(&self, _req: Request<pb::GetStatusRequest>) -> Result<Response<pb::JobStatus>, Status> {
+        Ok(Response::new(self.job.status()))
+    }
+
+    type WatchStream = BoxStream<pb::JobStatus>;
+
+    async fn watch(&self, req: Request<pb::WatchRequest>) -> Result<Response<Self::WatchStream>, Status> {
+        let interval = Duration::from_millis(req.into_inner().interval_ms.clamp(50, 60_000) as u64);
+        let j = self.job.clone();
+        let (tx, rx) = tokio::sync::mpsc::channel(4);
+        let mut seq = j.seq.subscribe();
+        let mut fin = j.finished.subscribe();
+        tokio::spawn(async move {
+            loop {
+                let st = j.status();
+                let last = st.state != "running" && st.state != "held";
+                // A slow reader blocks only this task; snapshots are never queued up.
+                if tx.send(Ok(st)).await.is_err() || last {
+                    break;
+                }
+                tokio::time::sleep(interval).await;
+                tokio::select! {
+                    r = seq.changed() => if r.is_err() { break },
+                    _ = fin.changed() => {},
+                    _ = tokio::time::sleep(Duration::from_secs(5)) => {},
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+    }
+
+    async fn cancel(&self, req: Request<pb::CancelRequest>) -> Result<Response<pb::CancelResponse>, Status> {
+        use pb::cancel_request::Action;
+        let r = req.into_inner();
+        let j = &self.job;
+        match Action::try_from(r.action).unwrap_or(Action::Cancel) {
+            Action::Cancel => {
+                lock(&j.sched).cancel();
+                j.journal(Record::Cancelled);
+                tracing::warn!("job cancelled by an operator");
+                j.finish(Outcome::Cancelled);
+            }
+            Action::Hold => {
+                let reason = if r.reason.is_empty() { "held by an operator".to_string() } else { r.reason };
+                lock(&j.sched).hold(reason.clone());
+                j.journal(Record::Held { reason });
+            }
+            Action::Release => {
+                lock(&j.sched).release();
+                j.journal(Record::Released);
+            }
+        }
+        j.changed();
+        Ok(Response::new(pb::CancelResponse { state: j.status().state }))
+    }
+
+    type GetPreviewStream = BoxStream<pb::BlobChunk>;
+
+    async fn get_preview(&self, req: Request<pb::GetPreviewRequest>) -> Result<Response<Self::GetPreviewStream>, Status> {
+        let f = req.into_inner().frame;
+        let p = self.job.out.join(crate::output::frame_name(f, "png"));
+        let bytes = tokio::fs::read(&p).await.map_err(|_| ApiError::NotFound(format!("no preview of frame {f} yet")))?;
+        Ok(Response::new(blob_stream(Arc::new(bytes))))
+    }
+}
+
+/// What the merger starts from (a fresh job, or a resume).
+pub struct MergerInit {
+    /// Iterations already summed into `acc` (from the snapshot).
+    pub merged: u32,
+    pub acc: BTreeMap<u32, FrameBuffer>,
+    pub reports: BTreeMap<u32, FrameReport>,
+    /// Committed results not in the snapshot (resume).
+    pub pending: Vec<TaskKey>,
+}
+
+/// The merger thread. Results of iteration m are summed, in frame order,
+/// once every task of m is committed (float addition is not associative:
+/// a fixed order makes the seed alone decide the bytes; a task of a
+/// windowed integrator deposits into neighbouring frames too). Then every
+/// frame's EXR/PNG and the snapshot are rewritten, and m's result files
+/// are deleted.
+pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: MergerInit) {
+    let MergerInit { mut merged, mut acc, mut reports, pending } = init;
+    let frames: Vec<u32> = job.settings.frames().collect();
+    let mut committed: BTreeMap<u32, BTreeMap<u32, Instant>> = BTreeMap::new();
+    for k in pending {
+        committed.entry(k.iteration).or_default().insert(k.frame, Instant::now());
+    }
+    let state_dir = job.state_dir.clone();
+    let report = |reports: &BTreeMap<u32, FrameReport>, iterations: u32| {
+        let mut totals = TaskStats::default();
+        for r in reports.values() {
+            totals.add(&r.stats);
+        }
+        RenderReport {
+            iterations_completed: iterations,
+            seconds: job.started.elapsed().as_secs_f64(),
+            frames: reports.values().cloned().collect(),
+            totals,
+        }
+    };
+    // Sum every complete iteration; false on a fatal error.
+    let step = |merged: &mut u32,
+                    acc: &mut BTreeMap<u32, FrameBuffer>,
+                    reports: &mut BTreeMap<u32, FrameReport>,
+                    committed: &mut BTreeMap<u32, BTreeMap<u32, Instant>>|
+     -> anyhow::Result<()> {
+        while committed.get(merged).is_some_and(|c| c.len() >= frames.len()) {
+            let it = *merged;
+            let t0 = Instant::now();
+            let arrivals = committed.remove(&it).unwrap_or_default();
+            for &f in &frames {
+                let key = TaskKey { iteration: it, frame: f };
+                let bytes = lock(&job.store).read_result(key).ok_or_else(|| anyhow::anyhow!("result file of {key} vanished"))?;
+                let r: TaskResult = postcard::from_bytes(&bytes)?;
+                r.merge_into(acc);
+                if let Some(rep) = reports.get_mut(&f) {
+                    rep.iterations += 1;
+                    rep.stats.add(&r.stats);
+                    rep.task_seconds.push(r.stats.seconds);
+                    if let Some(c) = &r.chains {
+                        rep.chains.get_or_insert_with(Default::default).add(c);
+                    }
+                }
+            }
+            *merged = it + 1;
+            let n = *merged as f64;
+            for (&f, buf) in acc.iter() {
+                crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n))?;
+            }
+            journal::write_snapshot(&state_dir, *merged, acc, reports)?;
+            {
+                let store = lock(&job.store);
+                for &f in &frames {
+                    store.remove_result(TaskKey { iteration: it, frame: f });
+                }
+            }
+            {
+                let mut fs = lock(&job.frames);
+                for f in fs.values_mut() {
+                    f.merged = *merged;
+                }
+            }
+            let now = Instant::now();
+            let merge_ms = now.duration_since(t0).as_secs_f64() * 1e3;
+            let mut m = lock(&job.metrics);
+            m.iterations_merged += 1;
+            m.iteration_merge_ms_sum += merge_ms;
+            for (_, at) in arrivals {
+                let ms = now.duration_since(at).as_secs_f64() * 1e3;
+                m.merges += 1;
+                m.merge_ms_sum += ms;
+                m.merge_ms_max = m.merge_ms_max.max(ms);
+            }
+            drop(m);
+            tracing::info!(iteration = it, merge_ms = format!("{merge_ms:.1}"), "iteration complete; frames updated");
+            job.write_status_file();
+            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &report(reports, *merged)) {
+                tracing::warn!("render.json: {e:#}");
+            }
+        }
+        Ok(())
+    };
+    let check_done = |merged: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
+        let fi = lock(&job.sched).final_iterations();
+        if merged >= fi {
+            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &report(reports, merged)) {
+                job.finish(Outcome::Failed(format!("{e:#}")));
+                return true;
+            }
+            job.journal(Record::Finished);
+            tracing::info!(iterations = merged, "every frame is final");
+            job.finish(Outcome::Done);
+            job.write_status_file();
+            return true;
+        }
+        false
+    };
+    if let Err(e) = step(&mut merged, &mut acc, &mut reports, &mut committed) {
+        job.finish(Outcome::Failed(format!("merge: {e:#}")));
+        return;
+    }
+    if check_done(merged, &reports) {
+        return;
+    }
+    job.changed();
+    for msg in rx {
+        if let MergeMsg::Item(item) = msg {
+            committed.entry(item.key.iteration).or_default().insert(item.key.frame, item.received);
+        }
+        if let Err(e) = step(&mut merged, &mut acc, &mut reports, &mut committed) {
+            tracing::error!("merge: {e:#}");
+            job.finish(Outcome::Failed(format!("merge: {e:#}")));
+            return;
+        }
+        job.changed();
+        if check_done(merged, &reports) {
+            return;
+        }
+    }
+}

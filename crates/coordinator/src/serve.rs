@@ -1,0 +1,400 @@
+//! `coordinator serve SCENE --out DIR --listen ADDR`: the job's scheduler
+//! behind gRPC. Builds (or resumes) the task table, leases tasks to workers
+//! that join, merges what they return, and exits once every frame is final.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use sweep_film::FrameBuffer;
+use sweep_job::journal::Record;
+use sweep_job::{Config, Scheduler, TaskKey};
+use sweep_proto::bundle::Bundle;
+use sweep_proto::pb::{control_server::ControlServer, coordinator_server::CoordinatorServer};
+use sweep_proto::{MAX_MESSAGE_BYTES, codec, meta::ServerCheck};
+use sweep_render::{RenderSettings, World};
+use sweep_scene::Scene;
+use tonic::service::interceptor::InterceptedService;
+
+use crate::cluster::{FrameState, Job, MergerInit, Outcome, ServeConfig, Svc, run_merger};
+use crate::embedded::FrameReport;
+use crate::journal::{Manifest, Mismatch, Store, hex};
+
+pub struct ServeOptions {
+    pub listen: String,
+    pub cfg: ServeConfig,
+    /// PEM certificate and key: serve TLS (rustls) instead of plain HTTP/2.
+    pub tls: Option<(PathBuf, PathBuf)>,
+    /// Called once with the bound address (tests, the embedded mode).
+    pub on_listening: Option<Box<dyn FnOnce(SocketAddr) + Send>>,
+}
+
+/// Bad input (scene, flags, an output folder of another render) vs. anything else.
+#[derive(Debug)]
+pub enum ServeError {
+    BadInput(anyhow::Error),
+    Internal(anyhow::Error),
+}
+
+impl From<anyhow::Error> for ServeError {
+    fn from(e: anyhow::Error) -> Self {
+        if e.downcast_ref::<Mismatch>().is_some() { ServeError::BadInput(e) } else { ServeError::Internal(e) }
+    }
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// The scene file and every file it references (buffers, images), so that
+/// workers need no shared file system.
+pub fn scene_bundle(path: &Path) -> Result<Bundle> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).ok_or_else(|| anyhow!("{}: not a file", path.display()))?;
+    let json_bytes: &[u8] = if bytes.starts_with(b"glTF") {
+        // GLB: 12-byte header, then the JSON chunk (length, type "JSON", data).
+        if bytes.len() < 20 || &bytes[16..20] != b"JSON" {
+            bail!("{}: malformed GLB header", path.display());
+        }
+        let n = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+        bytes.get(20..20 + n).ok_or_else(|| anyhow!("{}: truncated GLB", path.display()))?
+    } else {
+        &bytes
+    };
+    let json: serde_json::Value =
+        serde_json::from_slice(json_bytes).with_context(|| format!("{}: not glTF JSON", path.display()))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut files = vec![(name, bytes.clone())];
+    for list in ["buffers", "images"] {
+        for item in json.get(list).and_then(|v| v.as_array()).into_iter().flatten() {
+            let Some(uri) = item.get("uri").and_then(|u| u.as_str()) else { continue };
+            if uri.starts_with("data:") {
+                continue;
+            }
+            let rel = percent_decode(uri);
+            if sweep_proto::bundle::safe_relative(&rel).is_none() {
+                bail!("{}: references '{uri}', outside the scene's folder: workers could not fetch it", path.display());
+            }
+            if files.iter().any(|(n, _)| *n == rel) {
+                continue;
+            }
+            let p = dir.join(&rel);
+            let data = std::fs::read(&p).with_context(|| format!("{}: cannot read {}", path.display(), p.display()))?;
+            files.push((rel, data));
+        }
+    }
+    Ok(Bundle { files })
+}
+
+struct Prepared {
+    job: Arc<Job>,
+    init: MergerInit,
+    resumed_commits: usize,
+}
+
+fn prepare(
+    scene_path: &Path,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    out: &Path,
+    cfg: &ServeConfig,
+) -> Result<Prepared, ServeError> {
+    if cfg.lease_ms < 3 * cfg.heartbeat_ms {
+        return Err(ServeError::BadInput(anyhow!(
+            "--lease-ms {} must be at least 3 heartbeats (--heartbeat-ms {})",
+            cfg.lease_ms,
+            cfg.heartbeat_ms
+        )));
+    }
+    crate::output::prepare_out_dir(out).map_err(ServeError::BadInput)?;
+    let bundle = scene_bundle(scene_path).map_err(ServeError::BadInput)?;
+    let encoded = bundle.encode();
+    let digest = codec::sha256(&encoded);
+    let manifest = Manifest {
+        format: 1,
+        scene: scene_path.display().to_string(),
+        scene_sha256: hex(&digest),
+        settings: settings.clone(),
+    };
+    let (mut store, replay) = Store::open(out, &manifest)?;
+    let sched_cfg = Config {
+        lease_ms: cfg.lease_ms,
+        backoff_base_ms: cfg.backoff_base_ms,
+        backoff_cap_ms: cfg.backoff_cap_ms,
+        ..Config::default()
+    };
+    let mut sched = Scheduler::new(sched_cfg, settings.frames(), settings.iterations, replay.epoch);
+    let (w, h) = (settings.width, settings.height);
+    let snap = if replay.resumed { crate::journal::read_snapshot(store.dir(), settings.frames(), w, h)? } else { None };
+    let (merged, acc, reports) = snap.unwrap_or_else(|| {
+        (
+            0,
+            settings.frames().map(|f| (f, FrameBuffer::new(w, h))).collect(),
+            settings.frames().map(|f| (f, FrameReport { frame: f, ..Default::default() })).collect(),
+        )
+    });
+    let mut pending = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    let mut held = None;
+    let mut resumed_commits = 0;
+    for r in &replay.records {
+        match r {
+            Record::StopOpening { opened } => sched.restore_stop(*opened),
+            Record::Held { reason } => held = Some(reason.clone()),
+            Record::Released => held = None,
+            _ => {}
+        }
+    }
+    for r in &replay.records {
+        let Record::Committed { key, lease, sha256, .. } = r else { continue };
+        if !seen.insert(*key) || !settings.frames().contains(&key.frame) || key.iteration >= settings.iterations {
+            continue;
+        }
+        if key.iteration < merged {
+            sched.commit(*key, Some(*lease), *sha256);
+            resumed_commits += 1;
+            continue;
+        }
+        match store.read_result(*key) {
+            Some(b) if codec::sha256(&b) == *sha256 => {
+                sched.commit(*key, Some(*lease), *sha256);
+                pending.push(*key);
+                resumed_commits += 1;
+            }
+            _ => tracing::warn!(%key, "committed result is missing or corrupt on disk: the task will be rendered again"),
+        }
+    }
+    if let Some(r) = held {
+        sched.hold(r);
+    }
+    let mut frames: BTreeMap<u32, FrameState> = BTreeMap::new();
+    for f in settings.frames() {
+        frames.insert(f, FrameState { merged, committed: sched.committed_of_frame(f) });
+    }
+    let manifest_sha = codec::sha256(serde_json::to_string(&manifest).unwrap_or_default().as_bytes());
+    store.append(&Record::Started { epoch: replay.epoch, manifest_sha256: manifest_sha }).map_err(ServeError::Internal)?;
+    if replay.resumed {
+        tracing::info!(
+            epoch = replay.epoch,
+            committed = resumed_commits,
+            torn_bytes = replay.torn_bytes,
+            "resuming the render in {}",
+            out.display()
+        );
+    }
+    let world = Arc::new(World::new(scene.clone(), settings.clone()));
+    let scene_name = bundle.scene_name().unwrap_or("scene.gltf").to_string();
+    let job = Arc::new(Job::new(
+        settings,
+        world,
+        scene,
+        out.to_path_buf(),
+        scene_path.display().to_string(),
+        encoded,
+        scene_name,
+        cfg.clone(),
+        sched,
+        store,
+        frames,
+    ));
+    Ok(Prepared { job, init: MergerInit { merged, acc, reports, pending }, resumed_commits })
+}
+
+fn is_loopback(addr: &SocketAddr) -> bool {
+    addr.ip().is_loopback()
+}
+
+/// Run `serve` to the end (blocking; builds its own tokio runtime).
+pub fn serve(
+    scene_path: &Path,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    out: &Path,
+    opts: ServeOptions,
+) -> Result<Outcome, ServeError> {
+    let addr: SocketAddr = opts
+        .listen
+        .parse()
+        .map_err(|_| ServeError::BadInput(anyhow!("--listen '{}': expected HOST:PORT, e.g. 127.0.0.1:7878", opts.listen)))?;
+    if !is_loopback(&addr) && opts.cfg.token.is_none() {
+        return Err(ServeError::BadInput(anyhow!(
+            "--listen {addr} is not a loopback address: set a token (--token or SWEEP_TOKEN) so that only your workers can join"
+        )));
+    }
+    let tls = match &opts.tls {
+        Some((c, k)) => Some((
+            std::fs::read(c).with_context(|| format!("{}: cannot read the certificate", c.display())).map_err(ServeError::BadInput)?,
+            std::fs::read(k).with_context(|| format!("{}: cannot read the key", k.display())).map_err(ServeError::BadInput)?,
+        )),
+        None => None,
+    };
+    let p = prepare(scene_path, scene, settings, out, &opts.cfg)?;
+    let _ = p.resumed_commits;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .thread_name("serve")
+        .build()
+        .context("cannot start the runtime")?;
+    let job = p.job.clone();
+    let (tx, rx) = std::sync::mpsc::sync_channel(256);
+    *job.merge_tx.lock().unwrap_or_else(|e| e.into_inner()) = Some(tx);
+    let mj = job.clone();
+    let init = p.init;
+    let merger = std::thread::Builder::new()
+        .name("merger".into())
+        .spawn(move || run_merger(mj, rx, init))
+        .context("cannot start the merger")?;
+    let r = rt.block_on(run_server(job.clone(), addr, tls, opts.cfg.clone(), opts.on_listening));
+    // Stop the merger: drop the sender and wait for it.
+    job.merge_tx.lock().unwrap_or_else(|e| e.into_inner()).take();
+    let _ = merger.join();
+    rt.shutdown_timeout(Duration::from_secs(2));
+    r.map_err(ServeError::Internal)?;
+    let outcome = job.finished.borrow().clone().unwrap_or(Outcome::Failed("the server stopped early".into()));
+    Ok(outcome)
+}
+
+async fn run_server(
+    job: Arc<Job>,
+    addr: SocketAddr,
+    tls: Option<(Vec<u8>, Vec<u8>)>,
+    cfg: ServeConfig,
+    on_listening: Option<Box<dyn FnOnce(SocketAddr) + Send>>,
+) -> Result<()> {
+    let svc = Svc { job: job.clone() };
+    let check = ServerCheck::new(cfg.token.clone());
+    let coord = InterceptedService::new(
+        CoordinatorServer::new(svc.clone())
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES),
+        check.clone(),
+    );
+    let control = InterceptedService::new(
+        ControlServer::new(svc).max_decoding_message_size(MAX_MESSAGE_BYTES).max_encoding_message_size(MAX_MESSAGE_BYTES),
+        check,
+    );
+    let (reporter, health) = tonic_health::server::health_reporter();
+    reporter.set_serving::<CoordinatorServer<Svc>>().await;
+    let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("cannot listen on {addr}"))?;
+    let bound = listener.local_addr()?;
+    sweep_film::io::write_bytes(&job.state_dir.join("addr"), format!("{bound}\n").as_bytes())?;
+    tracing::info!(
+        "listening on {}://{bound} (token {}); join with: worker join --host {}://{bound}",
+        if tls.is_some() { "https" } else { "http" },
+        if cfg.token.is_some() { "required" } else { "not required" },
+        if tls.is_some() { "https" } else { "http" },
+    );
+    if let Some(f) = on_listening {
+        f(bound);
+    }
+    let mut builder = tonic::transport::Server::builder()
+        .http2_keepalive_interval(Some(Duration::from_secs(30)))
+        .http2_keepalive_timeout(Some(Duration::from_secs(10)))
+        .tcp_nodelay(true);
+    if let Some((cert, key)) = tls {
+        builder = builder
+            .tls_config(tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key)))
+            .context("bad TLS certificate or key")?;
+    }
+    // Lease sweeper.
+    let sj = job.clone();
+    let period = Duration::from_millis((cfg.lease_ms / 4).max(10));
+    tokio::spawn(async move {
+        let mut fin = sj.finished.subscribe();
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(period) => sj.sweep(),
+                _ = fin.changed() => break,
+            }
+        }
+    });
+    // SIGTERM/SIGINT: a finished job exits 0 at once; an unfinished one stops
+    // (exit 1) and resumes when the same command runs again.
+    let tj = job.clone();
+    tokio::spawn(async move {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            if let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
+                tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
+            } else {
+                return;
+            }
+        }
+        #[cfg(not(unix))]
+        let _ = tokio::signal::ctrl_c().await;
+        tracing::warn!("signal received: stopping (run the same command to resume)");
+        tj.finish(Outcome::Failed("interrupted by a signal; run the same command to resume".into()));
+        if let Ok(mut w) = tj.workers.lock() {
+            w.clear();
+        }
+    });
+    let mut fin = job.finished.subscribe();
+    let lj = job.clone();
+    let linger = Duration::from_millis(cfg.linger_ms);
+    let shutdown = async move {
+        while fin.borrow().is_none() {
+            if fin.changed().await.is_err() {
+                break;
+            }
+        }
+        // Let workers hear "done" (their next LeaseTask or heartbeat) and leave.
+        let t = Instant::now();
+        while t.elapsed() < linger {
+            let live = lj.workers.lock().map(|w| w.values().filter(|w| !w.left && w.last_seen.elapsed() < linger).count()).unwrap_or(0);
+            if live == 0 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        reporter.set_not_serving::<CoordinatorServer<Svc>>().await;
+    };
+    let server = builder
+        .add_service(health)
+        .add_service(coord)
+        .add_service(control)
+        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), shutdown);
+    let mut fin2 = job.finished.subscribe();
+    tokio::pin!(server);
+    // Bound the drain: open streams must not keep the process alive.
+    tokio::select! {
+        r = &mut server => r.context("server error")?,
+        _ = async {
+            while fin2.borrow().is_none() { if fin2.changed().await.is_err() { break; } }
+            tokio::time::sleep(linger + Duration::from_secs(10)).await;
+        } => tracing::warn!("shutdown drain deadline reached"),
+    }
+    let _ = std::fs::remove_file(job.state_dir.join("addr"));
+    Ok(())
+}
+
+/// Used by tests and the embedded mode: the key of every committed record in a journal.
+pub fn journal_commits(out: &Path) -> Result<Vec<TaskKey>> {
+    let bytes = std::fs::read(out.join(crate::journal::STATE_DIR).join("journal.log"))?;
+    let d = sweep_job::journal::decode(&bytes).map_err(|e| anyhow!("{e}"))?;
+    Ok(d.records
+        .into_iter()
+        .filter_map(|r| match r {
+            Record::Committed { key, .. } => Some(key),
+            _ => None,
+        })
+        .collect())
+}

@@ -1,0 +1,487 @@
+//! The distributed service with real processes on 127.0.0.1 and short
+//! leases (docs/distributed.md, "Tests"). The oracle is determinism: every
+//! fault run must leave frames byte-identical to `coordinator render` with
+//! the same flags, and the journal must hold exactly one commit per task.
+//!
+//! Workers are started as `coordinator join-worker` (the same code as the
+//! `worker join` program, built into this package's binary so that the test
+//! always runs the current build).
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use sweep_proto::pb;
+use sweep_proto::{PROTOCOL_VERSION, codec};
+use tonic::Code;
+
+const BIN: &str = env!("CARGO_BIN_EXE_coordinator");
+
+fn scene() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-camera/cornell-camera.gltf")
+}
+
+fn flags(frames: u32, iterations: u32) -> Vec<String> {
+    ["--integrator", "pt", "--resolution", "32x32", "--spp", "2", "--seed", "7"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["--frames".into(), format!("0..{frames}"), "--iterations".into(), iterations.to_string()])
+        .collect()
+}
+
+struct Proc {
+    child: Option<Child>,
+    name: String,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn spawn(mut cmd: Command, dir: &Path, name: &str) -> Proc {
+        let log = dir.join(format!("{name}.log"));
+        let f = File::create(&log).unwrap();
+        cmd.stdout(Stdio::null()).stderr(Stdio::from(f)).env("RUST_LOG", "info");
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        Proc { child: Some(child), name: name.into(), log }
+    }
+    fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+    fn signal(&self, sig: &str) {
+        let s = Command::new("kill").args([sig, &self.pid().to_string()]).status().unwrap();
+        assert!(s.success(), "kill {sig} {}", self.name);
+    }
+    fn kill9(&mut self) {
+        // std's Child::kill sends SIGKILL.
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+    fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        let t = Instant::now();
+        let c = self.child.as_mut().unwrap();
+        loop {
+            if let Some(s) = c.try_wait().unwrap() {
+                self.child = None;
+                return s;
+            }
+            if t.elapsed() > timeout {
+                panic!("{} did not exit within {timeout:?}\n{}", self.name, tail(&self.log));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = Command::new("kill").args(["-CONT", &c.id().to_string()]).status();
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn tail(p: &Path) -> String {
+    let s = std::fs::read_to_string(p).unwrap_or_default();
+    let lines: Vec<&str> = s.lines().collect();
+    format!("--- {} ---\n{}", p.display(), lines[lines.len().saturating_sub(30)..].join("\n"))
+}
+
+fn reference(dir: &Path, f: &[String]) -> PathBuf {
+    let out = dir.join("reference");
+    let s = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&out).args(f).stderr(Stdio::null()).status().unwrap();
+    assert!(s.success());
+    out
+}
+
+/// Start `serve`; returns the process and its URL once it listens.
+fn serve(dir: &Path, out: &Path, f: &[String], listen: &str, extra: &[&str], name: &str) -> (Proc, String) {
+    let addr_file = out.join(".sweep/addr");
+    let _ = std::fs::remove_file(&addr_file);
+    let mut cmd = Command::new(BIN);
+    cmd.arg("serve").arg(scene()).arg("--out").arg(out).args(f).args(["--listen", listen]);
+    // Short timings; `extra` (flag, value pairs) overrides them.
+    let mut opts: Vec<(&str, &str)> = vec![("--heartbeat-ms", "200"), ("--lease-ms", "1000"), ("--backoff-ms", "50"), ("--linger-ms", "1500")];
+    for kv in extra.chunks(2) {
+        opts.retain(|(k, _)| *k != kv[0]);
+        opts.push((kv[0], kv[1]));
+    }
+    for (k, v) in opts {
+        cmd.args([k, v]);
+    }
+    let p = Proc::spawn(cmd, dir, name);
+    let t = Instant::now();
+    loop {
+        if let Ok(a) = std::fs::read_to_string(&addr_file) {
+            if a.ends_with('\n') {
+                return (p, format!("http://{}", a.trim()));
+            }
+        }
+        assert!(t.elapsed() < Duration::from_secs(60), "serve did not start\n{}", tail(&p.log));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn worker(dir: &Path, url: &str, name: &str, fault: &str, extra: &[&str]) -> Proc {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["join-worker", "--host", url, "--threads", "1", "--name", name, "--give-up-after", "60"])
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .args(extra)
+        .env("SWEEP_FAULT", fault)
+        .env_remove("SWEEP_TOKEN");
+    Proc::spawn(cmd, dir, name)
+}
+
+fn status(url: &str, token: Option<&str>) -> Option<Value> {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["status", "--host", url, "--once"]).stderr(Stdio::null()).env_remove("SWEEP_TOKEN");
+    if let Some(t) = token {
+        cmd.args(["--token", t]);
+    }
+    let o = cmd.output().ok()?;
+    if !o.status.success() {
+        return None;
+    }
+    serde_json::from_slice(&o.stdout).ok()
+}
+
+fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool, logs: &[&Proc]) {
+    let t = Instant::now();
+    while !f() {
+        if t.elapsed() > timeout {
+            let l: Vec<String> = logs.iter().map(|p| tail(&p.log)).collect();
+            panic!("timed out waiting for {what}\n{}", l.join("\n"));
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+}
+
+fn worker_has_lease(s: &Value, name: &str) -> bool {
+    s["workers"].as_array().into_iter().flatten().any(|w| w["hostname"] == name && !w["leases"].as_array().unwrap().is_empty())
+}
+
+fn assert_same_frames(a: &Path, b: &Path, frames: u32) {
+    for f in 0..frames {
+        let n = format!("frame_{f:04}.exr");
+        let (x, y) = (std::fs::read(a.join(&n)).unwrap(), std::fs::read(b.join(&n)).unwrap());
+        assert!(x == y, "{n} differs between {} and {}", a.display(), b.display());
+    }
+}
+
+/// Exactly one commit per task key, and every key committed.
+fn assert_exactly_once(out: &Path, frames: u32, iterations: u32) {
+    let keys = sweep_coordinator::serve::journal_commits(out).unwrap();
+    let mut set = std::collections::BTreeSet::new();
+    for k in &keys {
+        assert!(set.insert(*k), "{k} committed twice: {keys:?}");
+    }
+    assert_eq!(set.len() as u32, frames * iterations, "{keys:?}");
+}
+
+fn final_status(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join(".sweep/status.json")).unwrap()).unwrap()
+}
+
+/// The service end to end with one undisturbed worker, and with three.
+#[test]
+fn serve_and_workers_match_the_embedded_render() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 2);
+    let r = reference(d.path(), &f);
+    for n in [1, 3] {
+        let out = d.path().join(format!("out{n}"));
+        let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], &format!("serve{n}"));
+        let mut ws: Vec<Proc> = (0..n).map(|i| worker(d.path(), &url, &format!("w{n}-{i}"), "", &[])).collect();
+        assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+        for w in &mut ws {
+            assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
+        }
+        assert_same_frames(&r, &out, 3);
+        assert_exactly_once(&out, 3, 2);
+        assert_eq!(final_status(&out)["state"], "done");
+    }
+}
+
+/// (a) Two workers: one is killed with SIGKILL while it holds a lease, the
+/// other crashes in the middle of an upload; a third finishes the job. The
+/// frames equal the undisturbed render bit for bit.
+#[test]
+fn a_killed_worker_and_a_crash_mid_upload_cost_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(4, 3);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let mut a = worker(d.path(), &url, "A", "delay_submit_ms=800", &[]);
+    let mut b = worker(d.path(), &url, "B", "exit_after_chunks=2", &["--chunk-bytes", "2048"]);
+    wait_until("A to hold a lease", Duration::from_secs(30), || status(&url, None).is_some_and(|s| worker_has_lease(&s, "A")), &[&s, &a]);
+    a.kill9();
+    let code = b.wait(Duration::from_secs(30));
+    assert_eq!(code.code(), Some(3), "B should have crashed mid-upload\n{}", tail(&b.log));
+    let mut c = worker(d.path(), &url, "C", "", &[]);
+    assert!(s.wait(Duration::from_secs(90)).success(), "{}", tail(&s.log));
+    assert!(c.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 4);
+    assert_exactly_once(&out, 4, 3);
+    let st = final_status(&out);
+    assert!(st["tasks"]["expired"].as_u64().unwrap() >= 2, "both lost leases expire: {st}");
+}
+
+/// (b) A worker stopped (SIGSTOP) past its lease, then continued: its late
+/// result is refused, the task was re-run elsewhere, nothing counts twice.
+#[test]
+fn a_late_result_after_sigstop_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(2, 10);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let mut a = worker(d.path(), &url, "A", "delay_submit_ms=1500", &[]);
+    wait_until("A to hold a lease", Duration::from_secs(30), || status(&url, None).is_some_and(|s| worker_has_lease(&s, "A")), &[&s, &a]);
+    a.signal("-STOP");
+    let mut b = worker(d.path(), &url, "B", "delay_submit_ms=100", &[]);
+    wait_until(
+        "A's lease to expire",
+        Duration::from_secs(30),
+        || status(&url, None).is_some_and(|s| s["tasks"]["expired"].as_u64().unwrap_or(0) >= 1),
+        &[&s, &b],
+    );
+    a.signal("-CONT");
+    assert!(s.wait(Duration::from_secs(90)).success(), "{}", tail(&s.log));
+    let _ = a.wait(Duration::from_secs(30));
+    let _ = b.wait(Duration::from_secs(30));
+    assert!(a.log().contains("result refused"), "A's late result must be refused\n{}", tail(&a.log));
+    assert_same_frames(&r, &out, 2);
+    assert_exactly_once(&out, 2, 10);
+    let st = final_status(&out);
+    assert!(st["tasks"]["refused"].as_u64().unwrap() >= 1, "{st}");
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// (c) The coordinator is killed with SIGKILL mid-render and started again
+/// on the same output folder: it resumes from its journal and snapshot, the
+/// worker reconnects by itself, and the frames are still bit-identical.
+#[test]
+fn a_killed_coordinator_resumes_bit_identically() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 6);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=100", &[]);
+    wait_until(
+        "a few commits",
+        Duration::from_secs(30),
+        || status(&url, None).is_some_and(|s| s["tasks"]["committed"].as_u64().unwrap_or(0) >= 5),
+        &[&s1, &w],
+    );
+    s1.kill9();
+    let before = sweep_coordinator::serve::journal_commits(&out).unwrap().len();
+    assert!(before >= 5 && before < 18, "{before} commits before the crash");
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    assert!(s2.wait(Duration::from_secs(90)).success(), "{}\n{}", tail(&s2.log), tail(&w.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert!(s2.log().contains("resuming"), "{}", tail(&s2.log));
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 6);
+    assert_eq!(final_status(&out)["epoch"], 2);
+    // Resuming a finished render is a no-op that exits 0; other settings are refused.
+    let o = Command::new(BIN).arg("serve").arg(scene()).arg("--out").arg(&out).args(&f).args(["--listen", "127.0.0.1:0"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(BIN).arg("serve").arg(scene()).arg("--out").arg(&out).args(flags(3, 7)).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("other settings"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_frames(&r, &out, 3);
+}
+
+type Client = sweep_worker::Client;
+
+async fn client(url: &str, token: Option<&str>) -> Client {
+    sweep_worker::coordinator_client(sweep_worker::connect(url, token, None, None).await.unwrap())
+}
+
+async fn submit(c: &mut Client, msgs: Vec<pb::ResultChunk>) -> Result<pb::SubmitResultResponse, tonic::Status> {
+    c.submit_result(tokio_stream::iter(msgs)).await.map(|r| r.into_inner())
+}
+
+fn header(id: u64, g: &pb::TaskGrant, len: usize, w: u32, h: u32) -> pb::ResultHeader {
+    pb::ResultHeader {
+        worker_id: id,
+        key: g.key,
+        lease: g.lease,
+        job_digest: g.job_digest.clone(),
+        width: w,
+        height: h,
+        codec: sweep_worker::CODEC_TASK_RESULT.into(),
+        total_bytes: len as u64,
+        stats: Some(pb::TaskStats::default()),
+    }
+}
+
+/// (d) and (e): a hand-written client submits a duplicate (acknowledged and
+/// dropped) and every kind of bad result (refused with the right status);
+/// the job is unharmed and finishes bit-identical.
+#[test]
+fn duplicates_are_dropped_and_bad_results_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(2, 2);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let token = "s3cret-token";
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--token", token, "--lease-ms", "20000"], "serve");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let reg = |pv: u32| pb::RegisterRequest { protocol_version: pv, worker_version: "test".into(), hostname: "probe".into(), threads: 1 };
+        // Wrong or missing token: UNAUTHENTICATED, on worker and operator calls alike.
+        for t in [None, Some("wrong")] {
+            let e = client(&url, t).await.register(reg(PROTOCOL_VERSION)).await.unwrap_err();
+            assert_eq!(e.code(), Code::Unauthenticated, "{e:?}");
+            let ch = sweep_worker::connect(&url, t, None, None).await.unwrap();
+            let e = sweep_worker::control_client(ch).get_status(pb::GetStatusRequest {}).await.unwrap_err();
+            assert_eq!(e.code(), Code::Unauthenticated);
+        }
+        assert!(status(&url, None).is_none() && status(&url, Some(token)).is_some());
+        let mut c = client(&url, Some(token)).await;
+        // Another protocol version: FAILED_PRECONDITION with a clear message.
+        let e = c.register(reg(PROTOCOL_VERSION + 1)).await.unwrap_err();
+        assert_eq!(e.code(), Code::FailedPrecondition);
+        assert!(e.message().contains("protocol version"), "{}", e.message());
+
+        let reg = c.register(reg(PROTOCOL_VERSION)).await.unwrap().into_inner();
+        let id = reg.worker_id;
+        let job = reg.job.unwrap();
+        let settings: sweep_render::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
+        let world = sweep_render::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings);
+        let g = match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner().outcome {
+            Some(pb::lease_task_response::Outcome::Task(g)) => g,
+            o => panic!("no task: {o:?}"),
+        };
+        let key = g.key.unwrap();
+        let good = sweep_render::run_task(&world, sweep_render::TaskKey { iteration: key.iteration, frame: key.frame });
+        let bytes = postcard::to_stdvec(&good).unwrap();
+        let msgs = |res: &sweep_render::TaskResult, w: u32, h: u32| {
+            let b = postcard::to_stdvec(res).unwrap();
+            codec::result_messages(header(id, &g, b.len(), w, h), &b, 4096)
+        };
+        // A flipped byte in a chunk: DATA_LOSS (its CRC-32 no longer matches).
+        let mut m = msgs(&good, 32, 32);
+        if let Some(pb::result_chunk::Part::Data(c)) = &mut m[1].part {
+            c.data[100] ^= 0x40;
+        }
+        assert_eq!(submit(&mut c, m).await.unwrap_err().code(), Code::DataLoss);
+        // A wrong digest of the whole: DATA_LOSS.
+        let mut m = msgs(&good, 32, 32);
+        if let Some(pb::result_chunk::Part::Trailer(t)) = &mut m.last_mut().unwrap().part {
+            t.sha256[0] ^= 1;
+        }
+        assert_eq!(submit(&mut c, m).await.unwrap_err().code(), Code::DataLoss);
+        // Wrong dimensions, announced or inside the payload: INVALID_ARGUMENT.
+        let e = submit(&mut c, msgs(&good, 16, 32)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+        let mut small = good.clone();
+        small.buffer = sweep_film::FrameBuffer::new(16, 16);
+        let e = submit(&mut c, msgs(&small, 32, 32)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().contains("16x16"), "{}", e.message());
+        // NaN (and infinite) pixels: INVALID_ARGUMENT.
+        for v in [f64::NAN, f64::INFINITY] {
+            let mut bad = good.clone();
+            bad.buffer.px[37][1] = v;
+            let e = submit(&mut c, msgs(&bad, 32, 32)).await.unwrap_err();
+            assert_eq!(e.code(), Code::InvalidArgument);
+            assert!(e.message().contains("non-finite"), "{}", e.message());
+        }
+        // Garbage that is not a result at all; a stream without its header.
+        let e = submit(&mut c, codec::result_messages(header(id, &g, 64, 32, 32), &[7u8; 64], 4096)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        let e = submit(&mut c, msgs(&good, 32, 32).split_off(1)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        // A lease that was never granted: FAILED_PRECONDITION.
+        let mut forged = g.clone();
+        forged.lease = Some(pb::Lease { epoch: g.lease.unwrap().epoch, seq: 999_999 });
+        let m = codec::result_messages(header(id, &forged, bytes.len(), 32, 32), &bytes, 4096);
+        assert_eq!(submit(&mut c, m).await.unwrap_err().code(), Code::FailedPrecondition);
+        // Nothing above touched the job: the genuine result commits, once.
+        let ok = submit(&mut c, msgs(&good, 32, 32)).await.unwrap();
+        assert!(ok.committed && !ok.already_committed);
+        // (d) The same submission again: acknowledged and dropped.
+        let dup = submit(&mut c, msgs(&good, 32, 32)).await.unwrap();
+        assert!(!dup.committed && dup.already_committed);
+        let _ = c.deregister(pb::DeregisterRequest { worker_id: id }).await;
+    });
+    let st = status(&url, Some(token)).unwrap();
+    assert_eq!(st["tasks"]["duplicates"], 1, "{st}");
+    assert_eq!(st["tasks"]["committed"], 1, "{st}");
+    let mut cmd = Command::new(BIN);
+    cmd.args(["join-worker", "--host", &url, "--threads", "1", "--cache"]).arg(d.path().join("cache")).env("SWEEP_TOKEN", token);
+    let mut w = Proc::spawn(cmd, d.path(), "worker");
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 2);
+    assert_exactly_once(&out, 2, 2);
+}
+
+/// (f) Load: 50 workers (the real worker loop, in this process) against one
+/// coordinator process on loopback, 200 tasks; bounded in count and time.
+#[test]
+fn fifty_workers_on_loopback() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pt", "--resolution", "16x16", "--spp", "1", "--seed", "3", "--frames", "0..10", "--iterations", "20"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--lease-ms", "3000", "--heartbeat-ms", "500"], "serve");
+    let t = Instant::now();
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let reports = rt.block_on(async {
+        let (_tx, rx) = tokio::sync::watch::channel(false);
+        let mut hs = Vec::new();
+        for i in 0..50 {
+            let mut a = sweep_worker::JoinArgs::new(url.clone());
+            a.threads = Some(1);
+            a.cache = Some(d.path().join("cache"));
+            a.name = Some(format!("sim{i}"));
+            a.give_up_after = 30;
+            let rx = rx.clone();
+            hs.push(tokio::spawn(async move { sweep_worker::Worker::new(a, rx).unwrap().run().await }));
+        }
+        let mut v = Vec::new();
+        for h in hs {
+            v.push(h.await.unwrap().unwrap());
+        }
+        v
+    });
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    let wall = t.elapsed();
+    assert!(wall < Duration::from_secs(90), "{wall:?}");
+    let committed: u64 = reports.iter().map(|r| r.committed).sum();
+    assert_eq!(committed, 200);
+    assert_same_frames(&r, &out, 10);
+    assert_exactly_once(&out, 10, 20);
+    let st = final_status(&out);
+    assert_eq!(st["workers"].as_array().unwrap().len(), 50);
+    eprintln!(
+        "load: 50 workers, 200 tasks in {:.2} s; {:.2} ms to merge an iteration; per result, arrival to frames written {:.2} ms mean, {:.2} ms max; {} result bytes ({} per task)",
+        wall.as_secs_f64(),
+        st["iteration_merge_ms_mean"].as_f64().unwrap(),
+        st["merge_ms_mean"].as_f64().unwrap(),
+        st["merge_ms_max"].as_f64().unwrap(),
+        st["result_bytes_received"],
+        st["result_bytes_received"].as_u64().unwrap() / 200
+    );
+}

@@ -1,0 +1,47 @@
+# A coordinator and workers rendering the demo scene into ./out:
+#   deploy/build-image.sh            # or: docker build -f deploy/Dockerfile --target full -t sweep:local .
+#   SWEEP_TOKEN=$(openssl rand -hex 16) docker compose up --scale worker=4 --exit-code-from coordinator
+# (docker-compose v1: the same with `docker-compose`)
+# The coordinator exits 0 once every frame is final; workers exit 0 when told so.
+# Flags: SCENE, FRAMES, RESOLUTION, INTEGRATOR, ITERATIONS, SPP, SEED (see docs/distributed.md).
+services:
+  coordinator:
+    image: ${SWEEP_IMAGE:-sweep:local}
+    command:
+      - coordinator
+      - serve
+      - /scenes/${SCENE:-cornell-caustics/cornell-caustics.gltf}
+      - --out
+      - /out
+      - --listen
+      - 0.0.0.0:7878
+      - --frames
+      - ${FRAMES:-0..4}
+      - --resolution
+      - ${RESOLUTION:-64x64}
+      - --integrator
+      - ${INTEGRATOR:-pmcer-time}
+      - --iterations
+      - ${ITERATIONS:-2}
+      - --seed
+      - ${SEED:-0}
+      - --linger-ms
+      - "5000"
+    environment:
+      SWEEP_TOKEN: ${SWEEP_TOKEN:-change-me}
+    volumes:
+      - ${OUT:-./out}:/out
+    healthcheck:
+      test: ["CMD", "coordinator", "status", "--host", "http://127.0.0.1:7878", "--once"]
+      interval: 1s
+      timeout: 5s
+      retries: 60
+      start_period: 2s
+  worker:
+    image: ${SWEEP_IMAGE:-sweep:local}
+    command: ["worker", "join", "--host", "http://coordinator:7878", "--give-up-after", "60"]
+    environment:
+      SWEEP_TOKEN: ${SWEEP_TOKEN:-change-me}
+    depends_on:
+      coordinator:
+        condition: service_healthy
