@@ -500,6 +500,21 @@ mod tests {
     }
 
     #[test]
+    fn paper_scenes_round_trip_through_the_loader() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, s) in all() {
+            let p = dir.path().join(format!("{name}.gltf"));
+            crate::write_gltf(&s, &p).unwrap();
+            let back = sweep_scene::load(&p).unwrap();
+            assert_eq!(back.triangle_count(), s.triangle_count(), "{name}");
+            assert_eq!(back.instances.len(), s.instances.len(), "{name}");
+            assert_eq!(back.animation_end, DURATION, "{name}");
+            assert_eq!(back.hints, s.hints, "{name}");
+            assert!(back.warnings.is_empty(), "{name}: {:?}", back.warnings);
+        }
+    }
+
+    #[test]
     fn cylinder_is_outward() {
         let c = cylinder("c", Vec3::new(0.1, 0.2, 0.3), 0.5, 1.0, 12, 0);
         assert_eq!(c.triangles.len(), 48);
