@@ -474,7 +474,10 @@ fn fifty_workers_on_loopback() {
     assert_same_frames(&r, &out, 10);
     assert_exactly_once(&out, 10, 20);
     let st = final_status(&out);
-    assert_eq!(st["workers"].as_array().unwrap().len(), 50);
+    // Under CI load a worker can miss heartbeats, be declared lost and join
+    // again under a new id; what must hold is that all 50 took part.
+    let names: std::collections::BTreeSet<&str> = st["workers"].as_array().unwrap().iter().filter_map(|w| w["hostname"].as_str()).collect();
+    assert_eq!(names.len(), 50, "{}", st["workers"]);
     eprintln!(
         "load: 50 workers, 200 tasks in {:.2} s; {:.2} ms to merge an iteration; per result, arrival to frames written {:.2} ms mean, {:.2} ms max; {} result bytes ({} per task)",
         wall.as_secs_f64(),
