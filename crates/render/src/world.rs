@@ -43,6 +43,18 @@ impl World {
         self.preprocess.get_or_init(|| crate::pmcer::preprocess::run(self))
     }
 
+    /// Install a preprocess computed elsewhere (the coordinator's, served to
+    /// workers). Returns false if one is already there (it is then kept: both
+    /// are the same pure function of scene, settings and seed).
+    pub fn set_preprocess(&self, p: crate::pmcer::Preprocess) -> bool {
+        self.preprocess.set(p).is_ok()
+    }
+
+    /// Whether the integrator needs the PMC-ER preprocess at all.
+    pub fn needs_preprocess(&self) -> bool {
+        self.settings.integrator != crate::Integrator::Pt
+    }
+
     /// The view for rays with times in `window`. A static scene shares one
     /// structure; a moving one gets a structure in which everything that is
     /// still during `window` (all of it, at a zero shutter) is baked in world

@@ -3,7 +3,7 @@
 //! the caustic ratio R_C2G^k.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sweep_math::Rgb;
 use sweep_sampling::{Distribution1D, Stream};
 
@@ -24,6 +24,11 @@ pub struct FramePre {
     pub r_c2g: f64,
     #[serde(skip)]
     pub gamma: Distribution1D,
+    /// Per-pixel sample variance of luminance (γ_k before normalising):
+    /// what the coordinator ships to workers, who rebuild γ_k from it bit
+    /// for bit. Not in `render.json`.
+    #[serde(skip)]
+    pub variance: Vec<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -39,6 +44,81 @@ impl Preprocess {
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
     }
+
+    /// The compact form the coordinator serves to workers (postcard), so
+    /// the preprocess runs once per job, not once per worker.
+    pub fn to_wire(&self) -> Vec<u8> {
+        let w = Wire {
+            e_tilde: self.e_tilde,
+            samples: self.samples,
+            seconds: self.seconds,
+            frames: self
+                .frames
+                .iter()
+                .map(|f| FrameWire {
+                    frame: f.frame,
+                    mean_energy: f.mean_energy,
+                    total_variance: f.total_variance,
+                    r_c2g: f.r_c2g,
+                    variance: f.variance.clone(),
+                })
+                .collect(),
+        };
+        postcard::to_allocvec(&w).unwrap_or_default()
+    }
+
+    /// Decode what [`Preprocess::to_wire`] made and check it fits the
+    /// settings (every frame once, one variance per pixel, finite values):
+    /// a worker never renders with a preprocess of another job.
+    pub fn from_wire(bytes: &[u8], s: &crate::RenderSettings) -> Result<Preprocess, String> {
+        let w: Wire = postcard::from_bytes(bytes).map_err(|e| format!("undecodable preprocess: {e}"))?;
+        let npx = (s.width * s.height) as usize;
+        if !(w.e_tilde.is_finite() && w.e_tilde >= 0.0) {
+            return Err(format!("preprocess: E~ = {} is not a finite energy", w.e_tilde));
+        }
+        let want: Vec<u32> = s.frames().collect();
+        let got: Vec<u32> = w.frames.iter().map(|f| f.frame).collect();
+        if want != got {
+            return Err(format!("preprocess covers frames {got:?}, the job renders {want:?}"));
+        }
+        let mut frames = Vec::with_capacity(w.frames.len());
+        for f in w.frames {
+            if f.variance.len() != npx {
+                return Err(format!("preprocess frame {}: {} variances for {npx} pixels", f.frame, f.variance.len()));
+            }
+            let finite = [f.mean_energy, f.total_variance, f.r_c2g].iter().all(|v| v.is_finite() && *v >= 0.0)
+                && f.variance.iter().all(|v| v.is_finite() && *v >= 0.0);
+            if !finite {
+                return Err(format!("preprocess frame {}: negative or non-finite values", f.frame));
+            }
+            frames.push(FramePre {
+                frame: f.frame,
+                mean_energy: f.mean_energy,
+                total_variance: f.total_variance,
+                r_c2g: f.r_c2g,
+                gamma: Distribution1D::new(&f.variance),
+                variance: f.variance,
+            });
+        }
+        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds })
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct FrameWire {
+    frame: u32,
+    mean_energy: f64,
+    total_variance: f64,
+    r_c2g: f64,
+    variance: Vec<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Wire {
+    e_tilde: f64,
+    samples: u64,
+    seconds: f64,
+    frames: Vec<FrameWire>,
 }
 
 pub fn run(world: &World) -> Preprocess {
@@ -91,7 +171,54 @@ pub fn run(world: &World) -> Preprocess {
             total_variance: var.iter().sum(),
             r_c2g: if seeds > 0 { caus as f64 / seeds as f64 } else { 0.0 },
             gamma: Distribution1D::new(&var),
+            variance: var,
         });
     }
     Preprocess { e_tilde: if n > 0 { sum_e / n as f64 } else { 0.0 }, samples: n, frames, seconds: t.elapsed().as_secs_f64() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Integrator, RenderSettings};
+    use std::sync::Arc;
+
+    fn world() -> World {
+        let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+        let s = RenderSettings {
+            integrator: Integrator::Pmcer,
+            width: 8,
+            height: 8,
+            first_frame: 0,
+            end_frame: 2,
+            ..RenderSettings::default()
+        };
+        World::new(scene, s)
+    }
+
+    /// A served preprocess is the local one bit for bit, γ included, so a
+    /// worker that fetched it renders exactly what one that computed it would.
+    #[test]
+    fn wire_round_trip_is_exact_and_checked() {
+        let w = world();
+        let p = w.preprocess();
+        let bytes = p.to_wire();
+        let q = Preprocess::from_wire(&bytes, &w.settings).unwrap();
+        assert_eq!(p.e_tilde.to_bits(), q.e_tilde.to_bits());
+        assert_eq!(p.frames.len(), q.frames.len());
+        for (a, b) in p.frames.iter().zip(&q.frames) {
+            assert_eq!(a.variance, b.variance);
+            for u in [0.0f32, 0.1, 0.5, 0.77, 0.999] {
+                assert_eq!(a.gamma.sample(u), b.gamma.sample(u));
+            }
+        }
+        // Another job's settings, truncated bytes: refused with a reason.
+        let mut other = w.settings.clone();
+        other.end_frame = 3;
+        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().contains("frames"));
+        other = w.settings.clone();
+        other.width = 16;
+        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().contains("pixels"));
+        assert!(Preprocess::from_wire(&bytes[..bytes.len() / 2], &w.settings).is_err());
+    }
 }
