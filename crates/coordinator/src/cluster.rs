@@ -118,6 +118,9 @@ pub struct Job {
     pub scene_label: String,
     pub bundle: Arc<Vec<u8>>,
     pub bundle_digest: [u8; 32],
+    /// The preprocess the coordinator ran (postcard wire form) and its digest,
+    /// served to workers by FetchBlob (None for `pt`).
+    pub preprocess: Option<(Arc<Vec<u8>>, [u8; 32])>,
     pub scene_name: String,
     pub job_digest: [u8; 32],
     pub cfg: ServeConfig,
@@ -167,7 +170,13 @@ impl Job {
         jd.extend_from_slice(settings_json.as_bytes());
         let job_digest = codec::sha256(&jd);
         let epoch = sched.epoch();
+        let preprocess = world.needs_preprocess().then(|| {
+            let bytes = world.preprocess().to_wire();
+            let d = codec::sha256(&bytes);
+            (Arc::new(bytes), d)
+        });
         Job {
+            preprocess,
             state_dir: store.dir().to_path_buf(),
             settings,
             world,
@@ -371,6 +380,7 @@ impl Job {
             heartbeat_ms: self.cfg.heartbeat_ms as u32,
             lease_ms: self.cfg.lease_ms as u32,
             max_chunk_bytes: MAX_CHUNK_BYTES as u32,
+            preprocess_digest: self.preprocess.as_ref().map(|p| p.1.to_vec()).unwrap_or_default(),
         }
     }
 
@@ -575,10 +585,13 @@ impl pb::coordinator_server::Coordinator for Svc {
 
     async fn fetch_blob(&self, req: Request<pb::FetchBlobRequest>) -> Result<Response<Self::FetchBlobStream>, Status> {
         let r = req.into_inner();
-        if r.digest != self.job.bundle_digest {
-            return Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into());
+        if r.digest == self.job.bundle_digest {
+            return Ok(Response::new(blob_stream(self.job.bundle.clone())));
         }
-        Ok(Response::new(blob_stream(self.job.bundle.clone())))
+        match &self.job.preprocess {
+            Some((bytes, d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
+            _ => Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into()),
+        }
     }
 
     async fn submit_result(&self, req: Request<Streaming<pb::ResultChunk>>) -> Result<Response<pb::SubmitResultResponse>, Status> {
@@ -718,7 +731,7 @@ impl pb::control_server::Control for Svc {
         Ok(Response::new(self.job.status()))
     }
 
-    type WatchStream = BoxStream<pb::JobStatus>;
+    type WatchStream = BoxStream<pb::WatchEvent>;
 
     async fn watch(&self, req: Request<pb::WatchRequest>) -> Result<Response<Self::WatchStream>, Status> {
         let interval = Duration::from_millis(req.into_inner().interval_ms.clamp(50, 60_000) as u64);
@@ -727,11 +740,18 @@ impl pb::control_server::Control for Svc {
         let mut seq = j.seq.subscribe();
         let mut fin = j.finished.subscribe();
         tokio::spawn(async move {
+            let mut sent: Option<pb::JobStatus> = None;
             loop {
                 let st = j.status();
                 let last = st.state != "running" && st.state != "held";
-                // A slow reader blocks only this task; snapshots are never queued up.
-                if tx.send(Ok(st)).await.is_err() || last {
+                // A snapshot first, then deltas against what this stream sent.
+                let event = match &sent {
+                    None => pb::watch_event::Event::Snapshot(st.clone()),
+                    Some(prev) => pb::watch_event::Event::Delta(sweep_proto::watch::delta(prev, &st)),
+                };
+                sent = Some(st);
+                // A slow reader blocks only this task; events are never queued up.
+                if tx.send(Ok(pb::WatchEvent { event: Some(event) })).await.is_err() || last {
                     break;
                 }
                 tokio::time::sleep(interval).await;

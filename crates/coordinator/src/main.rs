@@ -7,7 +7,9 @@ use std::io::IsTerminal;
 use std::process::ExitCode;
 use std::sync::Arc;
 use sweep_coordinator::cli::{Cli, Command, RenderArgs, ServeArgs};
-use sweep_coordinator::embedded::{Options, Progress};
+use sweep_coordinator::cluster::Outcome;
+use sweep_coordinator::local::{LocalOptions, render_local};
+use sweep_coordinator::serve::ServeError;
 
 /// Exit status for bad input (scene, flags, output folder): conventions.md.
 const EXIT_BAD_INPUT: u8 = 2;
@@ -80,44 +82,56 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
     } else {
         None
     };
-    let progress = |p: Progress| match (&bar, p) {
-        (Some(b), Progress::Start { tasks_per_iteration, iterations }) => {
-            b.set_length(tasks_per_iteration * iterations.min(1_000_000) as u64)
+    let last_logged = std::sync::atomic::AtomicU32::new(0);
+    let progress = |st: &sweep_proto::pb::JobStatus| {
+        if let Some(b) = &bar {
+            b.set_length(st.tasks_total);
+            b.set_position(st.tasks_committed);
+            b.set_message(format!("iteration {}/{} merged", st.iterations_merged, st.iterations_total));
         }
-        (Some(b), Progress::TaskDone { key, .. }) => {
-            b.inc(1);
-            b.set_message(format!("iteration {} frame {}", key.iteration, key.frame));
+        // Without a terminal: one log line per merged iteration.
+        let prev = last_logged.swap(st.iterations_merged, std::sync::atomic::Ordering::Relaxed);
+        if bar.is_none() && st.iterations_merged > prev {
+            tracing::info!(
+                iterations = st.iterations_merged,
+                tasks = st.tasks_committed,
+                elapsed = format!("{:.1}s", st.elapsed_seconds),
+                "iteration merged; frames updated"
+            );
         }
-        (None, Progress::TaskDone { key, seconds }) => {
-            tracing::info!(iteration = key.iteration, frame = key.frame, seconds = format!("{seconds:.2}"), "task done")
-        }
-        (_, Progress::IterationDone { iteration, elapsed }) => {
-            tracing::info!(iteration, elapsed = format!("{elapsed:.1}s"), "iteration complete; frames updated")
-        }
-        _ => {}
     };
-    let opts = Options { workers: args.workers, threads: None, progress: &progress };
-    let report =
-        sweep_coordinator::render(Arc::new(scene), settings, &args.out, &opts).map_err(Failure::Internal)?;
+    let opts = LocalOptions { workers: args.workers, threads: None, progress: &progress };
+    let outcome = render_local(&args.scene, Arc::new(scene), settings, &args.out, &opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    match outcome {
+        Ok(Outcome::Done) => {}
+        Ok(Outcome::Cancelled) => return Err(Failure::Internal(anyhow::anyhow!("the render was cancelled"))),
+        Ok(Outcome::Failed(m)) => return Err(Failure::Internal(anyhow::anyhow!(m))),
+        Err(ServeError::BadInput(e)) => return Err(Failure::BadInput(e)),
+        Err(ServeError::Internal(e)) => return Err(Failure::Internal(e)),
+    }
+    let summary: serde_json::Value = std::fs::read(args.out.join("render.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_default();
     eprintln!(
         "rendered {} frame(s), {} iteration(s), {} samples in {:.1} s ({:.2} M rays/s, {} non-finite dropped) -> {}",
-        report.frames.len(),
-        report.iterations_completed,
-        report.totals.samples,
-        report.seconds,
-        report.totals.rays as f64 / report.seconds.max(1e-9) / 1e6,
-        report.totals.non_finite,
+        summary["frames"].as_array().map_or(0, |f| f.len()),
+        summary["iterations_completed"],
+        summary["samples"],
+        summary["seconds"].as_f64().unwrap_or(0.0),
+        summary["rays_per_second"].as_f64().unwrap_or(0.0) / 1e6,
+        summary["non_finite_samples_dropped"],
         args.out.display()
     );
     Ok(())
 }
 
 fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
-    use sweep_coordinator::cluster::{Outcome, ServeConfig};
-    use sweep_coordinator::serve::{ServeError, ServeOptions, serve};
+    use sweep_coordinator::cluster::ServeConfig;
+    use sweep_coordinator::serve::{ServeOptions, serve};
     let scene = sweep_scene::load(&args.scene).map_err(|e| Failure::BadInput(e.into()))?;
     let settings = sweep_coordinator::resolve_settings(&scene, &args.flags).map_err(|e| Failure::BadInput(e.into()))?;
     for w in &scene.warnings {

@@ -110,7 +110,13 @@ pub fn run(args: StatusArgs) -> Result<i32> {
         let tty = std::io::stdout().is_terminal();
         let mut stream = c.watch(pb::WatchRequest { interval_ms: 250 }).await.map_err(st)?.into_inner();
         let mut last = None;
-        while let Some(s) = stream.message().await.map_err(st)? {
+        let mut s = pb::JobStatus::default();
+        while let Some(ev) = stream.message().await.map_err(st)? {
+            match ev.event {
+                Some(pb::watch_event::Event::Snapshot(full)) => s = full,
+                Some(pb::watch_event::Event::Delta(d)) => sweep_proto::watch::apply(&mut s, d),
+                None => continue,
+            }
             let text = render_dashboard(&s);
             let mut out = std::io::stdout().lock();
             if tty {

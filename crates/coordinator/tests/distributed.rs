@@ -211,6 +211,53 @@ fn serve_and_workers_match_the_embedded_render() {
     }
 }
 
+/// `coordinator render` is the service on loopback with in-process workers:
+/// its frames equal the library's direct task loop (`embedded::render`) bit
+/// for bit, for the default integrator (served preprocess, window buffers,
+/// off-center records) and 1 or 2 workers; running it again on the finished
+/// folder resumes (nothing re-rendered), and other settings are refused
+/// without touching the frames.
+#[test]
+fn render_runs_the_service_and_equals_the_direct_loop() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--resolution", "16x16", "--seed", "5", "--frames", "0..4", "--iterations", "2"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut outs = Vec::new();
+    for n in [1, 2] {
+        let out = d.path().join(format!("render{n}"));
+        let o = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&out).args(&f).args(["--workers", &n.to_string()]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_exactly_once(&out, 4, 2);
+        outs.push(out);
+    }
+    assert_same_frames(&outs[0], &outs[1], 4);
+    // The direct loop with the settings render.json recorded.
+    let rj: Value = serde_json::from_slice(&std::fs::read(outs[0].join("render.json")).unwrap()).unwrap();
+    assert_eq!(rj["settings"]["integrator"], "pmcer-time", "the default integrator");
+    let settings: sweep_render::RenderSettings = serde_json::from_value(rj["settings"].clone()).unwrap();
+    let loaded = Arc::new(sweep_scene::load(&scene()).unwrap());
+    let direct = d.path().join("direct");
+    let progress = |_: sweep_coordinator::embedded::Progress| {};
+    let opts = sweep_coordinator::embedded::Options { workers: 1, threads: Some(2), progress: &progress };
+    sweep_coordinator::render(loaded, settings, &direct, &opts).unwrap();
+    assert_same_frames(&outs[0], &direct, 4);
+    // Again, same flags: resumes a finished job, re-renders nothing.
+    let before = std::fs::read(outs[0].join("frame_0002.exr")).unwrap();
+    let o = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&outs[0]).args(&f).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_exactly_once(&outs[0], 4, 2);
+    assert_eq!(std::fs::read(outs[0].join("frame_0002.exr")).unwrap(), before);
+    // Other settings into the same folder: exit 2, one clear line, frames kept.
+    let other: Vec<String> = f.iter().map(|a| if a == "5" { "6".to_string() } else { a.clone() }).collect();
+    let o = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&outs[0]).args(&other).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("other settings") && err.contains("seed"), "{err}");
+    assert_eq!(std::fs::read(outs[0].join("frame_0002.exr")).unwrap(), before);
+}
+
 /// (a) Two workers: one is killed with SIGKILL while it holds a lease, the
 /// other crashes in the middle of an upload; a third finishes the job. The
 /// frames equal the undisturbed render bit for bit.

@@ -7,6 +7,7 @@ pub mod bundle;
 pub mod codec;
 pub mod error;
 pub mod meta;
+pub mod watch;
 
 #[allow(clippy::all)]
 pub mod pb {
@@ -16,7 +17,7 @@ pub mod pb {
 pub use error::ApiError;
 
 /// Bumped on any incompatible change to the protocol.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 /// Largest data chunk a peer may send in a stream.
 pub const MAX_CHUNK_BYTES: usize = 1 << 20;
 /// Explicit message size limit, both directions (a chunk plus framing).

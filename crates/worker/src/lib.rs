@@ -289,7 +289,7 @@ impl Worker {
         }
     }
 
-    /// Fetch (or find in the cache) the scene and build the world.
+    /// Fetch (or find in the cache) the scene and the preprocess, and build the world.
     async fn load(&mut self, client: &mut Client, job: &pb::JobInfo) -> Result<()> {
         if self.loaded.as_ref().is_some_and(|l| l.job_digest == job.job_digest) {
             return Ok(());
@@ -301,17 +301,7 @@ impl Worker {
         let marker = dir.join(".complete");
         if !marker.exists() {
             let t = Instant::now();
-            let mut s = client.fetch_blob(pb::FetchBlobRequest { digest: job.scene_digest.clone() }).await?.into_inner();
-            let mut bytes = Vec::new();
-            while let Some(c) = s.message().await? {
-                if c.offset != bytes.len() as u64 {
-                    bail!("scene download out of order");
-                }
-                bytes.extend_from_slice(&c.data);
-            }
-            if codec::sha256(&bytes)[..] != job.scene_digest[..] {
-                bail!("scene download does not match its digest");
-            }
+            let bytes = fetch_blob(client, &job.scene_digest, "scene").await?;
             let bundle = sweep_proto::bundle::Bundle::decode(&bytes)?;
             let tmp = cache.join("scenes").join(format!(".{digest}.{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&tmp);
@@ -325,9 +315,34 @@ impl Worker {
         }
         let scene_path = dir.join(sweep_proto::bundle::safe_relative(&job.scene_name).ok_or_else(|| anyhow!("bad scene name"))?);
         let jd = job.job_digest.clone();
+        // The coordinator ran the preprocess once for the job; fetch it (or
+        // find it in the cache) instead of running it again on every worker.
+        let pre_bytes = if job.preprocess_digest.is_empty() {
+            None
+        } else {
+            let pdir = cache.join("preprocess");
+            let file = pdir.join(format!("{}.bin", codec_hex(&job.preprocess_digest)));
+            match std::fs::read(&file) {
+                Ok(b) if codec::sha256(&b)[..] == job.preprocess_digest[..] => Some(b),
+                _ => {
+                    let t = Instant::now();
+                    let b = fetch_blob(client, &job.preprocess_digest, "preprocess").await?;
+                    std::fs::create_dir_all(&pdir)?;
+                    sweep_film::io::write_bytes(&file, &b)?;
+                    tracing::info!(bytes = b.len(), ms = t.elapsed().as_millis() as u64, "preprocess fetched");
+                    Some(b)
+                }
+            }
+        };
         let world = tokio::task::spawn_blocking(move || -> Result<World> {
             let scene = sweep_scene::load(&scene_path)?;
-            Ok(World::new(Arc::new(scene), settings))
+            let world = World::new(Arc::new(scene), settings);
+            if let Some(b) = pre_bytes {
+                let p = sweep_render::pmcer::Preprocess::from_wire(&b, &world.settings)
+                    .map_err(|e| anyhow!("the coordinator's preprocess does not fit its job: {e}"))?;
+                world.set_preprocess(p);
+            }
+            Ok(world)
         })
         .await??;
         self.loaded = Some(Loaded { job_digest: jd, world: Arc::new(world) });
@@ -580,4 +595,20 @@ pub fn join_main(args: JoinArgs) -> Result<JoinReport> {
     // A task abandoned because the job finished may still be rendering: do not wait for it.
     rt.shutdown_timeout(Duration::from_millis(100));
     r
+}
+
+/// A content-addressed download: chunks in order, checked against the digest.
+async fn fetch_blob(client: &mut Client, digest: &[u8], what: &str) -> Result<Vec<u8>> {
+    let mut s = client.fetch_blob(pb::FetchBlobRequest { digest: digest.to_vec() }).await?.into_inner();
+    let mut bytes = Vec::new();
+    while let Some(c) = s.message().await? {
+        if c.offset != bytes.len() as u64 {
+            bail!("{what} download out of order");
+        }
+        bytes.extend_from_slice(&c.data);
+    }
+    if codec::sha256(&bytes)[..] != digest[..] {
+        bail!("{what} download does not match its digest");
+    }
+    Ok(bytes)
 }

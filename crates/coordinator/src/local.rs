@@ -1,0 +1,144 @@
+//! `coordinator render`: the service's own scheduler, merger and worker
+//! loop in one process. The coordinator listens on an ephemeral loopback
+//! port with a one-time token, and `--workers N` in-process workers join it
+//! exactly as `worker join` would (register, fetch the scene and the
+//! preprocess, lease, render, stream results, heartbeat). So the README's
+//! first command runs the code path a farm runs, the output folder is a
+//! resumable job folder (an interrupted render continues when the same
+//! command runs again), and the bytes equal `serve` + any number of workers.
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context, anyhow};
+use sweep_proto::pb;
+use sweep_render::RenderSettings;
+use sweep_scene::Scene;
+
+use crate::cluster::{Outcome, ServeConfig};
+use crate::serve::{ServeError, ServeOptions, serve};
+
+pub struct LocalOptions<'a> {
+    /// In-process workers (each a full `worker join` loop).
+    pub workers: u32,
+    /// Render threads in all (None: every core), split between the workers.
+    pub threads: Option<usize>,
+    /// Called a few times a second with the job's status (the dashboard's feed).
+    pub progress: &'a (dyn Fn(&pb::JobStatus) + Sync),
+}
+
+/// A token nobody else on the machine can guess: other local users may
+/// reach a loopback port, they must not be able to join the job.
+fn one_time_token() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let mut parts = Vec::new();
+    for i in 0..2u64 {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(i);
+        h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+        h.write_u32(std::process::id());
+        parts.push(format!("{:016x}", h.finish()));
+    }
+    parts.concat()
+}
+
+pub fn render_local(
+    scene_path: &Path,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    out: &Path,
+    opts: &LocalOptions<'_>,
+) -> Result<Outcome, ServeError> {
+    let token = one_time_token();
+    let cfg = ServeConfig { token: Some(token.clone()), linger_ms: 500, ..ServeConfig::default() };
+    let (addr_tx, addr_rx) = std::sync::mpsc::channel::<SocketAddr>();
+    let serve_opts = ServeOptions {
+        listen: "127.0.0.1:0".into(),
+        cfg,
+        tls: None,
+        on_listening: Some(Box::new(move |a| {
+            let _ = addr_tx.send(a);
+        })),
+    };
+    let (sp, o) = (scene_path.to_path_buf(), out.to_path_buf());
+    let server = std::thread::Builder::new()
+        .name("coordinator".into())
+        .spawn(move || serve(&sp, scene, settings, &o, serve_opts))
+        .context("cannot start the coordinator")
+        .map_err(ServeError::Internal)?;
+    let join_server = |server: std::thread::JoinHandle<Result<Outcome, ServeError>>| {
+        server.join().unwrap_or_else(|_| Err(ServeError::Internal(anyhow!("the coordinator thread panicked"))))
+    };
+    // The preprocess runs before the server listens; if preparing fails the
+    // sender is dropped unsent and the server's own error is the answer.
+    let Ok(addr) = addr_rx.recv() else { return join_server(server) };
+    let host = format!("http://{addr}");
+    let workers = opts.workers.max(1) as usize;
+    let total = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let per_worker = (total / workers).max(1);
+    let cache = out.join(crate::journal::STATE_DIR).join("worker-cache");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .thread_name("local-worker")
+        .build()
+        .context("cannot start the runtime")
+        .map_err(ServeError::Internal)?;
+    let worker_result: anyhow::Result<()> = rt.block_on(async {
+        let (_stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        let mut hs = Vec::new();
+        for i in 0..workers {
+            let mut a = sweep_worker::JoinArgs::new(host.clone());
+            a.threads = Some(per_worker);
+            a.token = Some(token.clone());
+            a.cache = Some(cache.clone());
+            a.name = Some(format!("local-{i}"));
+            // The coordinator is this process: if it is gone, so is the job.
+            a.give_up_after = 10;
+            let w = sweep_worker::Worker::new(a, stop_rx.clone())?;
+            hs.push(tokio::spawn(async move {
+                let mut w = w;
+                w.run().await
+            }));
+        }
+        let watcher = async {
+            let Ok(ch) = sweep_worker::connect(&host, Some(&token), None, None).await else { return };
+            let mut c = sweep_worker::control_client(ch);
+            loop {
+                if let Ok(st) = c.get_status(pb::GetStatusRequest {}).await {
+                    (opts.progress)(&st.into_inner());
+                }
+                tokio::time::sleep(Duration::from_millis(250)).await;
+            }
+        };
+        let all = async {
+            let mut first_err = None;
+            for h in hs {
+                match h.await {
+                    Ok(Ok(_)) => {}
+                    Ok(Err(e)) => {
+                        first_err.get_or_insert(e);
+                    }
+                    Err(e) => {
+                        first_err.get_or_insert(anyhow!("a worker panicked: {e}"));
+                    }
+                }
+            }
+            first_err
+        };
+        tokio::select! {
+            e = all => e.map_or(Ok(()), Err),
+            _ = watcher => Ok(()),
+        }
+    });
+    rt.shutdown_timeout(Duration::from_secs(2));
+    let outcome = join_server(server)?;
+    match (outcome, worker_result) {
+        // The job's own verdict first: a worker that gave up after the job
+        // failed is a symptom, not the cause.
+        (Outcome::Done, Err(e)) => Err(ServeError::Internal(e.context("a local worker failed"))),
+        (o, _) => Ok(o),
+    }
+}
