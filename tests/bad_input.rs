@@ -225,7 +225,8 @@ fn non_finite_vertex_is_skipped_with_a_warning_and_the_frame_is_finite() {
     assert_frame_finite(&c.out().join("frame_0000.exr"), true);
     // The render replaced the earlier frame (atomically: no temporary files left).
     let names: Vec<String> = std::fs::read_dir(c.out()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    assert!(names.iter().all(|n| !n.starts_with('.')), "temporary files left: {names:?}");
+    // (`.sweep/` is the job's state folder: journal, snapshots; docs/distributed.md.)
+    assert!(names.iter().all(|n| !n.starts_with('.') || n == ".sweep"), "temporary files left: {names:?}");
     assert_ne!(std::fs::read(c.out().join("frame_0000.exr")).unwrap(), PRECIOUS);
 }
 
