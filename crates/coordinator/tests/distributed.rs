@@ -535,3 +535,43 @@ fn fifty_workers_on_loopback() {
         st["result_bytes_received"].as_u64().unwrap() / 200
     );
 }
+
+/// TLS (rustls): `serve --tls-cert/--tls-key` with a certificate for
+/// `localhost`; a worker that trusts its CA renders the job to the same
+/// bytes; a client that does not trust it, or speaks plain HTTP/2 to it,
+/// gets an error instead of a hang.
+#[test]
+fn tls_serves_workers_that_trust_it_and_only_them() {
+    let d = tempfile::tempdir().unwrap();
+    let ck = rcgen::generate_simple_self_signed(vec!["localhost".to_string()]).unwrap();
+    let (cert, key) = (d.path().join("cert.pem"), d.path().join("key.pem"));
+    std::fs::write(&cert, ck.cert.pem()).unwrap();
+    std::fs::write(&key, ck.signing_key.serialize_pem()).unwrap();
+    let f = flags(2, 1);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (cs, ks) = (cert.to_string_lossy().into_owned(), key.to_string_lossy().into_owned());
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--tls-cert", &cs, "--tls-key", &ks], "serve");
+    let url = url.replace("http://", "https://");
+    // Not trusted: no CA given (webpki roots do not know a self-signed cert).
+    let mut cmd = Command::new(BIN);
+    cmd.args(["join-worker", "--host", &url, "--threads", "1", "--name", "untrusted", "--give-up-after", "2", "--tls-domain", "localhost"])
+        .arg("--cache")
+        .arg(d.path().join("cache"))
+        .env_remove("SWEEP_TOKEN");
+    let mut untrusted = Proc::spawn(cmd, d.path(), "untrusted");
+    assert!(!untrusted.wait(Duration::from_secs(60)).success(), "a worker that cannot verify the coordinator must not join");
+    let log = untrusted.log();
+    assert!(log.contains("gave up") && !log.contains("joined"), "{log}");
+    eprintln!("untrusted worker: {}", log.lines().last().unwrap_or(""));
+    // Plain HTTP/2 against the TLS port.
+    assert!(status(&url.replace("https://", "http://"), None).is_none());
+    let mut w = worker(d.path(), &url, "trusted", "", &["--tls-ca", &cs, "--tls-domain", "localhost"]);
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
+    assert_same_frames(&r, &out, 2);
+    assert_exactly_once(&out, 2, 1);
+    let st = final_status(&out);
+    let names: Vec<&str> = st["workers"].as_array().unwrap().iter().filter_map(|w| w["hostname"].as_str()).collect();
+    assert_eq!(names, vec!["trusted"], "{st}");
+}
