@@ -41,7 +41,31 @@ pub struct AccuracyOptions {
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
     pub block: u32,
+    /// A region of interest (x0, y0, x1, y1 as fractions of the image), for
+    /// an extra relMSE column: e.g. where a caustic moves.
+    pub region: Option<[f64; 4]>,
     pub command_line: String,
+}
+
+/// Crop every frame to `r` (fractions of the image; at least one pixel).
+pub fn crop(frames: &[sweep_metrics::Image], r: [f64; 4]) -> Vec<sweep_metrics::Image> {
+    frames
+        .iter()
+        .map(|im| {
+            let (w, h) = (im.width as f64, im.height as f64);
+            let x0 = ((r[0] * w).floor() as u32).min(im.width - 1);
+            let y0 = ((r[1] * h).floor() as u32).min(im.height - 1);
+            let x1 = ((r[2] * w).ceil() as u32).clamp(x0 + 1, im.width);
+            let y1 = ((r[3] * h).ceil() as u32).clamp(y0 + 1, im.height);
+            let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    px.push(im.px[(y * im.width + x) as usize]);
+                }
+            }
+            sweep_metrics::Image::new(x1 - x0, y1 - y0, px)
+        })
+        .collect()
 }
 
 /// One row of `accuracy.csv`.
@@ -64,6 +88,8 @@ pub struct Row {
     /// relMSE without the 0.1% largest pixel terms per frame.
     pub relmse_trimmed: f64,
     pub relmse_floor: f64,
+    /// relMSE inside `--region` (mean over frames), if one was given.
+    pub relmse_region: Option<f64>,
     pub tvi_err: f64,
     pub tvi_floor: f64,
     pub tfe: f64,
@@ -167,6 +193,11 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
             let px = (base.width * base.height) as f64 * base.frames().len() as f64;
             let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
             row.flip = flip_mean(&test, &reference.mean);
+            if let Some(r) = o.region {
+                let (t, m) = (crop(&test, r), crop(&reference.mean, r));
+                row.relmse_region =
+                    Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
+            }
             eprintln!(
                 "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}",
                 i.name(),
@@ -222,6 +253,7 @@ fn make_row(
         relmse: a.relmse,
         relmse_trimmed: a.relmse_trimmed,
         relmse_floor: a.relmse_floor.unwrap_or(0.0),
+        relmse_region: None,
         tvi_err: a.tvi,
         tvi_floor: a.tvi_floor.unwrap_or(0.0),
         tfe: a.temporal.tfe,
@@ -304,12 +336,15 @@ fn write_markdown(
     if !skipped.is_empty() {
         writeln!(s)?;
     }
-    writeln!(s, "| integrator | budget s | measured s | iterations | spp-equiv | relMSE | relMSE trimmed | ref floor | TVI err | TFE | F | F (TVI) | global bias | bias z | rms block z | FLIP |")?;
-    writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    if let Some(r) = o.region {
+        writeln!(s, "Region (relMSE region column): x {:.3}..{:.3}, y {:.3}..{:.3} of the image.\n", r[0], r[2], r[1], r[3])?;
+    }
+    writeln!(s, "| integrator | budget s | measured s | iterations | spp-equiv | relMSE | relMSE trimmed | relMSE region | ref floor | TVI err | TFE | F | F (TVI) | global bias | bias z | rms block z | FLIP |")?;
+    writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for r in rows {
         writeln!(
             s,
-            "| {} | {} | {:.2} | {} | {:.1} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:+.4} | {:+.1} | {:.2} | {} |",
+            "| {} | {} | {:.2} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:+.4} | {:+.1} | {:.2} | {} |",
             r.integrator,
             r.budget_s,
             r.seconds,
@@ -317,6 +352,7 @@ fn write_markdown(
             r.samples_per_pixel,
             sci(r.relmse),
             sci(r.relmse_trimmed),
+            r.relmse_region.map_or("–".to_string(), sci),
             sci(r.relmse_floor),
             sci(r.tvi_err),
             sci(r.tfe),

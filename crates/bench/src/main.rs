@@ -101,8 +101,21 @@ struct AccuracyArgs {
     /// Block side in pixels of the bias check.
     #[arg(long, default_value_t = 8)]
     block: u32,
+    /// Also report relMSE inside X0,Y0,X1,Y1 (fractions of the image, e.g. where a caustic moves).
+    #[arg(long, value_parser = parse_region)]
+    region: Option<[f64; 4]>,
     #[command(flatten)]
     r: RefFlags,
+}
+
+fn parse_region(s: &str) -> Result<[f64; 4], String> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>().map_err(|_| format!("'{x}' is not a number"))).collect::<Result<_, _>>()?;
+    match v[..] {
+        [x0, y0, x1, y1] if (0.0..=1.0).contains(&x0) && (0.0..=1.0).contains(&y0) && x0 < x1 && y0 < y1 && x1 <= 1.0 && y1 <= 1.0 => {
+            Ok([x0, y0, x1, y1])
+        }
+        _ => Err("expected X0,Y0,X1,Y1 with 0 <= X0 < X1 <= 1 and 0 <= Y0 < Y1 <= 1".into()),
+    }
 }
 
 #[derive(Args, Debug)]
@@ -178,6 +191,7 @@ fn run(cli: Cli) -> Result<()> {
                 seed: a.seed,
                 reference: ref_options(&a.r, spp),
                 block: a.block,
+                region: a.region,
                 command_line: command_line(),
             };
             let rep = accuracy::run(&o)?;

@@ -20,9 +20,15 @@ fn main() -> ExitCode {
         return worker_main();
     }
     let cli = Cli::parse();
+    // `render` runs the service and its workers in this process: their
+    // per-task chatter is for farm logs; a render reports per iteration.
+    let default_filter = match cli.command {
+        Command::Render(_) => "info,sweep_worker=warn,sweep_coordinator::cluster=warn,sweep_coordinator::serve=warn",
+        _ => "info",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| default_filter.into()),
         )
         .with_writer(std::io::stderr)
         .init();
@@ -100,6 +106,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
             );
         }
     };
+    let started = std::time::Instant::now();
     let opts = LocalOptions { workers: args.workers, threads: None, progress: &progress };
     let outcome = render_local(&args.scene, Arc::new(scene), settings, &args.out, &opts);
     if let Some(b) = &bar {
@@ -116,12 +123,13 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         .ok()
         .and_then(|b| serde_json::from_slice(&b).ok())
         .unwrap_or_default();
+    let pre = summary["pmcer"]["preprocess"]["seconds"].as_f64().map(|p| format!(", preprocess {p:.1} s")).unwrap_or_default();
     eprintln!(
-        "rendered {} frame(s), {} iteration(s), {} samples in {:.1} s ({:.2} M rays/s, {} non-finite dropped) -> {}",
+        "rendered {} frame(s), {} iteration(s), {} samples in {:.1} s{pre} ({:.2} M rays/s, {} non-finite dropped) -> {}",
         summary["frames"].as_array().map_or(0, |f| f.len()),
         summary["iterations_completed"],
         summary["samples"],
-        summary["seconds"].as_f64().unwrap_or(0.0),
+        started.elapsed().as_secs_f64(),
         summary["rays_per_second"].as_f64().unwrap_or(0.0) / 1e6,
         summary["non_finite_samples_dropped"],
         args.out.display()
