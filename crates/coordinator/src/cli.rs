@@ -121,4 +121,9 @@ pub struct RenderFlags {
     /// Longest path, in bounces.
     #[arg(long)]
     pub max_depth: Option<u32>,
+    /// PMC-ER caustic regeneration pool S_caustics (>= 0; 0 = off): extra
+    /// path-traced positions per pixel, round(S·n) of them, keeping only
+    /// their caustic paths (algorithm.md §8.3).
+    #[arg(long)]
+    pub s_caustics: Option<f32>,
 }

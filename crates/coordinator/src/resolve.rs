@@ -100,6 +100,15 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     if max_depth == 0 || max_depth > 10_000 {
         return Err(ResolveError::Value { flag: "--max-depth", value: max_depth.to_string(), why: "must be in [1, 10000]" });
     }
+    let mut pmcer = d.pmcer;
+    if let Some(sc) = f.s_caustics {
+        // A pool of S·n_kj positions per pixel: 1000 is already a thousand
+        // times the pixel pool; beyond that it is a typo, not a setting.
+        if !(sc.is_finite() && (0.0..=1000.0).contains(&sc)) {
+            return Err(ResolveError::Value { flag: "--s-caustics", value: sc.to_string(), why: "must be a finite number in [0, 1000]" });
+        }
+        pmcer.s_caustics = sc;
+    }
     Ok(RenderSettings {
         integrator,
         width,
@@ -115,7 +124,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         seed: f.seed.unwrap_or(d.seed),
         max_depth,
         rr_depth: d.rr_depth,
-        pmcer: d.pmcer,
+        pmcer,
     })
 }
 
@@ -138,5 +147,24 @@ mod tests {
         assert!(parse_resolution("0x10").is_err());
         assert!(parse_resolution("100000x100000").unwrap_err().to_string().contains("16384"));
         assert!(parse_resolution("12").is_err());
+    }
+
+    fn scene() -> Scene {
+        let mut b = sweep_scene::SceneBuilder::new();
+        b.camera_look_at(sweep_math::Vec3::new(0.0, 0.0, 3.0), sweep_math::Vec3::ZERO, sweep_math::Vec3::Y, 0.7);
+        b.build()
+    }
+
+    #[test]
+    fn s_caustics_flag() {
+        let sc = scene();
+        let ok = |v: f32| resolve_settings(&sc, &RenderFlags { s_caustics: Some(v), ..Default::default() });
+        assert_eq!(ok(1.25).unwrap().pmcer.s_caustics, 1.25);
+        assert_eq!(ok(0.0).unwrap().pmcer.s_caustics, 0.0);
+        assert_eq!(resolve_settings(&sc, &RenderFlags::default()).unwrap().pmcer.s_caustics, 0.0);
+        for bad in [-0.5, f32::NAN, f32::INFINITY, 1e6] {
+            let e = ok(bad).unwrap_err().to_string();
+            assert!(e.contains("--s-caustics"), "{e}");
+        }
     }
 }

@@ -12,7 +12,7 @@ pub mod task;
 pub mod world;
 
 pub use camera::CameraModel;
-pub use settings::{Integrator, PmcerSettings, RenderSettings};
+pub use settings::{AlphaMode, Integrator, PmcerSettings, RenderSettings};
 pub use task::{TaskKey, TaskResult, TaskStats};
 pub use world::World;
 

@@ -79,6 +79,38 @@ pub struct PmcerSettings {
     /// Frames kept in memory either side of a task's centre frame; deposits
     /// beyond become off-center records.
     pub window: u32,
+    /// Caustic regeneration pool S_caustics (algorithm.md §8.3, generator
+    /// (a) "PT with rejection"): extra positions per pixel per task,
+    /// s_kj = round(S_caustics · n_kj), of which only caustic-class seed
+    /// paths are kept. 0 (the paper's CB1) turns the pool off; Table 1 uses
+    /// 1 and 1.25 for the other scenes.
+    #[serde(default)]
+    pub s_caustics: f32,
+    /// Mixture weights α of the perturbations (algorithm.md §5–§6).
+    #[serde(default)]
+    pub alpha: AlphaMode,
+}
+
+/// How a chain picks among the perturbations that apply to its state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlphaMode {
+    /// α per (frame, 32-px tile, kernel), learned in the preprocess from
+    /// pilot proposals and frozen for the render, with the state-dependent
+    /// MH correction α_h(Y')/α_h(Y) (algorithm.md §6 "strict", §3.4 (ii)).
+    #[default]
+    Adaptive,
+    /// Uniform over the applicable perturbations (state-independent).
+    Uniform,
+}
+
+impl AlphaMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            AlphaMode::Adaptive => "adaptive",
+            AlphaMode::Uniform => "uniform",
+        }
+    }
 }
 
 impl Default for PmcerSettings {
@@ -95,6 +127,8 @@ impl Default for PmcerSettings {
             caustic: true,
             time_radii_s: vec![0.066, 0.165],
             window: 20,
+            s_caustics: 0.0,
+            alpha: AlphaMode::Adaptive,
         }
     }
 }

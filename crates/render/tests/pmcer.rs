@@ -189,6 +189,65 @@ fn deposited_energy_equals_seed_energy() {
     );
 }
 
+/// The caustic regeneration pool (S_caustics, algorithm.md §8.3 (a)) keeps
+/// the estimate unbiased where almost all energy is one caustic: the same
+/// reference, the same 17 tests and critical value as
+/// `pmcer_is_unbiased_where_almost_all_energy_is_one_caustic`.
+#[test]
+fn caustic_pool_is_unbiased_on_the_caustic_spot() {
+    let scene = Arc::new(caustic_spot());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 1024);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.s_caustics = 1.25;
+    });
+    assert_agree("caustic spot, S_caustics = 1.25", &pm, &pt, 5.0);
+}
+
+/// With the pool, deposits still equal Σ R·E over all seeds kept, and the
+/// pool traced exactly Σ_j round(S·n_kj) extra positions.
+#[test]
+fn caustic_pool_keeps_the_energy_bookkeeping() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let mut s = settings(Integrator::Pmcer, 16, 3);
+    s.pmcer.s_caustics = 1.25;
+    let world = World::new(scene, s);
+    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    let e_t = world.preprocess().e_tilde;
+    assert!(world.preprocess().frames[0].r_c2g > 0.0);
+    // n_kj = N_uniform = 4 (no variance positions): s_kj = round(1.25·4) = 5.
+    assert_eq!(st.caustic_pool_positions, 16 * 16 * 5);
+    assert!(st.caustic_pool_seeds > 20, "{st:?}");
+    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
+    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
+    assert!(
+        (st.deposited - st.seed_energy).abs() < 4.0 * se,
+        "deposited {} vs seed energy {} (se {se})",
+        st.deposited,
+        st.seed_energy
+    );
+}
+
+/// "Simulate only the effects a scene calls for": a diffuse-only scene has
+/// no caustics, so S_caustics > 0 traces nothing extra and the task is the
+/// S_caustics = 0 task byte for byte.
+#[test]
+fn caustic_pool_is_skipped_without_specular_surfaces() {
+    let scene = Arc::new(diffuse_box());
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 4);
+    let (r0, st0) = pmcer::run_task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    s.pmcer.s_caustics = 1.0;
+    let w1 = World::new(scene, s);
+    assert!(!w1.effects.specular.enabled);
+    let (r1, st1) = pmcer::run_task_with_stats(&w1, key);
+    assert_eq!(st1.caustic_pool_positions, 0);
+    assert_eq!(st1.caustic_pool_seeds, 0);
+    assert!(st0.chains > 100);
+    assert_eq!(st0, st1);
+    assert_eq!(r0.buffer.px, r1.buffer.px);
+}
+
 /// Seed paths of a frame, for perturbation tests.
 fn seed_paths(world: &World, n: usize) -> Vec<Path> {
     let view = world.view((0.0, 0.0));

@@ -51,6 +51,8 @@ const TAG_POOL: u64 = 0x504f_4f4c;
 const TAG_POS: u64 = 0x504f_5349;
 const TAG_CHAIN: u64 = 0x4348_4149;
 const TAG_VAR: u64 = 0x5641_5249;
+/// Streams of the caustic regeneration pool's extra positions.
+const TAG_CAUS: u64 = 0x4341_5553;
 /// Row blocks per task: fixed, so results never depend on the thread count.
 pub const BLOCKS: u32 = 16;
 
@@ -104,6 +106,15 @@ pub struct ChainStats {
     pub deposited: f64,
     /// Σ R·E over seeds: what the deposits must equal in expectation.
     pub seed_energy: f64,
+    /// Extra positions traced for the caustic regeneration pool
+    /// (S_caustics, algorithm.md §8.3 (a)); their non-caustic paths are
+    /// discarded.
+    #[serde(default)]
+    pub caustic_pool_positions: u64,
+    /// Caustic-class seed paths kept from those extra positions (also
+    /// counted in `seeds`).
+    #[serde(default)]
+    pub caustic_pool_seeds: u64,
 }
 
 impl ChainStats {
@@ -126,6 +137,8 @@ impl ChainStats {
         }
         self.deposited += o.deposited;
         self.seed_energy += o.seed_energy;
+        self.caustic_pool_positions += o.caustic_pool_positions;
+        self.caustic_pool_seeds += o.caustic_pool_seeds;
     }
 }
 
@@ -340,16 +353,29 @@ fn run_block(
         Sink::Frame(FrameBuffer::new(s.width, s.height))
     };
     let view = ctx.sv.frame(key.frame);
+    let pre = world.preprocess();
     let mut ts = TaskStats::default();
     let mut st = ChainStats::default();
-    // The pool: (pixel, position index, positions in that pixel).
-    let mut pool: Vec<(u32, u32, u32)> = Vec::new();
+    // Caustic regeneration pool (algorithm.md §8.3, generator (a) "PT with
+    // rejection"): only where the scene calls for it (specular surfaces,
+    // effect analysis) and the preprocess saw caustic paths in this frame.
+    let caustic_pool = p.s_caustics > 0.0
+        && world.effects.specular.enabled
+        && pre.frame(key.frame).is_some_and(|f| f.r_c2g > 0.0);
+    // The pool: (pixel, position index, n_kj, s_kj). Indices below n_kj are
+    // the pixel positions (stratified + variance), indices n_kj.. the
+    // extra caustic positions.
+    let mut pool: Vec<(u32, u32, u32, u32)> = Vec::new();
     for y in rows.clone() {
         for x in 0..s.width {
             let pi = y * s.width + x;
             let n = p.n_uniform + vcounts[pi as usize];
-            for i in 0..n {
-                pool.push((pi, i, n));
+            // s_kj = round(S·n_kj): deterministic, so every caustic seed of
+            // the pixel knows the pooled count n_kj + s_kj exactly, and
+            // Σ_j s_kj ≈ S·N_sample^k as §8.3 (a) asks.
+            let sc = if caustic_pool { (p.s_caustics as f64 * n as f64).round() as u32 } else { 0 };
+            for i in 0..n + sc {
+                pool.push((pi, i, n, sc));
             }
         }
     }
@@ -368,14 +394,27 @@ fn run_block(
             if next >= pool.len() {
                 return None;
             }
-            let (pi, i, n) = pool[next];
+            let (pi, i, n, sc) = pool[next];
             next += 1;
             let (x, y) = (pi % s.width, pi / s.width);
-            let keys = [s.seed, TAG_POS, key.frame as u64, key.iteration as u64, pi as u64, i as u64];
+            let extra = i >= n;
+            let keys = if extra {
+                [s.seed, TAG_CAUS, key.frame as u64, key.iteration as u64, pi as u64, (i - n) as u64]
+            } else {
+                [s.seed, TAG_POS, key.frame as u64, key.iteration as u64, pi as u64, i as u64]
+            };
             let mut rng = Stream::from_keys(&keys);
             // N_uniform positions stratified in x (Latin strata); variance
-            // positions uniform in the pixel: both uniform inside it (§8.3).
-            let fx = if i < p.n_uniform { (i as f32 + rng.next_f32()) / p.n_uniform as f32 } else { rng.next_f32() };
+            // positions uniform in the pixel; the s_kj extra positions
+            // stratified in x among themselves: all uniform inside the
+            // pixel, so each class's pooled average is unbiased (§8.3).
+            let fx = if extra {
+                ((i - n) as f32 + rng.next_f32()) / sc as f32
+            } else if i < p.n_uniform {
+                (i as f32 + rng.next_f32()) / p.n_uniform as f32
+            } else {
+                rng.next_f32()
+            };
             let u = [x as f32 + fx, y as f32 + rng.next_f32()];
             let time = if s.shutter > 0.0 { t_open + s.shutter * rng.next_f32() } else { t_open };
             let ray = world.camera.ray(u[0], u[1], time);
@@ -384,14 +423,28 @@ fn run_block(
             let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
             ts.samples += 1;
             ts.rays += pc.rays;
+            if extra {
+                seed_stats.caustic_pool_positions += 1;
+            }
             if !l.is_valid_radiance() {
                 ts.non_finite += 1;
                 continue;
             }
             for (si, sd) in rec.seeds.into_iter().enumerate() {
+                let caustic = sd.path.is_caustic();
+                if extra && !caustic {
+                    // Rejection: the extras only regenerate caustics (no
+                    // chains, no deposits for the rest).
+                    continue;
+                }
                 let e = sd.contrib.luminance() as f64;
-                let r = 1.0 / n as f64;
+                // Caustic seeds of pixel j pool all n_kj + s_kj positions;
+                // the other classes only the n_kj pixel positions (§8.3).
+                let r = if caustic { 1.0 / (n + sc) as f64 } else { 1.0 / n as f64 };
                 seed_stats.seeds += 1;
+                if extra {
+                    seed_stats.caustic_pool_seeds += 1;
+                }
                 seed_stats.seed_energy += r * e;
                 let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
                 let mut ck = keys.to_vec();
