@@ -126,4 +126,8 @@ pub struct RenderFlags {
     /// their caustic paths (algorithm.md §8.3).
     #[arg(long)]
     pub s_caustics: Option<f32>,
+    /// PMC-ER mixture weights: adaptive (a frozen per-tile table learned in
+    /// the preprocess, with the MH correction; default) or uniform.
+    #[arg(long)]
+    pub alpha: Option<String>,
 }

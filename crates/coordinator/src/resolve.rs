@@ -15,6 +15,8 @@ pub enum ResolveError {
     EmptyFrames(String),
     #[error("--resolution '{0}': expected WxH with 1 <= W, H <= 16384")]
     Resolution(String),
+    #[error("--alpha '{0}': expected adaptive or uniform")]
+    Alpha(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
 }
@@ -109,6 +111,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         }
         pmcer.s_caustics = sc;
     }
+    pmcer.alpha = match f.alpha.as_deref() {
+        None => pmcer.alpha,
+        Some("adaptive") => sweep_render::AlphaMode::Adaptive,
+        Some("uniform") => sweep_render::AlphaMode::Uniform,
+        Some(other) => return Err(ResolveError::Alpha(other.to_string())),
+    };
     Ok(RenderSettings {
         integrator,
         width,
@@ -166,5 +174,15 @@ mod tests {
             let e = ok(bad).unwrap_err().to_string();
             assert!(e.contains("--s-caustics"), "{e}");
         }
+    }
+
+    #[test]
+    fn alpha_flag() {
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { alpha: v.map(str::to_string), ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.alpha, sweep_render::AlphaMode::Adaptive);
+        assert_eq!(get(Some("adaptive")).unwrap().pmcer.alpha, sweep_render::AlphaMode::Adaptive);
+        assert_eq!(get(Some("uniform")).unwrap().pmcer.alpha, sweep_render::AlphaMode::Uniform);
+        assert!(get(Some("Uniform")).unwrap_err().to_string().contains("--alpha"));
     }
 }

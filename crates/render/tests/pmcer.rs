@@ -6,7 +6,7 @@ use std::sync::Arc;
 use sweep_math::{Rgb, Vec3};
 use sweep_render::path::Path;
 use sweep_render::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
-use sweep_render::pmcer::{self, seeds::SeedRecorder};
+use sweep_render::pmcer::{self, alpha::AlphaTable, seeds::SeedRecorder};
 use sweep_render::pt::{self, PathCounters};
 use sweep_render::{Integrator, RenderSettings, TaskKey, World};
 use sweep_sampling::Stream;
@@ -46,6 +46,11 @@ fn mean_se(reps: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Welch z of every block.
+fn z_values(a: &[(f64, f64)], b: &[(f64, f64)]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| (x.0 - y.0) / (x.1 * x.1 + y.1 * y.1).sqrt().max(1e-12)).collect()
+}
+
 /// Welch z-test of every block; `crit` is chosen from the number of tests
 /// (Bonferroni at a family-wise 1e-3 for a t with ≥ 15 dof ⇒ about 4.6 for
 /// 5 tests) — not tuned to the data.
@@ -67,11 +72,26 @@ fn assert_agree(name: &str, a: &[(f64, f64)], b: &[(f64, f64)], crit: f64) {
 }
 
 fn replicas(scene: &Arc<Scene>, integ: Integrator, w: u32, n: u64, b: u32, tweak: impl Fn(&mut RenderSettings)) -> Vec<(f64, f64)> {
+    replicas_with(scene, integ, w, n, b, tweak, |_| {})
+}
+
+/// `replicas`, with `prep` run on each world before it renders (e.g. to
+/// install a hand-made preprocess).
+fn replicas_with(
+    scene: &Arc<Scene>,
+    integ: Integrator,
+    w: u32,
+    n: u64,
+    b: u32,
+    tweak: impl Fn(&mut RenderSettings),
+    prep: impl Fn(&World),
+) -> Vec<(f64, f64)> {
     let reps: Vec<Vec<f64>> = (0..n)
         .map(|seed| {
             let mut s = settings(integ, w, 1000 + seed);
             tweak(&mut s);
             let world = World::new(scene.clone(), s);
+            prep(&world);
             let mut m = block_means(&world, TaskKey { iteration: 0, frame: 0 }, b);
             // Whole image as a last "block".
             m.push(m.iter().sum::<f64>() / m.len() as f64);
@@ -431,4 +451,172 @@ fn det4(m: [[f64; 4]; 4]) -> f64 {
         }
     }
     det
+}
+
+/// A hand-made, deliberately skewed α table: tiles of `tile` px in a
+/// checkerboard; on "even" tiles kernel `h` gets weight `hi`, elsewhere
+/// `lo`, every other kernel 1 − that weight shared equally.
+fn skewed_table(world: &World, tile: u32, h: usize, hi: f32, lo: f32) -> AlphaTable {
+    let names: Vec<String> = pmcer::kernels(world).iter().map(|k| k.name()).collect();
+    let k = names.len();
+    let s = &world.settings;
+    let (tx, ty) = (s.width.div_ceil(tile), s.height.div_ceil(tile));
+    let mut w = Vec::new();
+    for t in 0..tx * ty {
+        let even = ((t % tx) + (t / tx)) % 2 == 0;
+        let main = if even { hi } else { lo };
+        for i in 0..k {
+            w.push(if i == h { main } else { (1.0 - main) / (k - 1) as f32 });
+        }
+    }
+    AlphaTable {
+        names,
+        tile,
+        tiles_x: tx,
+        tiles_y: ty,
+        first_frame: s.first_frame,
+        weights: vec![w; s.frames().len()],
+        pilot_n: vec![0; k],
+        pilot_sum: vec![0.0; k],
+        omit_ratio: false,
+    }
+}
+
+/// Detailed balance of the mixture with state-dependent α (algorithm.md §5):
+/// for each Φ-form kernel (symmetric proposal in its own measure),
+/// a(X→Y)·α_h(X)·Φ(X) = a(Y→X)·α_h(Y)·Φ(Y), on real paths of a scene whose
+/// α changes from tile to tile. The literal acceptance without
+/// α_h(Y)/α_h(X) breaks it on moves between tiles of different α.
+#[test]
+fn mixture_with_state_dependent_alpha_is_in_detailed_balance() {
+    use sweep_render::pmcer::alpha::accept;
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
+    let view = world.view((0.0, 0.0));
+    let sv = sweep_render::world::SweepView::new(&world);
+    let names: Vec<String> = pmcer::kernels(&world).iter().map(|k| k.name()).collect();
+    let hl = names.iter().position(|n| n == "lens_10px").unwrap();
+    let hc = names.iter().position(|n| n == "caustic_10px").unwrap();
+    let mut table = skewed_table(&world, 8, hl, 0.9, 0.1);
+    // Make the caustic kernel's weight vary too (on another tile pattern).
+    let k = names.len();
+    for (c, w) in table.weights[0].chunks_mut(k).enumerate() {
+        w[hc] = if (c / 3) % 2 == 0 { 0.7 } else { 0.05 };
+    }
+    let lens = Lens::new(10.0);
+    let ca = Caustic::new(10.0);
+    let paths = seed_paths(&world, 40_000);
+    // Returns None if Φ vanishes, else (crossed tiles of different α,
+    // literal acceptance out of balance).
+    let check = |x: &Path, h: usize, y: &Path, ratio_xy: f32, back: &Path, phi: &dyn Fn(&Path) -> f32| -> Option<(bool, bool)> {
+        let set: Vec<usize> = (0..k).filter(|&i| pmcer::kernels(&world)[i].applies(x)).collect();
+        let ax = table.alpha(Some(0), x.pixel, h, &set);
+        let ay = table.alpha(Some(0), y.pixel, h, &set);
+        let (px, py) = (phi(x) as f64, phi(y) as f64);
+        if !(px > 0.0 && py > 0.0) {
+            return None;
+        }
+        let ratio_yx = phi(back) / py as f32;
+        let a_xy = accept(ratio_xy, ax, ay) as f64;
+        let a_yx = accept(ratio_yx, ay, ax) as f64;
+        let (l, r) = (px * ax as f64 * a_xy, py * ay as f64 * a_yx);
+        assert!((l - r).abs() <= 2e-3 * l.max(r), "{}: {l} vs {r}", names[h]);
+        let (la, ra) = (px * ax as f64 * ratio_xy.min(1.0) as f64, py * ay as f64 * ratio_yx.min(1.0) as f64);
+        Some((ax != ay, ax != ay && (la - ra).abs() > 0.05 * la.max(ra)))
+    };
+    let mut rng = Stream::from_keys(&[9]);
+    let mut lens_res = Vec::new();
+    for x in paths.iter().filter(|p| lens.applies(p)).take(2000) {
+        let c = x.first_connectable().unwrap();
+        let Ok(p) = lens.propose(&sv, x, &mut rng) else { continue };
+        let Ok(back) = lens.perturb_to(&view, &p.path, x.pixel) else { continue };
+        lens_res.extend(check(x, hl, &p.path, p.ratio, &back, &|z| Lens::phi(&view, z, c)));
+    }
+    let mut ca_res = Vec::new();
+    for x in paths.iter().filter(|p| ca.applies(p)).take(400) {
+        let j = Caustic::anchor(x).unwrap();
+        let w = (x.v[j - 1].p - x.v[j].p).normalize();
+        let Ok(p) = ca.propose(&sv, x, &mut rng) else { continue };
+        let Ok(back) = ca.perturb_to(&view, &p.path, w) else { continue };
+        ca_res.extend(check(x, hc, &p.path, p.ratio, &back, &|z| Caustic::phi(&view, z, j)));
+    }
+    let (lens_checked, checked) = (lens_res.len(), lens_res.len() + ca_res.len());
+    let crossed = lens_res.iter().chain(&ca_res).filter(|r| r.0).count();
+    let literal_broken = lens_res.iter().chain(&ca_res).filter(|r| r.1).count();
+    if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
+        eprintln!("lens {lens_checked}, caustic {}, crossed {crossed}, literal broken {literal_broken}", ca_res.len());
+    }
+    assert!(lens_checked > 500 && checked - lens_checked > 30, "lens {lens_checked}, caustic {}", checked - lens_checked);
+    assert!(crossed > 100, "only {crossed} of {checked} moves crossed tiles of different α");
+    assert!(literal_broken * 4 > crossed, "the literal acceptance broke balance on only {literal_broken} of {crossed} crossings");
+}
+
+/// Unbiasedness with a state-dependent α (algorithm.md §3.4 (ii), §6
+/// "strict"): a checkerboard of 4-px tiles where lens_50px has weight 0.9
+/// or 0.1, so chains constantly cross tiles of very different α. With the
+/// MH correction α_h(Y')/α_h(Y), pmcer agrees with pt on every block (the
+/// diffuse box test's 17 tests and critical value). The literal variant
+/// without the correction is biased, and the test checks that it fails.
+#[test]
+fn skewed_alpha_table_is_unbiased_and_the_literal_variant_is_not() {
+    let scene = Arc::new(diffuse_box());
+    let install = |omit: bool| {
+        move |w: &World| {
+            let mut p = pmcer::preprocess::run(w);
+            let h = pmcer::kernels(w).iter().position(|k| k.name() == "lens_50px").unwrap();
+            p.alpha = skewed_table(w, 4, h, 0.9, 0.1);
+            p.alpha.omit_ratio = omit;
+            assert!(w.set_preprocess(p));
+        }
+    };
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200, install(false));
+    assert_agree("skewed α", &pm, &pt, 5.0);
+    let lit = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200, install(true));
+    let z = z_values(&lit, &pt);
+    if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
+        eprintln!("literal variant z: {z:.2?}");
+    }
+    let worst = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(worst >= 5.0, "the literal variant should be visibly biased, max |z| = {worst:.2}");
+}
+
+/// The adaptive table learned in the preprocess: on a scene where the
+/// kernels' acceptances differ it is not uniform, and it is finite and
+/// positive everywhere; on a black scene it is uniform and NaN-free.
+#[test]
+fn adaptive_alpha_table_is_learned_finite_and_positive() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene, settings(Integrator::Pmcer, 32, 0));
+    let t = &world.preprocess().alpha;
+    assert!(!t.is_uniform());
+    assert!(t.weights.iter().flatten().all(|w| w.is_finite() && *w > 0.0));
+    let sum = world.preprocess().alpha_summary();
+    let acc = &sum.pilot_acceptance;
+    let (a5, a50) = (acc["lens_5px"], acc["lens_50px"]);
+    // ~ 4096 pilots share 6 kernels: SE of a mean acceptance < 0.02.
+    assert!(a5 - a50 > 0.1, "lens acceptances 5px {a5} vs 50px {a50}");
+    let ma = &sum.mean_alpha;
+    assert!(ma["lens_5px"] > ma["lens_50px"], "{ma:?}");
+    assert!((ma.values().sum::<f64>() - 1.0).abs() < 1e-4, "{ma:?}");
+    // A 32-px image is one tile and one frame: each weight is ε + the
+    // kernel's mean pilot acceptance (§6), so the table is as skewed as the
+    // kernels' acceptances are (here lens_5px/lens_50px ≈ 1.35).
+    assert_eq!(t.weights.len(), 1);
+    assert_eq!(t.weights[0].len(), t.names.len());
+    for (h, name) in t.names.iter().enumerate() {
+        let want = (pmcer::alpha::EPSILON + acc[name]) as f32;
+        assert!((t.weights[0][h] - want).abs() <= 1e-6, "{name}: {} vs {want}", t.weights[0][h]);
+    }
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let m = b.mesh(shapes::cuboid("room", Vec3::splat(-1.0), Vec3::splat(1.0), white));
+    b.instance("room", m, sweep_math::AnimatedTransform::identity());
+    b.camera_look_at(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), Vec3::Y, 0.8);
+    let black = World::new(Arc::new(b.build()), settings(Integrator::Pmcer, 8, 1));
+    let t = &black.preprocess().alpha;
+    assert!(t.is_uniform());
+    let sum = black.preprocess().alpha_summary();
+    assert!(!sum.adaptive);
+    assert!(sum.mean_alpha.values().chain(sum.pilot_acceptance.values()).all(|v| v.is_finite()), "{sum:?}");
 }

@@ -20,7 +20,7 @@
 //! specular factor f_s·G collapses to its lobe weight ρ (in the colour),
 //! and the camera term is no longer absorbed by the image-plane measure.
 
-use super::{Perturbation, Proposal, Reject, acceptance, chain, log_uniform};
+use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain, log_uniform};
 use crate::path::{Path, Vertex, VertexKind};
 use crate::world::{SweepView, WindowView};
 use sweep_math::{Frame, Vec3A};
@@ -140,7 +140,7 @@ impl Perturbation for Caustic {
         if !(realised >= y1 && realised <= y2) {
             return Err(Reject::Irreversible);
         }
-        let a = acceptance(Self::phi(view, x, j), Self::phi(view, &y, j))?;
-        Ok(Proposal { path: y, accept: a })
+        let r = acceptance_ratio(Self::phi(view, x, j), Self::phi(view, &y, j))?;
+        Ok(Proposal::new(y, r))
     }
 }

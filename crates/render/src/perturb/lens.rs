@@ -11,7 +11,7 @@
 //! Φ = lum(colour) · |n_s·ω| |n_g'·ω| / r² over the re-linked edge
 //! (all other factors are unchanged, or constant, like 1/π).
 
-use super::{Perturbation, Proposal, Reject, acceptance, chain, log_uniform};
+use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain, log_uniform};
 use crate::path::{Path, Vertex, VertexKind};
 use crate::world::{SweepView, WindowView};
 use sweep_sampling::Stream;
@@ -103,7 +103,7 @@ impl Perturbation for Lens {
         let phi = std::f32::consts::TAU * rng.next_f32();
         let u = [x.pixel[0] + r * phi.cos(), x.pixel[1] + r * phi.sin()];
         let y = self.perturb_to(view, x, u)?;
-        let a = acceptance(Self::phi(view, x, c), Self::phi(view, &y, c))?;
-        Ok(Proposal { path: y, accept: a })
+        let r = acceptance_ratio(Self::phi(view, x, c), Self::phi(view, &y, c))?;
+        Ok(Proposal::new(y, r))
     }
 }

@@ -6,8 +6,11 @@
 //! in which its proposal is symmetric, and returns the acceptance
 //! a = min(1, Φ(Y)/Φ(X)) with Φ = f expressed in that measure (Mitsuba's
 //! Q convention, algorithm.md §7 "Φ-form"). Detailed balance then holds
-//! with respect to f dμ for each component, so any state-independent
-//! mixture of them leaves f invariant.
+//! with respect to f dμ for each component. A proposal also carries the
+//! unclamped ratio, because the mixture of `pmcer` picks components with
+//! state-dependent weights α_h (pmcer/alpha.rs) and must accept with
+//! min(1, ratio · α_h(Y)/α_h(X)) (algorithm.md §5): clamping first and
+//! multiplying after would break detailed balance.
 
 pub mod caustic;
 pub mod chain;
@@ -46,6 +49,14 @@ pub struct Proposal {
     pub path: Path,
     /// min(1, Φ(Y)/Φ(X)).
     pub accept: f32,
+    /// Φ(Y)/Φ(X) before clamping (+∞ when Φ(X) = 0: always move).
+    pub ratio: f32,
+}
+
+impl Proposal {
+    pub fn new(path: Path, ratio: f32) -> Self {
+        Proposal { path, accept: ratio.min(1.0), ratio }
+    }
 }
 
 pub trait Perturbation: Sync + Send {
@@ -63,13 +74,18 @@ pub fn log_uniform(r1: f32, r2: f32, u: f32) -> f32 {
 /// Acceptance from the two Φ values, with the guards of algorithm.md §12:
 /// zero, negative or non-finite ratios never accept.
 pub fn acceptance(phi_x: f32, phi_y: f32) -> Result<f32, Reject> {
+    acceptance_ratio(phi_x, phi_y).map(|r| r.min(1.0))
+}
+
+/// Φ(Y)/Φ(X) with the same guards, unclamped: +∞ means "always move".
+pub fn acceptance_ratio(phi_x: f32, phi_y: f32) -> Result<f32, Reject> {
     if !(phi_y > 0.0) || !phi_y.is_finite() {
         return Err(Reject::ZeroContribution);
     }
     if !(phi_x > 0.0) || !phi_x.is_finite() {
         // The current state has no density under this measure: always move.
-        return Ok(1.0);
+        return Ok(f32::INFINITY);
     }
     let a = phi_y / phi_x;
-    Ok(if a.is_finite() { a.min(1.0) } else { 1.0 })
+    Ok(if a.is_finite() { a } else { f32::INFINITY })
 }

@@ -26,7 +26,7 @@
 //! Jacobian is 1 for rigid motion, the product of triangle area ratios where
 //! an animated scale makes it non-rigid (a zero area is a rejection).
 
-use super::{Perturbation, Proposal, Reject, acceptance, chain};
+use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain};
 use crate::path::{Path, Vertex, VertexKind};
 use crate::world::SweepView;
 use sweep_accel::surface::surface_at;
@@ -174,9 +174,9 @@ impl Perturbation for TimeShift {
         };
         let (y, jac) = self.perturb_to(sv, x, t1)?;
         if jac == 1.0 && y.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p) && y.pixel == x.pixel {
-            return Ok(Proposal { path: y, accept: 1.0 });
+            return Ok(Proposal::new(y, 1.0));
         }
-        let a = acceptance(Self::phi(sv, x), Self::phi(sv, &y) * jac)?;
-        Ok(Proposal { path: y, accept: a })
+        let r = acceptance_ratio(Self::phi(sv, x), Self::phi(sv, &y) * jac)?;
+        Ok(Proposal::new(y, r))
     }
 }

@@ -14,8 +14,18 @@
 //!    with probability E_remain/Ẽ once; the lowest 40% by remaining energy
 //!    are eliminated after spending what they still hold; the pool refills
 //!    the population until it is empty;
-//! 4. every step deposits R·e_d·c(Y), e_d = Ẽ/N_equal, at the pixel of the
+//! 4. every step picks a perturbation h among those that apply to the
+//!    seed's class with probability α_h(Y) — a frozen table by (frame,
+//!    tile, kernel) learned in the preprocess (alpha.rs), or uniform — and
+//!    accepts with min(1, Φ(Y')/Φ(Y) · α_h(Y')/α_h(Y)) (algorithm.md §5,
+//!    §6 "strict"): α depends on the state, never on the seed, the member
+//!    or the task, so every seed runs the same f-reversible kernel (§3.4 (ii));
+//! 5. every step deposits R·e_d·c(Y), e_d = Ẽ/N_equal, at the pixel of the
 //!    current state Y, so each seed delivers R·E(X) in expectation.
+//!
+//! With S_caustics > 0 the pool also holds round(S·n_kj) extra positions
+//! per pixel whose caustic-class paths alone become seeds, and every
+//! caustic seed of pixel j gets R = 1/(n_kj + s_kj) (§8.3 (a)).
 //!
 //! The pixels are cut into a fixed number of row blocks, each with its own
 //! pool and population, processed in parallel and summed in block order:
@@ -23,6 +33,7 @@
 //! whatever the order, §4 "Why the population exists"), so this changes
 //! no expectation, and the bytes never depend on the thread count.
 
+pub mod alpha;
 pub mod population;
 pub mod preprocess;
 pub mod seeds;
@@ -198,6 +209,8 @@ struct Ctx<'a> {
     e_tilde: f64,
     e_d: f64,
     n_equal: u32,
+    /// The frozen mixture weights (uniform when empty).
+    alpha: &'a alpha::AlphaTable,
 }
 
 impl Ctx<'_> {
@@ -214,12 +227,21 @@ impl Ctx<'_> {
             if m.kernels.is_empty() {
                 st.frozen_steps += 1;
             } else {
-                let k = m.kernels[rng.next_below(m.kernels.len() as u32) as usize];
+                // h ~ α(Y), at Y's own frame (time moves change it) and tile.
+                let (k, ax) = self.alpha.pick(self.sv.frame_at(y.time), y.pixel, &m.kernels, rng);
                 st.proposed[k] += 1;
                 match self.kernels[k].propose(self.sv, &y, rng) {
                     Ok(p) => {
-                        st.acceptance_sum[k] += p.accept as f64;
-                        if rng.next_f32() < p.accept {
+                        // State-dependent α: the mixture's MH correction
+                        // α_h(Y')/α_h(Y) on the kernel's unclamped ratio (§5).
+                        let a = if self.alpha.is_uniform() || self.alpha.omit_ratio {
+                            p.accept
+                        } else {
+                            let ay = self.alpha.alpha(self.sv.frame_at(p.path.time), p.path.pixel, k, &m.kernels);
+                            alpha::accept(p.ratio, ax, ay)
+                        };
+                        st.acceptance_sum[k] += a as f64;
+                        if rng.next_f32() < a {
                             let col = p.path.color(&self.sv.world.scene);
                             let l = col.luminance();
                             if l > 0.0 && col.is_valid_radiance() {
@@ -283,9 +305,20 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
     let pre = world.preprocess();
     let sv = SweepView::new(world);
     let ks = kernels(world);
+    let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
+    // The preprocess's table is for these very kernels (same world); a
+    // mismatch would be a bug, and uniform α is then still unbiased.
+    let uniform = alpha::AlphaTable::default();
+    let table = if s.pmcer.alpha == crate::AlphaMode::Adaptive && pre.alpha.names == names {
+        &pre.alpha
+    } else {
+        debug_assert!(pre.alpha.is_uniform() || pre.alpha.names == names, "α table for other kernels");
+        &uniform
+    };
     let ctx = Ctx {
         sv: &sv,
-        names: ks.iter().map(|k| k.name()).collect(),
+        names,
+        alpha: table,
         kernels: &ks,
         e_tilde: pre.e_tilde,
         e_d: pre.e_tilde / s.pmcer.n_equal.max(1) as f64,

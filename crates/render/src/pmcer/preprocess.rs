@@ -1,17 +1,22 @@
 //! The 16-spp path-traced preprocess (seed Table 1 caption; algorithm.md
 //! §8.1): Ẽ, and per frame the variance-regeneration distribution γ_k and
-//! the caustic ratio R_C2G^k.
+//! the caustic ratio R_C2G^k; with `alpha = adaptive`, also the frozen α
+//! table of the mixture (alpha.rs; algorithm.md §6 "strict"), learned from
+//! one pilot proposal per preprocess sample.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sweep_math::Rgb;
 use sweep_sampling::{Distribution1D, Stream};
 
+use super::alpha::{self, AlphaSummary, AlphaTable, Pilot};
 use super::seeds::SeedRecorder;
 use crate::pt::{self, PathCounters};
-use crate::world::World;
+use crate::world::{SweepView, World};
 
 const TAG_PRE: u64 = 0x5052_4550;
+/// Streams of the α pilot proposals (never used by a task).
+const TAG_ALPHA: u64 = 0x414c_5048;
 
 #[derive(Clone, Debug, Serialize)]
 pub struct FramePre {
@@ -38,11 +43,21 @@ pub struct Preprocess {
     pub samples: u64,
     pub frames: Vec<FramePre>,
     pub seconds: f64,
+    /// The frozen mixture weights (per frame × tile × kernel: too big for
+    /// `render.json`; see [`Preprocess::alpha_summary`]).
+    #[serde(skip)]
+    pub alpha: AlphaTable,
 }
 
 impl Preprocess {
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
+    }
+
+    /// Mean α per kernel, pilot counts and acceptance: the part of the α
+    /// table `render.json` shows.
+    pub fn alpha_summary(&self) -> AlphaSummary {
+        self.alpha.summary()
     }
 
     /// The compact form the coordinator serves to workers (postcard), so
@@ -61,8 +76,20 @@ impl Preprocess {
                     total_variance: f.total_variance,
                     r_c2g: f.r_c2g,
                     variance: f.variance.clone(),
+                    alpha: f
+                        .frame
+                        .checked_sub(self.alpha.first_frame)
+                        .and_then(|i| self.alpha.weights.get(i as usize))
+                        .cloned()
+                        .unwrap_or_default(),
                 })
                 .collect(),
+            alpha_names: self.alpha.names.clone(),
+            alpha_tile: self.alpha.tile,
+            alpha_tiles: [self.alpha.tiles_x, self.alpha.tiles_y],
+            alpha_first_frame: self.alpha.first_frame,
+            alpha_pilot_n: self.alpha.pilot_n.clone(),
+            alpha_pilot_sum: self.alpha.pilot_sum.clone(),
         };
         postcard::to_allocvec(&w).unwrap_or_default()
     }
@@ -82,6 +109,22 @@ impl Preprocess {
             return Err(format!("preprocess covers frames {got:?}, the job renders {want:?}"));
         }
         let mut frames = Vec::with_capacity(w.frames.len());
+        // The α table: every frame's weights, or none (uniform).
+        let with_alpha = w.frames.iter().filter(|f| !f.alpha.is_empty()).count();
+        if with_alpha != 0 && with_alpha != w.frames.len() {
+            return Err(format!("preprocess α table covers {with_alpha} of {} frames", w.frames.len()));
+        }
+        let mut table = AlphaTable {
+            names: w.alpha_names,
+            tile: w.alpha_tile,
+            tiles_x: w.alpha_tiles[0],
+            tiles_y: w.alpha_tiles[1],
+            first_frame: w.alpha_first_frame,
+            weights: Vec::new(),
+            pilot_n: w.alpha_pilot_n,
+            pilot_sum: w.alpha_pilot_sum,
+            omit_ratio: false,
+        };
         for f in w.frames {
             if f.variance.len() != npx {
                 return Err(format!("preprocess frame {}: {} variances for {npx} pixels", f.frame, f.variance.len()));
@@ -90,6 +133,9 @@ impl Preprocess {
                 && f.variance.iter().all(|v| v.is_finite() && *v >= 0.0);
             if !finite {
                 return Err(format!("preprocess frame {}: negative or non-finite values", f.frame));
+            }
+            if with_alpha != 0 {
+                table.weights.push(f.alpha);
             }
             frames.push(FramePre {
                 frame: f.frame,
@@ -100,7 +146,8 @@ impl Preprocess {
                 variance: f.variance,
             });
         }
-        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds })
+        table.validate(s.width, s.height, s.first_frame, frames.len())?;
+        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds, alpha: table })
     }
 }
 
@@ -111,6 +158,8 @@ struct FrameWire {
     total_variance: f64,
     r_c2g: f64,
     variance: Vec<f64>,
+    /// α weights of the frame (tiles × kernels), empty when uniform.
+    alpha: Vec<f32>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -119,31 +168,48 @@ struct Wire {
     samples: u64,
     seconds: f64,
     frames: Vec<FrameWire>,
+    alpha_names: Vec<String>,
+    alpha_tile: u32,
+    alpha_tiles: [u32; 2],
+    alpha_first_frame: u32,
+    alpha_pilot_n: Vec<u64>,
+    alpha_pilot_sum: Vec<f64>,
 }
 
 pub fn run(world: &World) -> Preprocess {
     let t = std::time::Instant::now();
     let s = &world.settings;
     let spp = s.pmcer.preprocess_spp.max(2);
+    let ks = super::kernels(world);
+    let nk = ks.len();
+    // The pilot only matters when there is a choice to adapt.
+    let pilot = s.pmcer.alpha == crate::AlphaMode::Adaptive && nk >= 2;
+    let tile = alpha::TILE_PX;
+    let tiles_x = alpha::tiles(s.width, tile);
+    let ncells = (tiles_x * alpha::tiles(s.height, tile)) as usize * nk;
     let mut frames = Vec::new();
+    let mut pilots = Vec::new();
     let (mut sum_e, mut n) = (0.0f64, 0u64);
     for k in s.frames() {
-        let view = world.view(s.frame_window(k));
+        // One sweep view per frame, so a moving scene holds only the
+        // structures the pilot's time moves reach while this frame runs.
+        let sv = SweepView::new(world);
+        let view = sv.frame(k);
         let (t_open, _) = s.frame_window(k);
         let npx = (s.width * s.height) as usize;
-        // Per pixel: (Σ lum, Σ lum², caustic seeds, all seeds).
-        let per_px: Vec<(f64, f64, u64, u64)> = (0..npx)
+        // Per pixel: (Σ lum, Σ lum², caustic seeds, all seeds, pilot n, pilot Σa).
+        let per_px: Vec<(f64, f64, u64, u64, Vec<u64>, Vec<f64>)> = (0..npx)
             .into_par_iter()
             .map(|pi| {
                 let (x, y) = ((pi as u32 % s.width) as f32, (pi as u32 / s.width) as f32);
-                let mut acc = (0.0, 0.0, 0u64, 0u64);
+                let mut acc = (0.0, 0.0, 0u64, 0u64, vec![0u64; if pilot { nk } else { 0 }], vec![0f64; if pilot { nk } else { 0 }]);
                 for i in 0..spp {
                     let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, k as u64, pi as u64, i as u64]);
                     let u = [x + rng.next_f32(), y + rng.next_f32()];
                     let time = if s.shutter > 0.0 { t_open + s.shutter * rng.next_f32() } else { t_open };
                     let ray = world.camera.ray(u[0], u[1], time);
                     let mut rec = SeedRecorder::new(ray.o, u, time);
-                    let l: Rgb = pt::trace(&view, ray, &mut rng, &mut PathCounters::default(), &mut rec);
+                    let l: Rgb = pt::trace(view, ray, &mut rng, &mut PathCounters::default(), &mut rec);
                     let e = if l.is_valid_radiance() { l.luminance() as f64 } else { 0.0 };
                     acc.0 += e;
                     acc.1 += e * e;
@@ -153,10 +219,45 @@ pub fn run(world: &World) -> Preprocess {
                             acc.2 += 1;
                         }
                     }
+                    if pilot && l.is_valid_radiance() {
+                        // One pilot proposal per sample (its own stream, so
+                        // Ẽ, γ and R_C2G are what they were without it):
+                        // a uniformly chosen seed path that some kernel
+                        // applies to, a uniformly chosen applicable kernel,
+                        // its acceptance (0 on failure) recorded under the
+                        // seed's state (algorithm.md §6).
+                        let mut pr = Stream::from_keys(&[s.seed, TAG_ALPHA, k as u64, pi as u64, i as u64]);
+                        let cands: Vec<(usize, Vec<usize>)> = rec
+                            .seeds
+                            .iter()
+                            .enumerate()
+                            .map(|(j, sd)| (j, (0..nk).filter(|&h| ks[h].applies(&sd.path)).collect::<Vec<_>>()))
+                            .filter(|(_, set)| !set.is_empty())
+                            .collect();
+                        if !cands.is_empty() {
+                            let (j, set) = &cands[pr.next_below(cands.len() as u32) as usize];
+                            let h = set[pr.next_below(set.len() as u32) as usize];
+                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr).map_or(0.0, |p| p.accept as f64);
+                            acc.4[h] += 1;
+                            acc.5[h] += a;
+                        }
+                    }
                 }
                 acc
             })
             .collect();
+        if pilot {
+            let mut p = Pilot::new(ncells);
+            for (pi, px) in per_px.iter().enumerate() {
+                let (x, y) = (pi as u32 % s.width, pi as u32 / s.width);
+                let t = ((y / tile) * tiles_x + x / tile) as usize;
+                for h in 0..nk {
+                    p.n[t * nk + h] += px.4[h];
+                    p.sum[t * nk + h] += px.5[h];
+                }
+            }
+            pilots.push(p);
+        }
         let nn = spp as f64;
         let var: Vec<f64> =
             per_px.iter().map(|p| ((p.1 - p.0 * p.0 / nn) / (nn - 1.0)).max(0.0)).collect();
@@ -174,7 +275,19 @@ pub fn run(world: &World) -> Preprocess {
             variance: var,
         });
     }
-    Preprocess { e_tilde: if n > 0 { sum_e / n as f64 } else { 0.0 }, samples: n, frames, seconds: t.elapsed().as_secs_f64() }
+    let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
+    let alpha = if pilot {
+        AlphaTable::learn(names, tile, s.width, s.height, s.first_frame, &pilots)
+    } else {
+        AlphaTable { tile, tiles_x, tiles_y: alpha::tiles(s.height, tile), first_frame: s.first_frame, pilot_n: vec![0; nk], pilot_sum: vec![0.0; nk], names, ..AlphaTable::default() }
+    };
+    Preprocess {
+        e_tilde: if n > 0 { sum_e / n as f64 } else { 0.0 },
+        samples: n,
+        frames,
+        seconds: t.elapsed().as_secs_f64(),
+        alpha,
+    }
 }
 
 #[cfg(test)]
@@ -212,6 +325,25 @@ mod tests {
                 assert_eq!(a.gamma.sample(u), b.gamma.sample(u));
             }
         }
+        // The α table too, bit for bit (and it is a real one here).
+        assert!(!p.alpha.is_uniform());
+        assert_eq!(p.alpha.names, q.alpha.names);
+        assert_eq!((p.alpha.tile, p.alpha.tiles_x, p.alpha.tiles_y, p.alpha.first_frame), (q.alpha.tile, q.alpha.tiles_x, q.alpha.tiles_y, q.alpha.first_frame));
+        let bits = |t: &AlphaTable| t.weights.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&p.alpha), bits(&q.alpha));
+        assert_eq!(p.alpha.pilot_n, q.alpha.pilot_n);
+        assert_eq!(p.alpha.pilot_sum.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), q.alpha.pilot_sum.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        assert_eq!(p.alpha_summary(), q.alpha_summary());
+        // A broken α table is refused with a reason.
+        let mut bad = p.clone();
+        bad.alpha.weights[0][0] = -1.0;
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
+        let mut bad = p.clone();
+        bad.alpha.weights[1].pop();
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
+        let mut bad = p.clone();
+        bad.alpha.weights[1].clear();
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
         // Another job's settings, truncated bytes: refused with a reason.
         let mut other = w.settings.clone();
         other.end_frame = 3;
