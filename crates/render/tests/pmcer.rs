@@ -620,3 +620,24 @@ fn adaptive_alpha_table_is_learned_finite_and_positive() {
     assert!(!sum.adaptive);
     assert!(sum.mean_alpha.values().chain(sum.pilot_acceptance.values()).all(|v| v.is_finite()), "{sum:?}");
 }
+
+/// TaskStats::rays counts the perturbations' rays too: the same task with
+/// every perturbation off traces the same seeds (same pool, same streams)
+/// and so only the path tracer's rays; with them on, each proposal that got
+/// past the off-film test traced at least one more ray.
+#[test]
+fn task_rays_include_perturbation_rays() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 2);
+    let (r1, st1) = pmcer::run_task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    s.pmcer.lens = false;
+    s.pmcer.caustic = false;
+    let (r0, st0) = pmcer::run_task_with_stats(&World::new(scene, s), key);
+    assert_eq!(st0.proposed.values().sum::<u64>(), 0);
+    assert_eq!(r0.stats.samples, r1.stats.samples);
+    let proposed: u64 = st1.proposed.values().sum();
+    let off = st1.rejected.get(&sweep_render::perturb::Reject::OffFilm).copied().unwrap_or(0);
+    assert!(proposed > 1000);
+    assert!(r1.stats.rays >= r0.stats.rays + proposed - off, "rays {} vs {} + {proposed} − {off}", r1.stats.rays, r0.stats.rays);
+}

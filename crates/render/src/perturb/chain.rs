@@ -22,6 +22,7 @@ pub fn retrace(
     let mut out = Vec::with_capacity(template.len());
     let mut ray = Ray::new(from.spawn(dir), dir, time);
     for t in template {
+        super::count_ray();
         let Some((hit, sp)) = view.intersect(&ray) else { return Err(Reject::Miss) };
         let mat = scene.material_of(hit.instance);
         if !mat.kind.is_specular() || hit.instance != t.instance {
@@ -34,6 +35,7 @@ pub fn retrace(
         ray = Ray::new(v.spawn(wi), wi, time);
         out.push(v);
     }
+    super::count_ray();
     let Some((hit, sp)) = view.intersect(&ray) else { return Err(Reject::Miss) };
     let _ = hit;
     Ok((out, sp, ray.d))
@@ -44,5 +46,6 @@ pub fn visible(view: &WindowView<'_>, a: &Vertex, b: &Vertex, time: f32) -> bool
     let o = a.spawn(b.p - a.p);
     let target = b.spawn(o - b.p);
     let ray = Ray::segment(o, target - o, 1.0 - 1e-4, time);
+    super::count_ray();
     !view.occluded(&ray)
 }

@@ -23,6 +23,23 @@ use serde::Serialize;
 
 use sweep_sampling::Stream;
 
+thread_local! {
+    /// Rays traced by perturbations on this thread since the last
+    /// [`take_rays`]: the trait's methods are `&self` and shared between
+    /// threads, and a chain runs on one thread from start to end, so the
+    /// caller brackets its chains with `take_rays` (TaskStats::rays).
+    static RAYS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+pub(crate) fn count_ray() {
+    RAYS.with(|c| c.set(c.get() + 1));
+}
+
+/// Rays traced by perturbations on this thread since the last call.
+pub fn take_rays() -> u64 {
+    RAYS.with(|c| c.replace(0))
+}
+
 /// Why a proposal was rejected (counted per cause in `render.json`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]

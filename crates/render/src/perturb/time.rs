@@ -120,6 +120,7 @@ impl TimeShift {
                 let bsdf = Bsdf::new(&mat.kind, s.ns, s.ng);
                 let (wi, _, _) = bsdf.follow(wo, lobe, Mode::Radiance).ok_or(Reject::LobeLost)?;
                 let ray = Ray::new(s.spawn(wi), wi, t1);
+                super::count_ray();
                 let (hit, sp) = view.intersect(&ray).ok_or(Reject::Miss)?;
                 let m = scene.material_of(hit.instance);
                 let ok = match xi.kind {

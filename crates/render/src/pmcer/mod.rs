@@ -495,10 +495,15 @@ fn run_block(
     };
     let target = (p.population / BLOCKS).max(1) as usize;
     let mut counters = Counters::new(ctx.kernels.len());
+    // Perturbation rays are counted per thread (perturb::take_rays); the
+    // block runs on one thread without yielding, so this bracket holds
+    // exactly its chains' rays.
+    let _ = crate::perturb::take_rays();
     population::run(ctx.e_tilde, target, p.elimination, &mut draw, &mut |seed, rng| {
         ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
+    ts.rays += crate::perturb::take_rays();
     counters.into_stats(&ctx.names, &mut st);
     st.add(&seed_stats);
     (buf, ts, st)
