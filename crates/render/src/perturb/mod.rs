@@ -6,8 +6,11 @@
 //! in which its proposal is symmetric, and returns the acceptance
 //! a = min(1, Φ(Y)/Φ(X)) with Φ = f expressed in that measure (Mitsuba's
 //! Q convention, algorithm.md §7 "Φ-form"). Detailed balance then holds
-//! with respect to f dμ for each component, so any state-independent
-//! mixture of them leaves f invariant.
+//! with respect to f dμ for each component. A proposal also carries the
+//! unclamped ratio, because the mixture of `pmcer` picks components with
+//! state-dependent weights α_h (pmcer/alpha.rs) and must accept with
+//! min(1, ratio · α_h(Y)/α_h(X)) (algorithm.md §5): clamping first and
+//! multiplying after would break detailed balance.
 
 pub mod caustic;
 pub mod chain;
@@ -19,6 +22,23 @@ use crate::world::SweepView;
 use serde::Serialize;
 
 use sweep_sampling::Stream;
+
+thread_local! {
+    /// Rays traced by perturbations on this thread since the last
+    /// [`take_rays`]: the trait's methods are `&self` and shared between
+    /// threads, and a chain runs on one thread from start to end, so the
+    /// caller brackets its chains with `take_rays` (TaskStats::rays).
+    static RAYS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+pub(crate) fn count_ray() {
+    RAYS.with(|c| c.set(c.get() + 1));
+}
+
+/// Rays traced by perturbations on this thread since the last call.
+pub fn take_rays() -> u64 {
+    RAYS.with(|c| c.replace(0))
+}
 
 /// Why a proposal was rejected (counted per cause in `render.json`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, PartialOrd, Ord)]
@@ -46,6 +66,14 @@ pub struct Proposal {
     pub path: Path,
     /// min(1, Φ(Y)/Φ(X)).
     pub accept: f32,
+    /// Φ(Y)/Φ(X) before clamping (+∞ when Φ(X) = 0: always move).
+    pub ratio: f32,
+}
+
+impl Proposal {
+    pub fn new(path: Path, ratio: f32) -> Self {
+        Proposal { path, accept: ratio.min(1.0), ratio }
+    }
 }
 
 pub trait Perturbation: Sync + Send {
@@ -63,13 +91,18 @@ pub fn log_uniform(r1: f32, r2: f32, u: f32) -> f32 {
 /// Acceptance from the two Φ values, with the guards of algorithm.md §12:
 /// zero, negative or non-finite ratios never accept.
 pub fn acceptance(phi_x: f32, phi_y: f32) -> Result<f32, Reject> {
+    acceptance_ratio(phi_x, phi_y).map(|r| r.min(1.0))
+}
+
+/// Φ(Y)/Φ(X) with the same guards, unclamped: +∞ means "always move".
+pub fn acceptance_ratio(phi_x: f32, phi_y: f32) -> Result<f32, Reject> {
     if !(phi_y > 0.0) || !phi_y.is_finite() {
         return Err(Reject::ZeroContribution);
     }
     if !(phi_x > 0.0) || !phi_x.is_finite() {
         // The current state has no density under this measure: always move.
-        return Ok(1.0);
+        return Ok(f32::INFINITY);
     }
     let a = phi_y / phi_x;
-    Ok(if a.is_finite() { a.min(1.0) } else { 1.0 })
+    Ok(if a.is_finite() { a } else { f32::INFINITY })
 }
