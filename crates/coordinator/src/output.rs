@@ -114,7 +114,27 @@ fn pmcer_section(world: &World, r: &RenderReport) -> serde_json::Value {
             if fx.nonrigid_scale.enabled { "; animated scale: area Jacobians applied" } else { "" }
         )
     };
+    let p = &world.settings.pmcer;
+    let mixture = match p.alpha {
+        sweep_render::AlphaMode::Adaptive => "adaptive: α_h per (frame, 32-px tile, kernel), learned in the preprocess from pilot proposals and frozen for the render; the acceptance includes α_h(Y')/α_h(Y) (algorithm.md §5, §6 strict)",
+        sweep_render::AlphaMode::Uniform => "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
+    };
+    let frames_with_caustics = pre.frames.iter().filter(|f| f.r_c2g > 0.0).count();
+    let caustic_pool = if !(p.s_caustics > 0.0) {
+        "not used: --s-caustics is 0".to_string()
+    } else if !world.effects.specular.enabled {
+        format!("not used: {}", world.effects.specular.reason)
+    } else if frames_with_caustics == 0 {
+        "not used: the preprocess found no caustic paths (R_C2G = 0 in every frame)".to_string()
+    } else {
+        format!(
+            "used in {frames_with_caustics} of {} frames (R_C2G > 0): round({} n) extra positions per pixel, caustic paths kept",
+            pre.frames.len(),
+            p.s_caustics
+        )
+    };
     json!({
+        "caustic_pool": caustic_pool,
         "time_perturbation": time_branch,
         "window_frames_each_side": world.settings.pmcer.window,
         "preprocess": {
@@ -123,10 +143,11 @@ fn pmcer_section(world: &World, r: &RenderReport) -> serde_json::Value {
             "samples": pre.samples,
             "seconds": pre.seconds,
             "frames": pre.frames,
+            "alpha": pre.alpha_summary(),
         },
         "kernels": kernels,
         "caustic_perturbation": caustic_reason,
-        "mixture": "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
+        "mixture": mixture,
         "acceptance_rate": acceptance,
         "totals": all,
     })
