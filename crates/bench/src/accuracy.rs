@@ -37,6 +37,8 @@ pub struct AccuracyOptions {
     /// PMC-ER stratified positions per pixel per iteration (N_uniform).
     pub pmcer_uniform: u32,
     pub pmcer_preprocess_spp: Option<u32>,
+    /// PMC-ER caustic regeneration pool S_caustics (None: the scene's/default 0).
+    pub pmcer_s_caustics: Option<f32>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -137,6 +139,9 @@ pub fn settings_for(base: &RenderSettings, i: Integrator, o: &AccuracyOptions) -
     s.pmcer.n_uniform = o.pmcer_uniform.max(1);
     if let Some(p) = o.pmcer_preprocess_spp {
         s.pmcer.preprocess_spp = p.max(2);
+    }
+    if let Some(c) = o.pmcer_s_caustics {
+        s.pmcer.s_caustics = c.max(0.0);
     }
     s
 }
@@ -309,7 +314,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -317,6 +322,7 @@ fn write_markdown(
         base.frames().len(),
         o.pt_spp,
         o.pmcer_uniform,
+        o.pmcer_s_caustics.unwrap_or(base.pmcer.s_caustics),
         o.seed
     )?;
     writeln!(

@@ -10,6 +10,7 @@
 
 mod accuracy;
 mod common;
+mod ensemble;
 mod plot;
 mod reference;
 mod table1;
@@ -34,6 +35,38 @@ enum Command {
     Accuracy(AccuracyArgs),
     /// The paper's Table 1 columns (Clt, Dt, Dk, Mk, Err) for frame-by-frame and time perturbation.
     Table1(Table1Args),
+    /// Bias test over K independent seeds at fixed work, error bars from the spread over seeds.
+    Ensemble(EnsembleArgs),
+}
+
+#[derive(Args, Debug)]
+struct EnsembleArgs {
+    #[arg(long)]
+    scene: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames (default 0..4).
+    #[arg(long)]
+    frames: Option<String>,
+    /// Image size (default 32x32).
+    #[arg(long)]
+    resolution: Option<String>,
+    #[arg(long, default_value = "pt,pmcer,pmcer-time")]
+    integrators: String,
+    /// Independent runs per integrator.
+    #[arg(long, default_value_t = 16)]
+    seeds: u32,
+    /// Iterations per run (fixed work).
+    #[arg(long, default_value_t = 1)]
+    iterations: u32,
+    /// Samples per pixel of one pt iteration.
+    #[arg(long, default_value_t = 4)]
+    pt_spp: u32,
+    /// Block side in pixels.
+    #[arg(long, default_value_t = 8)]
+    block: u32,
+    #[command(flatten)]
+    r: RefFlags,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -96,6 +129,9 @@ struct AccuracyArgs {
     /// PMC-ER preprocess samples per pixel (default: the paper's 16).
     #[arg(long)]
     pmcer_preprocess_spp: Option<u32>,
+    /// PMC-ER caustic regeneration pool S_caustics (default: the scene's hint, else 0).
+    #[arg(long)]
+    pmcer_s_caustics: Option<f32>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Block side in pixels of the bias check.
@@ -138,6 +174,9 @@ struct Table1Args {
     n_variance: Option<u64>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Only the first task's Clt, Dt, Dk, Mk: no reference, no animation Err.
+    #[arg(long)]
+    first_task_only: bool,
     #[command(flatten)]
     r: RefFlags,
 }
@@ -188,6 +227,7 @@ fn run(cli: Cli) -> Result<()> {
                 pt_spp: a.pt_spp,
                 pmcer_uniform: a.pmcer_uniform,
                 pmcer_preprocess_spp: a.pmcer_preprocess_spp,
+                pmcer_s_caustics: a.pmcer_s_caustics,
                 seed: a.seed,
                 reference: ref_options(&a.r, spp),
                 block: a.block,
@@ -200,6 +240,23 @@ fn run(cli: Cli) -> Result<()> {
             }
             println!("wrote {} rows to {}", rep.rows.len(), o.out.join("accuracy.csv").display());
         }
+        Command::Ensemble(a) => {
+            let integrators = a.integrators.split(',').map(common::parse_integrator).collect::<Result<Vec<_>>>()?;
+            let o = ensemble::EnsembleOptions {
+                scene: a.scene,
+                out: a.out,
+                frames: Some(a.frames.unwrap_or_else(|| "0..4".into())),
+                resolution: Some(a.resolution.unwrap_or_else(|| "32x32".into())),
+                integrators,
+                seeds: a.seeds,
+                iterations: a.iterations,
+                pt_spp: a.pt_spp,
+                block: a.block,
+                reference: ref_options(&a.r, 4096),
+                command_line: command_line(),
+            };
+            ensemble::run(&o)?;
+        }
         Command::Table1(a) => {
             let o = table1::Table1Options {
                 scene: a.scene,
@@ -210,6 +267,7 @@ fn run(cli: Cli) -> Result<()> {
                 n_variance: a.n_variance,
                 seed: a.seed,
                 reference: ref_options(&a.r, 2048),
+                first_task_only: a.first_task_only,
                 command_line: command_line(),
             };
             table1::run(&o)?;

@@ -46,6 +46,10 @@ pub struct Table1Options {
     pub n_variance: Option<u64>,
     pub seed: u64,
     pub reference: RefOptions,
+    /// Measure the first task only (Clt, Dt, Dk, Mk): no reference and no
+    /// whole-animation Err, for sizes where a converged reference would
+    /// take hours (e.g. 256×256 over 45 frames).
+    pub first_task_only: bool,
     pub command_line: String,
 }
 
@@ -145,7 +149,7 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
     let base = common::base_settings(&scene, o.frames.as_deref(), o.resolution.as_deref())?;
     common::ensure_dir(&o.out)?;
     let name = common::scene_name(&o.scene);
-    let reference = reference::ensure(&o.scene, &scene, &base, &o.reference)?;
+    let reference = if o.first_task_only { None } else { Some(reference::ensure(&o.scene, &scene, &base, &o.reference)?) };
     let mut rows = Vec::new();
     for (i, method) in METHODS {
         let mut s = base.clone();
@@ -168,6 +172,14 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
         let t = first_task(&world, &s, &scratch)?;
         drop(world);
         row = Table1Row { method: row.method, integrator: row.integrator, implemented, iterations: row.iterations, n_uniform: row.n_uniform, n_variance: row.n_variance, ..t };
+        let Some(reference) = &reference else {
+            eprintln!(
+                "table1 {name} {method}: Clt {:.2} s (preprocess {:.2} s), Dt {:.3} s, Dk {} B, Mk {:?} B (first task only)",
+                row.clt_s, row.preprocess_s, row.dt_s, row.dk_bytes, row.mk_bytes
+            );
+            rows.push(row);
+            continue;
+        };
         let dir = o.out.join(format!("{}-animation", i.name()));
         let opts = Options { workers: 1, threads: None, progress: &common::quiet };
         let t0 = Instant::now();
@@ -203,8 +215,8 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
         base.pmcer.n_equal,
         base.pmcer.radii_px,
         base.pmcer.preprocess_spp,
-        reference.min_spp(),
-        reference.mean_rel_stderr(),
+        reference.as_ref().map_or("no".to_string(), |r| r.min_spp().to_string()),
+        reference.as_ref().map_or(f64::NAN, |r| r.mean_rel_stderr()),
         machine.cores,
         machine.cpu,
         machine.load_start,

@@ -34,6 +34,8 @@
 
 use serde::Serialize;
 
+pub mod ensemble;
+
 /// ε of relMSE's (I − R)² / (R² + ε) and of TFE's weight.
 pub const RELMSE_EPS: f64 = 1e-2;
 /// Display luminance, cd/m², of a linear scene value of 1.0 for the TVI error.

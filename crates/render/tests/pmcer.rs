@@ -195,12 +195,18 @@ fn deposited_energy_equals_seed_energy() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 16, 3));
     let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    assert!(st.seeds > 100 && st.chains > 100, "{st:?}");
+    assert_deposits_match_seed_energy(&world, &st);
+}
+
+/// Σ deposits = Σ R·E over the task's seeds, within 4 standard errors.
+/// Each seed resolves at most two fractional remainders, each a Bernoulli
+/// chain of energy R·Ẽ: variance ≤ (R·Ẽ)²/4 per event, R ≤ 1/N_uniform.
+#[track_caller]
+fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) {
     let e_t = world.preprocess().e_tilde;
-    // Each seed resolves at most two fractional remainders, each a
-    // Bernoulli chain of energy R·Ẽ: variance ≤ Σ (R·Ẽ)²/4 per event.
     let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
     let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
-    assert!(st.seeds > 100 && st.chains > 100, "{st:?}");
     assert!(
         (st.deposited - st.seed_energy).abs() < 4.0 * se,
         "deposited {} vs seed energy {} (se {se})",
@@ -233,19 +239,11 @@ fn caustic_pool_keeps_the_energy_bookkeeping() {
     s.pmcer.s_caustics = 1.25;
     let world = World::new(scene, s);
     let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
-    let e_t = world.preprocess().e_tilde;
     assert!(world.preprocess().frames[0].r_c2g > 0.0);
     // n_kj = N_uniform = 4 (no variance positions): s_kj = round(1.25·4) = 5.
     assert_eq!(st.caustic_pool_positions, 16 * 16 * 5);
     assert!(st.caustic_pool_seeds > 20, "{st:?}");
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
-    assert!(
-        (st.deposited - st.seed_energy).abs() < 4.0 * se,
-        "deposited {} vs seed energy {} (se {se})",
-        st.deposited,
-        st.seed_energy
-    );
+    assert_deposits_match_seed_energy(&world, &st);
 }
 
 /// "Simulate only the effects a scene calls for": a diffuse-only scene has
