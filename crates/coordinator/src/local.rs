@@ -63,9 +63,17 @@ pub fn render_local(
         })),
     };
     let (sp, o) = (scene_path.to_path_buf(), out.to_path_buf());
+    // When the service ends (done, or stopped by Ctrl-C: SIGINT reaches this
+    // process, and serve's handler journals and stops), the local workers
+    // are told to leave at once instead of retrying a coordinator that is gone.
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let server = std::thread::Builder::new()
         .name("coordinator".into())
-        .spawn(move || serve(&sp, scene, settings, &o, serve_opts))
+        .spawn(move || {
+            let r = serve(&sp, scene, settings, &o, serve_opts);
+            let _ = stop_tx.send(true);
+            r
+        })
         .context("cannot start the coordinator")
         .map_err(ServeError::Internal)?;
     let join_server = |server: std::thread::JoinHandle<Result<Outcome, ServeError>>| {
@@ -87,7 +95,6 @@ pub fn render_local(
         .context("cannot start the runtime")
         .map_err(ServeError::Internal)?;
     let worker_result: anyhow::Result<()> = rt.block_on(async {
-        let (_stop_tx, stop_rx) = tokio::sync::watch::channel(false);
         let mut hs = Vec::new();
         for i in 0..workers {
             let mut a = sweep_worker::JoinArgs::new(host.clone());
@@ -96,7 +103,7 @@ pub fn render_local(
             a.cache = Some(cache.clone());
             a.name = Some(format!("local-{i}"));
             // The coordinator is this process: if it is gone, so is the job.
-            a.give_up_after = 10;
+            a.give_up_after = 3;
             let w = sweep_worker::Worker::new(a, stop_rx.clone())?;
             hs.push(tokio::spawn(async move {
                 let mut w = w;

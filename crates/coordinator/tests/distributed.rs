@@ -575,3 +575,96 @@ fn tls_serves_workers_that_trust_it_and_only_them() {
     let names: Vec<&str> = st["workers"].as_array().unwrap().iter().filter_map(|w| w["hostname"].as_str()).collect();
     assert_eq!(names, vec!["trusted"], "{st}");
 }
+
+/// Watch: one snapshot, then deltas that carry only what changed; folding
+/// them (as `coordinator status` does) follows the job to its end, where
+/// every frame has merged every iteration and the folded status holds the
+/// same workers and counters as the coordinator's own final status.
+#[test]
+fn watch_sends_a_snapshot_then_deltas_that_fold_to_the_job() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(6, 3);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    // Subscribe before any worker joins, so the stream sees the whole job.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let watch_url = url.clone();
+    let watcher = rt.spawn(async move {
+        let ch = sweep_worker::connect(&watch_url, None, None, None).await.unwrap();
+        let mut c = sweep_worker::control_client(ch);
+        let mut stream = c.watch(pb::WatchRequest { interval_ms: 50 }).await.unwrap().into_inner();
+        tx.send(()).unwrap();
+        let (mut held, mut snapshots, mut deltas, mut delta_frames) = (pb::JobStatus::default(), 0, 0, 0usize);
+        while let Ok(Some(ev)) = stream.message().await {
+            match ev.event.unwrap() {
+                pb::watch_event::Event::Snapshot(st) => {
+                    snapshots += 1;
+                    held = st;
+                }
+                pb::watch_event::Event::Delta(dl) => {
+                    deltas += 1;
+                    delta_frames += dl.frames.len();
+                    sweep_proto::watch::apply(&mut held, dl);
+                }
+            }
+            if held.state == "done" {
+                break;
+            }
+        }
+        (held, snapshots, deltas, delta_frames)
+    });
+    rx.recv_timeout(Duration::from_secs(30)).unwrap();
+    let mut w = worker(d.path(), &url, "W", "", &[]);
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    let (held, snapshots, deltas, delta_frames) = rt.block_on(watcher).unwrap();
+    assert_eq!(snapshots, 1, "one snapshot, then deltas");
+    assert!(deltas >= 2, "{deltas} deltas");
+    // Deltas carry only the frames that changed: far fewer than every frame in every event.
+    assert!(delta_frames < deltas * 6, "{delta_frames} frame entries in {deltas} deltas");
+    assert_eq!(held.state, "done");
+    assert_eq!(held.frames.len(), 6);
+    assert!(held.frames.iter().all(|fr| fr.merged_iterations == 3), "{:?}", held.frames);
+    assert_eq!(held.tasks_committed, 18);
+    let st = final_status(&out);
+    assert_eq!(st["tasks"]["committed"], 18);
+    let names: Vec<&str> = held.workers.iter().map(|w| w.hostname.as_str()).collect();
+    assert_eq!(names, vec!["W"], "{:?}", held.workers);
+}
+
+/// Ctrl-C during `coordinator render`: it stops promptly with a message
+/// that says how to continue; the same command then resumes, and the
+/// frames equal an uninterrupted render bit for bit.
+#[test]
+fn an_interrupted_render_resumes_to_the_same_frames() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(4, 40);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let mut cmd = Command::new(BIN);
+    cmd.arg("render").arg(scene()).arg("--out").arg(&out).args(&f);
+    let mut p = Proc::spawn(cmd, d.path(), "render");
+    // Interrupt once some, but not all, tasks are committed.
+    wait_until(
+        "a few commits",
+        Duration::from_secs(60),
+        || sweep_coordinator::serve::journal_commits(&out).is_ok_and(|k| k.len() >= 8),
+        &[&p],
+    );
+    let t = Instant::now();
+    p.signal("-INT");
+    let code = p.wait(Duration::from_secs(30));
+    let stopped_in = t.elapsed();
+    assert!(!code.success(), "an interrupted render is not a finished one");
+    let log = p.log();
+    assert!(log.contains("run the same command to resume"), "{log}");
+    assert!(stopped_in < Duration::from_secs(10), "stopping took {stopped_in:?}");
+    let committed = sweep_coordinator::serve::journal_commits(&out).unwrap().len();
+    assert!(committed < 160, "the render had finished before the signal ({committed} commits)");
+    let o = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&out).args(&f).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_frames(&r, &out, 4);
+    assert_exactly_once(&out, 4, 40);
+    eprintln!("interrupted after {committed} of 160 commits; stopped in {stopped_in:?}");
+}
