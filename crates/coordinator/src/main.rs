@@ -88,6 +88,15 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
     } else {
         None
     };
+    if let Some(b) = &bar {
+        // Until the first status arrives (after PMC-ER's preprocess), a spinner.
+        b.set_message(if settings.integrator == sweep_render::Integrator::Pt {
+            "starting".to_string()
+        } else {
+            format!("preprocess: {} spp over {} frames", settings.pmcer.preprocess_spp, settings.frames().len())
+        });
+        b.enable_steady_tick(std::time::Duration::from_millis(120));
+    }
     let last_logged = std::sync::atomic::AtomicU32::new(0);
     let progress = |st: &sweep_proto::pb::JobStatus| {
         if let Some(b) = &bar {

@@ -200,6 +200,24 @@ fn prepare(
         );
     }
     let world = Arc::new(World::new(scene.clone(), settings.clone()));
+    if world.needs_preprocess() {
+        // Ẽ, γ_k, R_C2G^k and the α table, once for the whole job (Job::new
+        // serves it); it is the first thing a PMC-ER job spends time on.
+        let t = Instant::now();
+        tracing::info!(
+            target: "sweep::preprocess",
+            frames = settings.frames().len(),
+            spp = settings.pmcer.preprocess_spp,
+            "preprocess: path tracing every frame before the first task"
+        );
+        let p = world.preprocess();
+        tracing::info!(
+            target: "sweep::preprocess",
+            seconds = format!("{:.1}", t.elapsed().as_secs_f64()),
+            e_tilde = p.e_tilde,
+            "preprocess done"
+        );
+    }
     let scene_name = bundle.scene_name().unwrap_or("scene.gltf").to_string();
     let job = Arc::new(Job::new(
         settings,
