@@ -36,7 +36,10 @@ services:
       interval: 1s
       timeout: 5s
       retries: 60
-      start_period: 2s
+      # PMC-ER's preprocess runs before the coordinator listens (~70 s for
+      # 45 frames at 256x256 on 2 cores): failures in this period do not
+      # count, and the first success marks it healthy at once.
+      start_period: 15m
   worker:
     image: ${SWEEP_IMAGE:-sweep:local}
     command: ["worker", "join", "--host", "http://coordinator:7878", "--give-up-after", "60"]

@@ -56,6 +56,13 @@ spec:
               valueFrom: {secretKeyRef: {name: sweep-token, key: token}}
           ports:
             - {name: grpc, containerPort: 7878}
+          # The coordinator runs PMC-ER's preprocess before it listens (about
+          # 70 s for 45 frames at 256x256 on 2 cores; longer for big shots):
+          # the startup probe gives it 15 minutes before liveness applies.
+          startupProbe:
+            grpc: {port: 7878}
+            periodSeconds: 10
+            failureThreshold: 90
           readinessProbe:
             grpc: {port: 7878}   # grpc.health.v1 (needs no token)
             periodSeconds: 5

@@ -111,7 +111,10 @@ pub fn render_local(
             }));
         }
         let watcher = async {
-            let Ok(ch) = sweep_worker::connect(&host, Some(&token), None, None).await else { return };
+            // Without a status feed the render still runs: only the progress is lost.
+            let Ok(ch) = sweep_worker::connect(&host, Some(&token), None, None).await else {
+                return std::future::pending::<()>().await;
+            };
             let mut c = sweep_worker::control_client(ch);
             loop {
                 if let Ok(st) = c.get_status(pb::GetStatusRequest {}).await {
@@ -141,6 +144,20 @@ pub fn render_local(
         }
     });
     rt.shutdown_timeout(Duration::from_secs(2));
+    if let Err(e) = &worker_result {
+        // Every local worker is gone; a job that is not finished would wait
+        // for workers forever. What is committed is in the journal: say so
+        // and leave (the process exit ends the service thread).
+        let t = std::time::Instant::now();
+        while !server.is_finished() && t.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        if !server.is_finished() {
+            return Err(ServeError::Internal(anyhow!(
+                "{e:#}: the local workers stopped before the job was done; what was committed is kept, run the same command to resume"
+            )));
+        }
+    }
     let outcome = join_server(server)?;
     match (outcome, worker_result) {
         // The job's own verdict first: a worker that gave up after the job
