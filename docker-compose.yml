@@ -36,9 +36,9 @@ services:
       interval: 1s
       timeout: 5s
       retries: 60
-      # PMC-ER's preprocess runs before the coordinator listens (~70 s for
-      # 45 frames at 256x256 on 2 cores): failures in this period do not
-      # count, and the first success marks it healthy at once.
+      # Margin for a slow start on a loaded host (the coordinator answers
+      # during PMC-ER's preprocess): failures in this period do not count,
+      # and the first success marks it healthy at once.
       start_period: 15m
   worker:
     image: ${SWEEP_IMAGE:-sweep:local}

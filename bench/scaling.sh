@@ -43,7 +43,7 @@ st = json.load(open(sys.argv[1]))
 n, start, ready, end = int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
 t = st.get("tasks", {})
 print(f"{sys.argv[6]} {sys.argv[7]} frames {sys.argv[8]} x{sys.argv[9]} iterations, {n} worker(s) x 1 thread: "
-      f"{end - start:.2f} s wall ({ready - start:.2f} s to listen, incl. preprocess), {end - ready:.2f} s rendering; "
+      f"{end - start:.2f} s wall ({ready - start:.2f} s to listen), {end - ready:.2f} s after listening; "
       f"merge per result {st.get('merge_ms_mean', 0):.2f} ms mean / {st.get('merge_ms_max', 0):.2f} ms max, "
       f"iteration merge {st.get('iteration_merge_ms_mean', 0):.2f} ms, "
       f"{st.get('result_bytes_received', 0) / max(1, t.get('committed', 1)) / 1e6:.3f} MB on the wire per task")

@@ -56,9 +56,8 @@ spec:
               valueFrom: {secretKeyRef: {name: sweep-token, key: token}}
           ports:
             - {name: grpc, containerPort: 7878}
-          # The coordinator runs PMC-ER's preprocess before it listens (about
-          # 70 s for 45 frames at 256x256 on 2 cores; longer for big shots):
-          # the startup probe gives it 15 minutes before liveness applies.
+          # Margin for a slow start before liveness applies (the service
+          # answers during PMC-ER's preprocess, which can take minutes).
           startupProbe:
             grpc: {port: 7878}
             periodSeconds: 10

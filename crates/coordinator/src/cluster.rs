@@ -119,8 +119,11 @@ pub struct Job {
     pub bundle: Arc<Vec<u8>>,
     pub bundle_digest: [u8; 32],
     /// The preprocess the coordinator ran (postcard wire form) and its digest,
-    /// served to workers by FetchBlob (None for `pt`).
-    pub preprocess: Option<(Arc<Vec<u8>>, [u8; 32])>,
+    /// served to workers by FetchBlob. Set once by [`Job::run_preprocess`]
+    /// while the service already answers; `pt` needs none.
+    pub preprocess: std::sync::OnceLock<(Arc<Vec<u8>>, [u8; 32])>,
+    /// True once workers may join: the preprocess is done (or not needed).
+    pub ready: watch::Sender<bool>,
     pub scene_name: String,
     pub job_digest: [u8; 32],
     pub cfg: ServeConfig,
@@ -170,13 +173,10 @@ impl Job {
         jd.extend_from_slice(settings_json.as_bytes());
         let job_digest = codec::sha256(&jd);
         let epoch = sched.epoch();
-        let preprocess = world.needs_preprocess().then(|| {
-            let bytes = world.preprocess().to_wire();
-            let d = codec::sha256(&bytes);
-            (Arc::new(bytes), d)
-        });
+        let ready = watch::channel(!world.needs_preprocess()).0;
         Job {
-            preprocess,
+            preprocess: std::sync::OnceLock::new(),
+            ready,
             state_dir: store.dir().to_path_buf(),
             settings,
             world,
@@ -202,6 +202,36 @@ impl Job {
             started: Instant::now(),
             finished: watch::channel(None).0,
         }
+    }
+
+    /// PMC-ER's preprocess (Ẽ, γ_k, R_C2G^k, α), once for the whole job,
+    /// on the calling thread (it uses every core through rayon). The service
+    /// listens meanwhile: `status` shows "preprocessing" and Register holds
+    /// workers back until it is done, so they fetch and build the scene in
+    /// parallel with it and start the moment it is ready.
+    pub fn run_preprocess(&self) {
+        if !self.world.needs_preprocess() || *self.ready.borrow() {
+            return;
+        }
+        let t = Instant::now();
+        tracing::info!(
+            target: "sweep::preprocess",
+            frames = self.settings.frames().len(),
+            spp = self.settings.pmcer.preprocess_spp,
+            "preprocess: path tracing every frame before the first task"
+        );
+        let p = self.world.preprocess();
+        let bytes = p.to_wire();
+        let d = codec::sha256(&bytes);
+        let _ = self.preprocess.set((Arc::new(bytes), d));
+        tracing::info!(
+            target: "sweep::preprocess",
+            seconds = format!("{:.1}", t.elapsed().as_secs_f64()),
+            e_tilde = p.e_tilde,
+            "preprocess done"
+        );
+        self.ready.send_replace(true);
+        self.changed();
     }
 
     pub fn now_ms(&self) -> u64 {
@@ -325,6 +355,7 @@ impl Job {
             Some(Outcome::Cancelled) => "cancelled",
             Some(Outcome::Failed(_)) => "failed",
             None if !hold.is_empty() => "held",
+            None if !*self.ready.borrow() => "preprocessing",
             None => "running",
         };
         let m = lock(&self.metrics).clone();
@@ -380,7 +411,7 @@ impl Job {
             heartbeat_ms: self.cfg.heartbeat_ms as u32,
             lease_ms: self.cfg.lease_ms as u32,
             max_chunk_bytes: MAX_CHUNK_BYTES as u32,
-            preprocess_digest: self.preprocess.as_ref().map(|p| p.1.to_vec()).unwrap_or_default(),
+            preprocess_digest: self.preprocess.get().map(|p| p.1.to_vec()).unwrap_or_default(),
         }
     }
 
@@ -500,6 +531,15 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Err(ApiError::Version { got: r.protocol_version, want: PROTOCOL_VERSION }.into());
         }
         let j = &self.job;
+        // Hold a worker back (long-poll, then "retry") until the preprocess
+        // is done: its JobInfo must name the preprocess it will fetch.
+        let mut ready = j.ready.subscribe();
+        if !*ready.borrow() {
+            let wait = tokio::time::timeout(Duration::from_secs(20), ready.wait_for(|r| *r)).await;
+            if !matches!(wait, Ok(Ok(_))) {
+                return Err(Status::unavailable("the coordinator is running the preprocess; retry"));
+            }
+        }
         let id = ((j.epoch as u64) << 32) | j.next_worker.fetch_add(1, Ordering::Relaxed);
         lock(&j.workers).insert(
             id,
@@ -588,7 +628,7 @@ impl pb::coordinator_server::Coordinator for Svc {
         if r.digest == self.job.bundle_digest {
             return Ok(Response::new(blob_stream(self.job.bundle.clone())));
         }
-        match &self.job.preprocess {
+        match self.job.preprocess.get() {
             Some((bytes, d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
             _ => Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into()),
         }
@@ -743,7 +783,7 @@ impl pb::control_server::Control for Svc {
             let mut sent: Option<pb::JobStatus> = None;
             loop {
                 let st = j.status();
-                let last = st.state != "running" && st.state != "held";
+                let last = !matches!(st.state.as_str(), "running" | "held" | "preprocessing");
                 // A snapshot first, then deltas against what this stream sent.
                 let event = match &sent {
                     None => pb::watch_event::Event::Snapshot(st.clone()),

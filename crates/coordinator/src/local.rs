@@ -79,8 +79,9 @@ pub fn render_local(
     let join_server = |server: std::thread::JoinHandle<Result<Outcome, ServeError>>| {
         server.join().unwrap_or_else(|_| Err(ServeError::Internal(anyhow!("the coordinator thread panicked"))))
     };
-    // The preprocess runs before the server listens; if preparing fails the
-    // sender is dropped unsent and the server's own error is the answer.
+    // If preparing the job fails, the sender is dropped unsent and the
+    // server's own error is the answer. (The preprocess runs after the
+    // server listens; Register holds the workers until it is done.)
     let Ok(addr) = addr_rx.recv() else { return join_server(server) };
     let host = format!("http://{addr}");
     let workers = opts.workers.max(1) as usize;

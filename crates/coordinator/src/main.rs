@@ -99,6 +99,9 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
     }
     let last_logged = std::sync::atomic::AtomicU32::new(0);
     let progress = |st: &sweep_proto::pb::JobStatus| {
+        if st.state == "preprocessing" {
+            return; // the spinner's message says so
+        }
         if let Some(b) = &bar {
             b.set_length(st.tasks_total);
             b.set_position(st.tasks_committed);

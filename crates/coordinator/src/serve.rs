@@ -200,24 +200,6 @@ fn prepare(
         );
     }
     let world = Arc::new(World::new(scene.clone(), settings.clone()));
-    if world.needs_preprocess() {
-        // Ẽ, γ_k, R_C2G^k and the α table, once for the whole job (Job::new
-        // serves it); it is the first thing a PMC-ER job spends time on.
-        let t = Instant::now();
-        tracing::info!(
-            target: "sweep::preprocess",
-            frames = settings.frames().len(),
-            spp = settings.pmcer.preprocess_spp,
-            "preprocess: path tracing every frame before the first task"
-        );
-        let p = world.preprocess();
-        tracing::info!(
-            target: "sweep::preprocess",
-            seconds = format!("{:.1}", t.elapsed().as_secs_f64()),
-            e_tilde = p.e_tilde,
-            "preprocess done"
-        );
-    }
     let scene_name = bundle.scene_name().unwrap_or("scene.gltf").to_string();
     let job = Arc::new(Job::new(
         settings,
@@ -280,7 +262,17 @@ pub fn serve(
         .name("merger".into())
         .spawn(move || run_merger(mj, rx, init))
         .context("cannot start the merger")?;
+    // The preprocess runs beside the server (which answers status and holds
+    // workers in Register meanwhile).
+    let pj = job.clone();
+    let pre = std::thread::Builder::new()
+        .name("preprocess".into())
+        .spawn(move || pj.run_preprocess())
+        .context("cannot start the preprocess")?;
     let r = rt.block_on(run_server(job.clone(), addr, tls, opts.cfg.clone(), opts.on_listening));
+    if !pre.is_finished() {
+        tracing::warn!("stopping during the preprocess");
+    }
     // Stop the merger: drop the sender and wait for it.
     job.merge_tx.lock().unwrap_or_else(|e| e.into_inner()).take();
     let _ = merger.join();

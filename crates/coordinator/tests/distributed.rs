@@ -668,3 +668,26 @@ fn an_interrupted_render_resumes_to_the_same_frames() {
     assert_exactly_once(&out, 4, 40);
     eprintln!("interrupted after {committed} of 160 commits; stopped in {stopped_in:?}");
 }
+
+/// The coordinator answers while it runs PMC-ER's preprocess: `status`
+/// says "preprocessing", a worker that joins meanwhile is held in Register
+/// (not refused, not failed) and renders the job once the preprocess is done.
+#[test]
+fn status_answers_during_the_preprocess_and_workers_wait_for_it() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer", "--resolution", "96x96", "--seed", "2", "--frames", "0..8", "--iterations", "1"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let st = status(&url, None).expect("status answers at once");
+    assert_eq!(st["state"], "preprocessing", "{st}");
+    let mut w = worker(d.path(), &url, "early", "", &[]);
+    assert!(s.wait(Duration::from_secs(120)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
+    let log = s.log();
+    assert!(log.contains("preprocess done"), "{log}");
+    assert_eq!(final_status(&out)["state"], "done");
+    assert_exactly_once(&out, 8, 1);
+}
