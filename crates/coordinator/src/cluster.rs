@@ -569,7 +569,7 @@ impl pb::coordinator_server::Coordinator for Svc {
             let mut s = lock(&j.sched);
             for l in r.leases {
                 let (Some(k), Some(lease)) = (l.key, l.lease) else { continue };
-                if !s.renew(r.worker_id, lease.into(), now) {
+                if !s.renew(r.worker_id, lease.into(), now) && !s.committed_under(k.into(), lease.into()) {
                     revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease) });
                 }
             }

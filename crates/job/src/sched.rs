@@ -345,6 +345,13 @@ impl Scheduler {
         }
     }
 
+    /// Whether `key` was committed under `lease`: a heartbeat that races the
+    /// acknowledgement of its own submission names a lease just used up,
+    /// which is not a revocation.
+    pub fn committed_under(&self, key: TaskKey, lease: LeaseId) -> bool {
+        matches!(self.tasks.get(&key).map(|t| &t.state), Some(TaskState::Committed { lease: Some(l), .. }) if *l == lease)
+    }
+
     /// Leases of `worker` still live.
     pub fn leases_of(&self, worker: WorkerId) -> Vec<(TaskKey, LeaseId)> {
         let mut v: Vec<_> = self.leases.iter().filter(|(_, (_, w))| *w == worker).map(|(l, (k, _))| (*k, *l)).collect();
@@ -580,6 +587,10 @@ mod tests {
         assert_eq!(s.check_submit(1, g.key, g.lease, 2), Ok(Submit::Duplicate));
         assert_eq!(s.commit(g.key, Some(g.lease), [1; 32]), Submit::Duplicate);
         assert_eq!(s.counters.committed, 1);
+        // A heartbeat naming the used-up lease: not renewable, not revoked.
+        assert!(!s.renew(1, g.lease, 3));
+        assert!(s.committed_under(g.key, g.lease));
+        assert!(!s.committed_under(g.key, LeaseId { epoch: 1, seq: 99 }));
     }
 
     #[test]
