@@ -58,6 +58,14 @@ fn main() -> ExitCode {
     }
 }
 
+/// What one iteration traces per pixel, in the integrator's own terms.
+fn per_pixel(s: &sweep_render::RenderSettings) -> String {
+    match s.integrator {
+        sweep_render::Integrator::Pt => format!("{} spp", s.spp),
+        _ => format!("{} stratified seed positions (N_uniform)", s.pmcer.n_uniform),
+    }
+}
+
 enum Failure {
     BadInput(anyhow::Error),
     Internal(anyhow::Error),
@@ -75,7 +83,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         integrator = settings.integrator.name(),
         frames = ?settings.frames(),
         resolution = format!("{}x{}", settings.width, settings.height),
-        spp = settings.spp,
+        per_pixel = per_pixel(&settings),
         "rendering"
     );
     let bar = if std::io::stderr().is_terminal() {
@@ -171,7 +179,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         integrator = settings.integrator.name(),
         frames = ?settings.frames(),
         resolution = format!("{}x{}", settings.width, settings.height),
-        spp = settings.spp,
+        per_pixel = per_pixel(&settings),
         iterations = settings.iterations,
         "serving"
     );

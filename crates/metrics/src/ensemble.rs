@@ -54,7 +54,7 @@ pub fn normal_upper_quantile(p: f64) -> f64 {
 }
 
 /// Complementary error function (Numerical Recipes' erfcc, |rel. error| < 1.2e-7).
-fn erfc(x: f64) -> f64 {
+pub fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + 0.5 * z);
     let r = t

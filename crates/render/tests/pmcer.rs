@@ -2,12 +2,14 @@
 //! means over independent seeds), energy bookkeeping, reversibility and
 //! detailed balance of the perturbations, zero-energy populations.
 
+mod common;
+
+use common::close;
 use std::sync::Arc;
 use sweep_math::{Rgb, Vec3};
 use sweep_render::path::Path;
 use sweep_render::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
-use sweep_render::pmcer::{self, alpha::AlphaTable, seeds::SeedRecorder};
-use sweep_render::pt::{self, PathCounters};
+use sweep_render::pmcer::{self, alpha::AlphaTable};
 use sweep_render::{Integrator, RenderSettings, TaskKey, World};
 use sweep_sampling::Stream;
 use sweep_scene::{Material, Scene, SceneBuilder, shapes};
@@ -269,26 +271,7 @@ fn caustic_pool_is_skipped_without_specular_surfaces() {
 /// Seed paths of a frame, for perturbation tests.
 fn seed_paths(world: &World, n: usize) -> Vec<Path> {
     let view = world.view((0.0, 0.0));
-    let mut out = Vec::new();
-    let (w, h) = (world.settings.width, world.settings.height);
-    let mut rng = Stream::from_keys(&[77]);
-    for i in 0..200_000u64 {
-        let u = [rng.next_f32() * w as f32, rng.next_f32() * h as f32];
-        let ray = world.camera.ray(u[0], u[1], 0.0);
-        let mut rec = SeedRecorder::new(ray.o, u, 0.0);
-        let mut r2 = Stream::from_keys(&[78, i]);
-        pt::trace(&view, ray, &mut r2, &mut PathCounters::default(), &mut rec);
-        out.extend(rec.seeds.into_iter().map(|s| s.path));
-        if out.len() >= n {
-            break;
-        }
-    }
-    out
-}
-
-fn close(a: &Path, b: &Path, tol: f32) -> bool {
-    a.v.len() == b.v.len()
-        && a.v.iter().zip(&b.v).all(|(x, y)| x.kind == y.kind && (x.p - y.p).length() <= tol * (1.0 + x.p.length()))
+    common::trace_seed_paths(world, &view, 0.0, n, 200_000, &[77], 78)
 }
 
 #[test]

@@ -2,6 +2,9 @@
 //! per-frame unbiasedness against path tracing (first and last frames
 //! included), off-center records, hard cases.
 
+mod common;
+
+use common::close;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use sweep_film::FrameBuffer;
@@ -9,8 +12,6 @@ use sweep_math::{AnimatedTransform, Interpolation, Quat, Rgb, Vec3};
 use sweep_render::path::Path;
 use sweep_render::perturb::time::TimeShift;
 use sweep_render::perturb::{Perturbation, Reject};
-use sweep_render::pmcer::seeds::SeedRecorder;
-use sweep_render::pt::{self, PathCounters};
 use sweep_render::world::SweepView;
 use sweep_render::{Integrator, RenderSettings, TaskKey, World};
 use sweep_sampling::Stream;
@@ -90,27 +91,7 @@ fn settings(integrator: Integrator, w: u32, frames: u32, seed: u64) -> RenderSet
 
 fn seeds_at(world: &World, frame: u32, n: usize) -> Vec<Path> {
     let sv = SweepView::new(world);
-    let view = sv.frame(frame);
-    let t = world.settings.frame_time(frame);
-    let (w, h) = (world.settings.width as f32, world.settings.height as f32);
-    let mut rng = Stream::from_keys(&[91, frame as u64]);
-    let mut out = Vec::new();
-    for i in 0..100_000u64 {
-        let u = [rng.next_f32() * w, rng.next_f32() * h];
-        let ray = world.camera.ray(u[0], u[1], t);
-        let mut rec = SeedRecorder::new(ray.o, u, t);
-        pt::trace(view, ray, &mut Stream::from_keys(&[92, i]), &mut PathCounters::default(), &mut rec);
-        out.extend(rec.seeds.into_iter().map(|s| s.path));
-        if out.len() >= n {
-            break;
-        }
-    }
-    out
-}
-
-fn close(a: &Path, b: &Path, tol: f32) -> bool {
-    a.v.len() == b.v.len()
-        && a.v.iter().zip(&b.v).all(|(x, y)| x.kind == y.kind && (x.p - y.p).length() <= tol * (1.0 + x.p.length()))
+    common::trace_seed_paths(world, sv.frame(frame), world.settings.frame_time(frame), n, 100_000, &[91, frame as u64], 92)
 }
 
 #[test]

@@ -1,0 +1,36 @@
+//! What the perturbation tests share: path-traced seed paths to perturb,
+//! and comparing two paths vertex by vertex.
+
+use sweep_render::World;
+use sweep_render::path::Path;
+use sweep_render::pmcer::seeds::SeedRecorder;
+use sweep_render::pt::{self, PathCounters};
+use sweep_render::world::WindowView;
+use sweep_sampling::Stream;
+
+/// Up to `n` seed paths (every MIS-weighted path of a sample) from camera
+/// rays uniform over the film at time `t`: film positions from the stream
+/// `film_keys`, sample `i` traced with the stream (`trace_tag`, i); at most
+/// `tries` samples.
+pub fn trace_seed_paths(world: &World, view: &WindowView<'_>, t: f32, n: usize, tries: u64, film_keys: &[u64], trace_tag: u64) -> Vec<Path> {
+    let (w, h) = (world.settings.width as f32, world.settings.height as f32);
+    let mut rng = Stream::from_keys(film_keys);
+    let mut out = Vec::new();
+    for i in 0..tries {
+        let u = [rng.next_f32() * w, rng.next_f32() * h];
+        let ray = world.camera.ray(u[0], u[1], t);
+        let mut rec = SeedRecorder::new(ray.o, u, t);
+        pt::trace(view, ray, &mut Stream::from_keys(&[trace_tag, i]), &mut PathCounters::default(), &mut rec);
+        out.extend(rec.seeds.into_iter().map(|s| s.path));
+        if out.len() >= n {
+            break;
+        }
+    }
+    out
+}
+
+/// Same vertex kinds, and every vertex within `tol` (relative to its distance from the origin).
+pub fn close(a: &Path, b: &Path, tol: f32) -> bool {
+    a.v.len() == b.v.len()
+        && a.v.iter().zip(&b.v).all(|(x, y)| x.kind == y.kind && (x.p - y.p).length() <= tol * (1.0 + x.p.length()))
+}
