@@ -71,21 +71,34 @@ enum Failure {
     Internal(anyhow::Error),
 }
 
-fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
-    let scene = sweep_scene::load(&args.scene).map_err(|e| Failure::BadInput(e.into()))?;
-    let settings = sweep_coordinator::resolve_settings(&scene, &args.flags).map_err(|e| Failure::BadInput(e.into()))?;
+/// The scene and the settings in force (flags, then the scene's hints,
+/// then the defaults); the loader's warnings are logged once, here.
+fn load_job(path: &std::path::Path, flags: &sweep_coordinator::cli::RenderFlags) -> Result<(sweep_scene::Scene, sweep_render::RenderSettings), Failure> {
+    let scene = sweep_scene::load(path).map_err(|e| Failure::BadInput(e.into()))?;
+    let settings = sweep_coordinator::resolve_settings(&scene, flags).map_err(|e| Failure::BadInput(e.into()))?;
     for w in &scene.warnings {
-        tracing::warn!("{}: {w}", args.scene.display());
+        tracing::warn!("{}: {w}", path.display());
     }
-    sweep_coordinator::output::prepare_out_dir(&args.out).map_err(Failure::BadInput)?;
+    Ok((scene, settings))
+}
+
+/// One line saying what the job is, before any work.
+fn log_job(what: &str, path: &std::path::Path, settings: &sweep_render::RenderSettings) {
     tracing::info!(
-        scene = %args.scene.display(),
+        scene = %path.display(),
         integrator = settings.integrator.name(),
         frames = ?settings.frames(),
         resolution = format!("{}x{}", settings.width, settings.height),
-        per_pixel = per_pixel(&settings),
-        "rendering"
+        per_pixel = per_pixel(settings),
+        iterations = settings.iterations,
+        "{what}"
     );
+}
+
+fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
+    let (scene, settings) = load_job(&args.scene, &args.flags)?;
+    sweep_coordinator::output::prepare_out_dir(&args.out).map_err(Failure::BadInput)?;
+    log_job("rendering", &args.scene, &settings);
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(0);
         b.set_style(
@@ -160,11 +173,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
 fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
     use sweep_coordinator::cluster::ServeConfig;
     use sweep_coordinator::serve::{ServeOptions, serve};
-    let scene = sweep_scene::load(&args.scene).map_err(|e| Failure::BadInput(e.into()))?;
-    let settings = sweep_coordinator::resolve_settings(&scene, &args.flags).map_err(|e| Failure::BadInput(e.into()))?;
-    for w in &scene.warnings {
-        tracing::warn!("{}: {w}", args.scene.display());
-    }
+    let (scene, settings) = load_job(&args.scene, &args.flags)?;
     let cfg = ServeConfig {
         heartbeat_ms: args.heartbeat_ms.max(1),
         lease_ms: args.lease_ms,
@@ -174,15 +183,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         linger_ms: args.linger_ms,
         ..ServeConfig::default()
     };
-    tracing::info!(
-        scene = %args.scene.display(),
-        integrator = settings.integrator.name(),
-        frames = ?settings.frames(),
-        resolution = format!("{}x{}", settings.width, settings.height),
-        per_pixel = per_pixel(&settings),
-        iterations = settings.iterations,
-        "serving"
-    );
+    log_job("serving", &args.scene, &settings);
     let opts = ServeOptions {
         listen: args.listen.clone(),
         cfg,

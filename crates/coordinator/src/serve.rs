@@ -45,24 +45,6 @@ impl From<anyhow::Error> for ServeError {
     }
 }
 
-fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
-                out.push(v);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
-}
-
 /// The scene file and every file it references (buffers, images), so that
 /// workers need no shared file system.
 pub fn scene_bundle(path: &Path) -> Result<Bundle> {
@@ -88,7 +70,7 @@ pub fn scene_bundle(path: &Path) -> Result<Bundle> {
             if uri.starts_with("data:") {
                 continue;
             }
-            let rel = percent_decode(uri);
+            let rel = sweep_scene::load::percent_decode(uri);
             if sweep_proto::bundle::safe_relative(&rel).is_none() {
                 bail!("{}: references '{uri}', outside the scene's folder: workers could not fetch it", path.display());
             }

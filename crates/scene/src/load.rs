@@ -330,8 +330,10 @@ fn decode_base64(s: &str) -> Option<Vec<u8>> {
     Some(out)
 }
 
-/// Decode `%XX` escapes of a relative URI (malformed escapes are kept as they are).
-fn percent_decode(s: &str) -> String {
+/// Decode `%XX` escapes of a relative URI (malformed escapes are kept as
+/// they are). Public so that whoever resolves a scene's files (the
+/// coordinator's scene bundle) names exactly the files the loader reads.
+pub fn percent_decode(s: &str) -> String {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
