@@ -3,7 +3,7 @@
 //! variance (see `sweep_tests::z_crit`).
 
 use sweep_math::{Rgb, Vec3};
-use sweep_render::World;
+use sweep_core::World;
 use sweep_scene::{Material, SceneBuilder, shapes};
 use sweep_tests::{
     Runs, Stats, add, analytic, ceiling_light, emissive_diffuse, floor, floor_pixel_expectation, render_runs, residual_z, settings, world,

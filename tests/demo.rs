@@ -9,7 +9,7 @@ use std::sync::Arc;
 use sweep_coordinator::cli::RenderFlags;
 use sweep_coordinator::embedded::{Options, Progress};
 use sweep_math::Vec3;
-use sweep_render::CameraModel;
+use sweep_core::CameraModel;
 use sweep_scenegen::demos;
 use sweep_tests::lum;
 

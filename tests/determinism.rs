@@ -6,11 +6,11 @@
 use std::path::Path;
 use std::sync::Arc;
 use sweep_coordinator::embedded::{Options, Progress};
-use sweep_render::{Integrator, PmcerSettings, RenderSettings};
+use sweep_core::{IntegratorKind, PmcerSettings, RenderSettings};
 
 fn settings(seed: u64) -> RenderSettings {
     RenderSettings {
-        integrator: Integrator::Pt,
+        integrator: IntegratorKind::Pt,
         width: 32,
         height: 32,
         spp: 4,
@@ -81,7 +81,7 @@ fn a_different_seed_gives_different_bytes() {
 /// population so the test stays quick.
 fn pmcer_time(seed: u64) -> RenderSettings {
     RenderSettings {
-        integrator: Integrator::PmcerTime,
+        integrator: IntegratorKind::PmcerTime,
         pmcer: PmcerSettings { population: 200, n_equal: 4, preprocess_spp: 2, n_uniform: 1, ..PmcerSettings::default() },
         ..settings(seed)
     }
@@ -101,4 +101,54 @@ fn default_integrator_same_seed_same_bytes_for_any_thread_and_worker_count() {
     }
     let other = render_with(&dir.path().join("seed10"), pmcer_time(10), 1, 2);
     assert!((0..3).all(|f| one[f] != other[f]), "pmcer-time: seeds 9 and 10 give the same bytes");
+}
+
+/// Digests of small renders of every integrator, recorded on commit `0988b59`
+/// (before the rendering core and the integrators became separate crates):
+/// a change of structure must leave every byte of every frame unchanged. A
+/// change that is meant to alter the bytes (a new estimator rule) records new
+/// digests here and names its commit.
+#[test]
+fn every_integrator_renders_the_recorded_bytes() {
+    use sha2::{Digest, Sha256};
+    let cases: Vec<(&str, RenderSettings)> = vec![
+        ("pt", settings(3)),
+        ("pt-shutter", RenderSettings { shutter: 0.01, ..settings(3) }),
+        ("pmcer", RenderSettings { integrator: IntegratorKind::Pmcer, ..pmcer_time(4) }),
+        (
+            "pmcer-uniform-caustics",
+            RenderSettings {
+                integrator: IntegratorKind::Pmcer,
+                pmcer: PmcerSettings { s_caustics: 1.0, alpha: sweep_core::AlphaMode::Uniform, ..pmcer_time(4).pmcer },
+                ..pmcer_time(4)
+            },
+        ),
+        ("pmcer-time", pmcer_time(5)),
+        ("pmcer-time-shutter", RenderSettings { shutter: 0.01, ..pmcer_time(5) }),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut got = Vec::new();
+    for (name, s) in cases {
+        let frames = render_with(&dir.path().join(name), s, 1, 2);
+        let mut h = Sha256::new();
+        for f in &frames {
+            h.update(f);
+        }
+        let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        eprintln!("(\"{name}\", \"{hex}\"),"); // the line to record, should the bytes be meant to change
+        got.push((name, hex));
+    }
+    let want: &[(&str, &str)] = &[
+        ("pt", "966543b895e462c652000fb4fb64008214c0838527750bd279daa1f627d0ffa5"),
+        ("pt-shutter", "517a1ecb9e88f1574783f86d10be3111c620ae92cf29da88251b22d8f42c2054"),
+        ("pmcer", "7b068fd7ef07429d03820ebf8c89b4c3f043f420180aee4dde04ef48cb91f831"),
+        ("pmcer-uniform-caustics", "7048f164d05eb3234fffa2decf2ddb5bc2e47f8b84a3576fc0d0686011a22939"),
+        ("pmcer-time", "0dbd7f4c106a4484a53b0a570b7c88fcc1b536a6c04e923b9b36ae2f50bbebb0"),
+        ("pmcer-time-shutter", "5711301c1150cebdac351106f47d5cf663f033b91e7dd07f0ca49deb2cea88f2"),
+    ];
+    for ((name, hex), (wname, whex)) in got.iter().zip(want) {
+        assert_eq!(name, wname);
+        assert_eq!(hex, whex, "{name}: the frames' bytes changed");
+    }
+    assert_eq!(got.len(), want.len(), "recorded digests missing");
 }

@@ -5,7 +5,7 @@
 //! within a tolerance derived from the measured variance (`z_crit`).
 
 use sweep_math::{AnimatedTransform, Interpolation, Quat, Rgb, Vec3};
-use sweep_render::RenderSettings;
+use sweep_core::RenderSettings;
 use sweep_scene::{Material, Mesh, Scene, SceneBuilder, builder, shapes};
 use sweep_tests::{
     Runs, Stats, add, analytic, ceiling_light, compare_blocks, emissive_diffuse, floor, floor_pixel_expectation, glass, render_runs,

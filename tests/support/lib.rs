@@ -17,10 +17,10 @@ use std::sync::Arc;
 
 use sweep_film::FrameBuffer;
 use sweep_math::{AnimatedTransform, Rgb, Vec3};
-use sweep_render::{RenderSettings, TaskKey, TaskStats, World};
+use sweep_core::{RenderSettings, TaskKey, TaskStats, World};
 use sweep_scene::{Material, MaterialKind, Scene, SceneBuilder, shapes};
 
-pub use sweep_render::pt;
+pub use sweep_integrators::pt;
 
 // ------------------------------------------------------------- statistics
 

@@ -18,7 +18,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use sweep_coordinator::embedded::{Options, Progress};
 use sweep_metrics::{AnimationErrors, BlockBias};
-use sweep_render::{Integrator, RenderSettings};
+use sweep_core::{IntegratorKind, RenderSettings};
 use sweep_scene::Scene;
 
 use crate::common::{self, Machine, sci};
@@ -30,7 +30,7 @@ pub struct AccuracyOptions {
     pub out: PathBuf,
     pub frames: Option<String>,
     pub resolution: Option<String>,
-    pub integrators: Vec<Integrator>,
+    pub integrators: Vec<IntegratorKind>,
     pub budgets: Vec<f64>,
     /// Samples per pixel of one `pt` iteration.
     pub pt_spp: u32,
@@ -131,7 +131,7 @@ fn render_once(
     Ok((rep, wall, ends.into_inner().unwrap()))
 }
 
-pub fn settings_for(base: &RenderSettings, i: Integrator, o: &AccuracyOptions) -> RenderSettings {
+pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOptions) -> RenderSettings {
     let mut s = base.clone();
     s.integrator = i;
     s.seed = o.seed;
@@ -233,7 +233,7 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
 #[allow(clippy::too_many_arguments)]
 fn make_row(
     scene: &str,
-    i: Integrator,
+    i: IntegratorKind,
     budget: f64,
     wall: f64,
     iterations: u32,

@@ -6,15 +6,15 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use sweep_coordinator::cli::RenderFlags;
 use sweep_metrics::Image;
-use sweep_render::{Integrator, RenderSettings};
+use sweep_core::{IntegratorKind, RenderSettings};
 use sweep_scene::Scene;
 
 /// Every integrator the report knows, in report order. A new integrator is
 /// one entry here (and in `parse_integrator`); whether this build can run
 /// it is asked of the coordinator's own settings resolution.
-pub const ALL_INTEGRATORS: [Integrator; 3] = [Integrator::Pt, Integrator::Pmcer, Integrator::PmcerTime];
+pub const ALL_INTEGRATORS: [IntegratorKind; 3] = [IntegratorKind::Pt, IntegratorKind::Pmcer, IntegratorKind::PmcerTime];
 
-pub fn parse_integrator(s: &str) -> Result<Integrator> {
+pub fn parse_integrator(s: &str) -> Result<IntegratorKind> {
     ALL_INTEGRATORS
         .into_iter()
         .find(|i| i.name() == s.trim())
@@ -23,7 +23,7 @@ pub fn parse_integrator(s: &str) -> Result<Integrator> {
 
 /// Whether this build renders with `i`: the coordinator's `--integrator`
 /// check is the single source of truth (it refuses what has no task runner).
-pub fn implemented(scene: &Scene, i: Integrator) -> bool {
+pub fn implemented(scene: &Scene, i: IntegratorKind) -> bool {
     let flags = RenderFlags { integrator: Some(i.name().to_string()), ..Default::default() };
     sweep_coordinator::resolve_settings(scene, &flags).is_ok()
 }

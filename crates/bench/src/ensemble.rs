@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 use sweep_coordinator::embedded::Options;
-use sweep_render::Integrator;
+use sweep_core::IntegratorKind;
 
 use crate::common::{self, sci};
 use crate::reference::{self, RefOptions};
@@ -22,7 +22,7 @@ pub struct EnsembleOptions {
     pub out: PathBuf,
     pub frames: Option<String>,
     pub resolution: Option<String>,
-    pub integrators: Vec<Integrator>,
+    pub integrators: Vec<IntegratorKind>,
     pub seeds: u32,
     pub iterations: u32,
     /// Samples per pixel of one `pt` iteration.

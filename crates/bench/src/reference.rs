@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use sweep_metrics::{Image, PassStats};
-use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_core::{IntegratorKind, RenderSettings, TaskKey, World};
 use sweep_scene::Scene;
 
 /// Seed of every reference ("REFERENCE").
@@ -73,7 +73,7 @@ impl Reference {
 /// The settings a reference depends on (integrator pt, the reference seed).
 pub fn reference_settings(base: &RenderSettings, spp_per_pass: u32) -> RenderSettings {
     RenderSettings {
-        integrator: Integrator::Pt,
+        integrator: IntegratorKind::Pt,
         spp: spp_per_pass.max(1),
         iterations: 1,
         time_budget: None,
@@ -184,6 +184,7 @@ pub fn ensure(scene_path: &Path, scene: &Arc<Scene>, base: &RenderSettings, o: &
         .collect::<Result<_>>()?;
     let started = Instant::now();
     let world = World::new(scene.clone(), s.clone());
+    let integrator = sweep_integrators::for_settings(&s);
     let mut rendered_any = false;
     'outer: loop {
         let mut progressed = false;
@@ -197,7 +198,7 @@ pub fn ensure(scene_path: &Path, scene: &Arc<Scene>, base: &RenderSettings, o: &
             }
             let t = Instant::now();
             let pass = ps.passes as u32;
-            let r = sweep_render::run_task(&world, TaskKey { iteration: pass, frame: f });
+            let r = integrator.run_task(&world, TaskKey { iteration: pass, frame: f });
             ps.add(&r.buffer.px);
             *secs += t.elapsed().as_secs_f64();
             save_acc(&acc_path(&dir, f), ps, *secs)?;

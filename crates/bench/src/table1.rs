@@ -28,13 +28,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use sweep_coordinator::embedded::Options;
 use sweep_film::FrameBuffer;
-use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_core::{IntegratorKind, RenderSettings, TaskKey, World};
 
 use crate::common::{self, sci};
 use crate::reference::{self, RefOptions};
 
 /// The two methods of the paper's table, in its order.
-pub const METHODS: [(Integrator, &str); 2] = [(Integrator::Pmcer, "frame-by-frame"), (Integrator::PmcerTime, "time perturbation")];
+pub const METHODS: [(IntegratorKind, &str); 2] = [(IntegratorKind::Pmcer, "frame-by-frame"), (IntegratorKind::PmcerTime, "time perturbation")];
 
 #[derive(Clone, Debug)]
 pub struct Table1Options {
@@ -96,14 +96,15 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     let rss0 = status_kb("VmRSS:");
     let can_reset = reset_peak();
     let t = Instant::now();
-    let r = sweep_render::run_task(world, key);
+    let integrator = sweep_integrators::for_settings(s);
+    let r = integrator.run_task(world, key);
     let clt = t.elapsed().as_secs_f64();
     let hwm = status_kb("VmHWM:");
     let mk = match (can_reset, rss0, hwm) {
         (true, Some(a), Some(b)) => Some(b.saturating_sub(a) * 1024),
         _ => None,
     };
-    let preprocess = if s.integrator == Integrator::Pt { 0.0 } else { world.preprocess().seconds };
+    let preprocess = integrator.prepared_summary().map_or(0.0, |p| p.seconds);
     // Dk: the result as data on disk (postcard, the compact serde form).
     let data = postcard::to_allocvec(&r)?;
     let dk = data.len() as u64;
@@ -113,7 +114,7 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     // Dt: load that result, merge it into the accumulators of every frame it
     // touches (centre, window frames, off-center records) and write them.
     let t = Instant::now();
-    let loaded: sweep_render::TaskResult = postcard::from_bytes(&std::fs::read(&file)?)?;
+    let loaded: sweep_core::TaskResult = postcard::from_bytes(&std::fs::read(&file)?)?;
     let mut touched: Vec<u32> = std::iter::once(loaded.key.frame)
         .chain(loaded.others.iter().map(|(k, _)| *k))
         .chain(loaded.records.iter().map(|rec| rec.frame))
@@ -129,13 +130,13 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     let exr = std::fs::metadata(scratch.join(sweep_coordinator::output::frame_name(key.frame, "exr"))).map(|m| m.len()).unwrap_or(0);
     let px = (s.width * s.height) as u64;
     let positions = px * s.pmcer.n_uniform as u64 + s.pmcer.n_variance / s.frames().len().max(1) as u64;
-    let steps = r.chains.as_ref().map_or(0, |c| c.steps);
+    let steps = sweep_integrators::pmcer::ChainStats::from_counters(&r.counters).steps;
     // Buffers only: frame-by-frame keeps one full-size accumulator per row
     // block plus the result; time perturbation keeps its deposit lists
     // (frame, pixel, rgb: 20 B per step) and the window frames it touched.
     let estimate = match s.integrator {
-        Integrator::PmcerTime => (1 + r.others.len() as u64) * px * 24 + steps * 20 + positions * 12,
-        _ => (1 + sweep_render::pmcer::BLOCKS as u64) * px * 24 + positions * 12,
+        IntegratorKind::PmcerTime => (1 + r.others.len() as u64) * px * 24 + steps * 20 + positions * 12,
+        _ => (1 + sweep_integrators::pmcer::BLOCKS as u64) * px * 24 + positions * 12,
     };
     let _ = std::fs::remove_file(&file);
     let frames_touched = touched.len() as u32;

@@ -22,7 +22,7 @@ use sweep_job::journal::Record;
 use sweep_job::{Grant, Scheduler, Submit, TaskKey};
 use sweep_proto::pb::{self, result_chunk::Part};
 use sweep_proto::{ApiError, MAX_CHUNK_BYTES, PROTOCOL_VERSION, codec};
-use sweep_render::{RenderSettings, TaskResult, TaskStats, World};
+use sweep_core::{Integrator, RenderSettings, TaskResult, TaskStats, World};
 use sweep_scene::Scene;
 use tokio::sync::{Notify, Semaphore, watch};
 use tokio_stream::Stream;
@@ -112,15 +112,17 @@ pub enum MergeMsg {
 pub struct Job {
     pub settings: RenderSettings,
     pub world: Arc<World>,
+    /// The job's integrator (its prepared state is computed here and served).
+    pub integrator: Arc<dyn Integrator>,
     pub scene: Arc<Scene>,
     pub out: PathBuf,
     pub state_dir: PathBuf,
     pub scene_label: String,
     pub bundle: Arc<Vec<u8>>,
     pub bundle_digest: [u8; 32],
-    /// The preprocess the coordinator ran (postcard wire form) and its digest,
-    /// served to workers by FetchBlob. Set once by [`Job::run_preprocess`]
-    /// while the service already answers; `pt` needs none.
+    /// The integrator's prepared state (wire form) and its digest, served to
+    /// workers by FetchBlob. Set once by [`Job::run_preprocess`] while the
+    /// service already answers; integrators that need none leave it empty.
     pub preprocess: std::sync::OnceLock<(Arc<Vec<u8>>, [u8; 32])>,
     /// True once workers may join: the preprocess is done (or not needed).
     pub ready: watch::Sender<bool>,
@@ -142,7 +144,7 @@ pub struct Job {
     uploads: Semaphore,
 }
 
-/// Results travel as the postcard encoding of `sweep_render::TaskResult`
+/// Results travel as the postcard encoding of `sweep_core::TaskResult`
 /// (f64 buffers bit for bit: the coordinator sums exactly what the worker computed).
 pub const CODEC_TASK_RESULT: &str = sweep_worker::CODEC_TASK_RESULT;
 /// Largest result accepted (the centre frame ±20 frames at 1024² is ~1 GiB; refuse beyond 2 GiB).
@@ -173,13 +175,15 @@ impl Job {
         jd.extend_from_slice(settings_json.as_bytes());
         let job_digest = codec::sha256(&jd);
         let epoch = sched.epoch();
-        let ready = watch::channel(!world.needs_preprocess()).0;
+        let integrator = sweep_integrators::for_settings(&settings);
+        let ready = watch::channel(!integrator.needs_preparation()).0;
         Job {
             preprocess: std::sync::OnceLock::new(),
             ready,
             state_dir: store.dir().to_path_buf(),
             settings,
             world,
+            integrator,
             scene,
             out,
             scene_label,
@@ -204,30 +208,30 @@ impl Job {
         }
     }
 
-    /// PMC-ER's preprocess (Ẽ, γ_k, R_C2G^k, α), once for the whole job,
-    /// on the calling thread (it uses every core through rayon). The service
-    /// listens meanwhile: `status` shows "preprocessing" and Register holds
-    /// workers back until it is done, so they fetch and build the scene in
-    /// parallel with it and start the moment it is ready.
+    /// The integrator's job-wide preparation (PMC-ER: its 16-spp preprocess
+    /// of Ẽ, γ_k, R_C2G^k, α), once for the whole job, on the calling thread
+    /// (it uses every core through rayon). The service listens meanwhile:
+    /// `status` shows "preprocessing" and Register holds workers back until
+    /// it is done, so they fetch and build the scene in parallel with it and
+    /// start the moment it is ready.
     pub fn run_preprocess(&self) {
-        if !self.world.needs_preprocess() || *self.ready.borrow() {
+        if !self.integrator.needs_preparation() || *self.ready.borrow() {
             return;
         }
         let t = Instant::now();
         tracing::info!(
             target: "sweep::preprocess",
             frames = self.settings.frames().len(),
-            spp = self.settings.pmcer.preprocess_spp,
-            "preprocess: path tracing every frame before the first task"
+            integrator = self.integrator.name(),
+            "preprocess: preparing the integrator before the first task"
         );
-        let p = self.world.preprocess();
-        let bytes = p.to_wire();
+        let bytes = self.integrator.prepare(&self.world);
         let d = codec::sha256(&bytes);
         let _ = self.preprocess.set((Arc::new(bytes), d));
         tracing::info!(
             target: "sweep::preprocess",
             seconds = format!("{:.1}", t.elapsed().as_secs_f64()),
-            e_tilde = p.e_tilde,
+            summary = self.integrator.prepared_summary().map(|p| p.detail).unwrap_or_default(),
             "preprocess done"
         );
         self.ready.send_replace(true);
@@ -895,9 +899,7 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
                     rep.iterations += 1;
                     rep.stats.add(&r.stats);
                     rep.task_seconds.push(r.stats.seconds);
-                    if let Some(c) = &r.chains {
-                        rep.chains.get_or_insert_with(Default::default).add(c);
-                    }
+                    sweep_core::task::add_counters(&mut rep.counters, &r.counters);
                 }
             }
             *merged = it + 1;
@@ -932,7 +934,7 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
             drop(m);
             tracing::info!(iteration = it, merge_ms = format!("{merge_ms:.1}"), "iteration complete; frames updated");
             job.write_status_file();
-            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &report(reports, *merged)) {
+            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, *merged)) {
                 tracing::warn!("render.json: {e:#}");
             }
         }
@@ -941,7 +943,7 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
     let check_done = |merged: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
         let fi = lock(&job.sched).final_iterations();
         if merged >= fi {
-            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &report(reports, merged)) {
+            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, merged)) {
                 job.finish(Outcome::Failed(format!("{e:#}")));
                 return true;
             }

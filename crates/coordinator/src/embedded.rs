@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use sweep_film::FrameBuffer;
-use sweep_render::{RenderSettings, TaskKey, TaskResult, TaskStats, World, run_task};
+use sweep_core::{Counters, Integrator, RenderSettings, TaskKey, TaskResult, TaskStats, World, task::add_counters};
 use sweep_scene::Scene;
 
 use crate::output;
@@ -22,9 +22,9 @@ pub struct FrameReport {
     pub stats: TaskStats,
     /// Wall time of each iteration's task for this frame.
     pub task_seconds: Vec<f64>,
-    /// Markov-chain statistics summed over iterations (PMC-ER only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub chains: Option<sweep_render::pmcer::ChainStats>,
+    /// The integrator's counters summed over iterations (empty for `pt`).
+    #[serde(skip_serializing_if = "Counters::is_empty")]
+    pub counters: Counters,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -53,6 +53,11 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
     let started = Instant::now();
     output::prepare_out_dir(out)?;
     let world = Arc::new(World::new(scene.clone(), settings.clone()));
+    let integrator: Arc<dyn Integrator> = sweep_integrators::for_settings(&settings);
+    if integrator.needs_preparation() {
+        // Once, on every core, before any task (as `serve` does).
+        integrator.prepare(&world);
+    }
     let frames: Vec<u32> = settings.frames().collect();
     let workers = opts.workers.max(1) as usize;
     let total_threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -80,7 +85,7 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
         let (tx, rx) = mpsc::channel::<TaskResult>();
         std::thread::scope(|s| {
             for pool in &pools {
-                let (tx, queue, world) = (tx.clone(), &queue, world.clone());
+                let (tx, queue, world, integrator) = (tx.clone(), &queue, world.clone(), integrator.clone());
                 s.spawn(move || {
                     loop {
                         // Tasks are taken lowest frame first; which worker runs one never matters.
@@ -89,7 +94,7 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
                             _ => break,
                         };
                         let _t = tracing::debug_span!("task", iteration = key.iteration, frame = key.frame).entered();
-                        let r = pool.install(|| run_task(&world, key));
+                        let r = pool.install(|| integrator.run_task(&world, key));
                         if tx.send(r).is_err() {
                             break;
                         }
@@ -110,9 +115,7 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
                     rep.iterations += 1;
                     rep.stats.add(&r.stats);
                     rep.task_seconds.push(r.stats.seconds);
-                    if let Some(c) = &r.chains {
-                        rep.chains.get_or_insert_with(Default::default).add(c);
-                    }
+                    add_counters(&mut rep.counters, &r.counters);
                 }
             }
         });
@@ -124,13 +127,13 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
         let elapsed = started.elapsed().as_secs_f64();
         (opts.progress)(Progress::IterationDone { iteration, elapsed });
         let report = make_report(done_iterations, elapsed, &reports);
-        output::write_render_json(out, &scene, &world, &report)?;
+        output::write_render_json(out, &scene, &world, &*integrator, &report)?;
         if settings.time_budget.is_some_and(|b| elapsed >= b) {
             break;
         }
     }
     let report = make_report(done_iterations, started.elapsed().as_secs_f64(), &reports);
-    output::write_render_json(out, &scene, &world, &report)?;
+    output::write_render_json(out, &scene, &world, &*integrator, &report)?;
     Ok(report)
 }
 

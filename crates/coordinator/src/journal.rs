@@ -24,7 +24,7 @@ use anyhow::{Context, Result};
 use sweep_film::FrameBuffer;
 use sweep_job::TaskKey;
 use sweep_job::journal::{self, Record};
-use sweep_render::{RenderSettings, TaskStats};
+use sweep_core::{RenderSettings, TaskStats};
 
 use crate::embedded::FrameReport;
 
@@ -179,7 +179,8 @@ struct SnapReport {
     iterations: u32,
     stats: TaskStats,
     task_seconds: Vec<f64>,
-    chains: Option<sweep_render::pmcer::ChainStats>,
+    #[serde(default)]
+    counters: sweep_core::Counters,
 }
 
 pub fn snapshot_path(state_dir: &Path) -> PathBuf {
@@ -213,7 +214,7 @@ pub fn write_snapshot(
             iterations: r.iterations,
             stats: r.stats.clone(),
             task_seconds: r.task_seconds.clone(),
-            chains: r.chains.clone(),
+            counters: r.counters.clone(),
         })
         .collect();
     let j = serde_json::to_vec(&reps)?;
@@ -265,7 +266,7 @@ pub fn read_snapshot(state_dir: &Path, frames: std::ops::Range<u32>, width: u32,
     let reports = reps
         .into_iter()
         .map(|r| {
-            (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, chains: r.chains })
+            (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, counters: r.counters })
         })
         .collect();
     Ok(Some((merged, acc, reports)))

@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use anyhow::{Context, anyhow};
 use sweep_proto::pb;
-use sweep_render::RenderSettings;
+use sweep_core::RenderSettings;
 use sweep_scene::Scene;
 
 use crate::cluster::{Outcome, ServeConfig};

@@ -59,11 +59,8 @@ fn main() -> ExitCode {
 }
 
 /// What one iteration traces per pixel, in the integrator's own terms.
-fn per_pixel(s: &sweep_render::RenderSettings) -> String {
-    match s.integrator {
-        sweep_render::Integrator::Pt => format!("{} spp", s.spp),
-        _ => format!("{} stratified seed positions (N_uniform)", s.pmcer.n_uniform),
-    }
+fn per_pixel(s: &sweep_core::RenderSettings) -> String {
+    sweep_integrators::for_settings(s).work_per_pixel(s)
 }
 
 enum Failure {
@@ -73,7 +70,7 @@ enum Failure {
 
 /// The scene and the settings in force (flags, then the scene's hints,
 /// then the defaults); the loader's warnings are logged once, here.
-fn load_job(path: &std::path::Path, flags: &sweep_coordinator::cli::RenderFlags) -> Result<(sweep_scene::Scene, sweep_render::RenderSettings), Failure> {
+fn load_job(path: &std::path::Path, flags: &sweep_coordinator::cli::RenderFlags) -> Result<(sweep_scene::Scene, sweep_core::RenderSettings), Failure> {
     let scene = sweep_scene::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     let settings = sweep_coordinator::resolve_settings(&scene, flags).map_err(|e| Failure::BadInput(e.into()))?;
     for w in &scene.warnings {
@@ -83,7 +80,7 @@ fn load_job(path: &std::path::Path, flags: &sweep_coordinator::cli::RenderFlags)
 }
 
 /// One line saying what the job is, before any work.
-fn log_job(what: &str, path: &std::path::Path, settings: &sweep_render::RenderSettings) {
+fn log_job(what: &str, path: &std::path::Path, settings: &sweep_core::RenderSettings) {
     tracing::info!(
         scene = %path.display(),
         integrator = settings.integrator.name(),
@@ -110,11 +107,12 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         None
     };
     if let Some(b) = &bar {
-        // Until the first status arrives (after PMC-ER's preprocess), a spinner.
-        b.set_message(if settings.integrator == sweep_render::Integrator::Pt {
-            "starting".to_string()
+        // Until the first status arrives (after the integrator's preparation), a spinner.
+        let integrator = sweep_integrators::for_settings(&settings);
+        b.set_message(if integrator.needs_preparation() {
+            format!("preprocess: preparing {} over {} frames", integrator.name(), settings.frames().len())
         } else {
-            format!("preprocess: {} spp over {} frames", settings.pmcer.preprocess_spp, settings.frames().len())
+            "starting".to_string()
         });
         b.enable_steady_tick(std::time::Duration::from_millis(120));
     }
@@ -156,7 +154,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         .ok()
         .and_then(|b| serde_json::from_slice(&b).ok())
         .unwrap_or_default();
-    let pre = summary["pmcer"]["preprocess"]["seconds"].as_f64().map(|p| format!(", preprocess {p:.1} s")).unwrap_or_default();
+    let pre = summary["preparation"]["seconds"].as_f64().map(|p| format!(", preprocess {p:.1} s")).unwrap_or_default();
     eprintln!(
         "rendered {} frame(s), {} iteration(s), {} samples in {:.1} s{pre} ({:.2} M rays/s, {} non-finite dropped) -> {}",
         summary["frames"].as_array().map_or(0, |f| f.len()),

@@ -2,7 +2,7 @@
 //! else the defaults of conventions.md.
 
 use crate::cli::RenderFlags;
-use sweep_render::{Integrator, RenderSettings};
+use sweep_core::{IntegratorKind, RenderSettings};
 use sweep_scene::Scene;
 
 #[derive(Debug, thiserror::Error)]
@@ -19,6 +19,9 @@ pub enum ResolveError {
     Alpha(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
+    /// Frame timing sweep cannot render consistently (overlapping shutters).
+    #[error("--shutter / --fps: {0}")]
+    Timeline(#[from] sweep_core::timeline::TimelineError),
 }
 
 /// Longest side we accept: beyond this a frame buffer (f64 RGB) alone is > 6 GiB.
@@ -55,9 +58,9 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     let d = RenderSettings::default();
     let h = &scene.hints;
     let integrator = match f.integrator.as_deref() {
-        Some("pt") => Integrator::Pt,
-        Some("pmcer") => Integrator::Pmcer,
-        None | Some("pmcer-time") => Integrator::PmcerTime,
+        Some("pt") => IntegratorKind::Pt,
+        Some("pmcer") => IntegratorKind::Pmcer,
+        None | Some("pmcer-time") => IntegratorKind::PmcerTime,
         Some(other) => return Err(ResolveError::Integrator(other.to_string())),
     };
     let fps = f.fps.or(h.fps).unwrap_or(d.fps);
@@ -113,11 +116,11 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     }
     pmcer.alpha = match f.alpha.as_deref() {
         None => pmcer.alpha,
-        Some("adaptive") => sweep_render::AlphaMode::Adaptive,
-        Some("uniform") => sweep_render::AlphaMode::Uniform,
+        Some("adaptive") => sweep_core::AlphaMode::Adaptive,
+        Some("uniform") => sweep_core::AlphaMode::Uniform,
         Some(other) => return Err(ResolveError::Alpha(other.to_string())),
     };
-    Ok(RenderSettings {
+    let settings = RenderSettings {
         integrator,
         width,
         height,
@@ -133,7 +136,10 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         max_depth,
         rr_depth: d.rr_depth,
         pmcer,
-    })
+    };
+    // One frame's shutter never overlaps the next (timeline.rs).
+    settings.timeline().check()?;
+    Ok(settings)
 }
 
 #[cfg(test)]
@@ -177,12 +183,23 @@ mod tests {
     }
 
     #[test]
+    fn shutters_longer_than_a_frame_are_refused() {
+        let sc = scene();
+        let with = |fps: f32, shutter: f32| resolve_settings(&sc, &RenderFlags { fps: Some(fps), shutter: Some(shutter), ..Default::default() });
+        assert!(with(30.0, 1.0 / 30.0).is_ok());
+        assert!(with(24.0, 0.02).is_ok());
+        let e = with(30.0, 0.05).unwrap_err().to_string();
+        assert!(e.contains("--shutter") && e.contains("overlap"), "{e}");
+        assert!(with(30.0, 3600.0).is_err());
+    }
+
+    #[test]
     fn alpha_flag() {
         let sc = scene();
         let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { alpha: v.map(str::to_string), ..Default::default() });
-        assert_eq!(get(None).unwrap().pmcer.alpha, sweep_render::AlphaMode::Adaptive);
-        assert_eq!(get(Some("adaptive")).unwrap().pmcer.alpha, sweep_render::AlphaMode::Adaptive);
-        assert_eq!(get(Some("uniform")).unwrap().pmcer.alpha, sweep_render::AlphaMode::Uniform);
+        assert_eq!(get(None).unwrap().pmcer.alpha, sweep_core::AlphaMode::Adaptive);
+        assert_eq!(get(Some("adaptive")).unwrap().pmcer.alpha, sweep_core::AlphaMode::Adaptive);
+        assert_eq!(get(Some("uniform")).unwrap().pmcer.alpha, sweep_core::AlphaMode::Uniform);
         assert!(get(Some("Uniform")).unwrap_err().to_string().contains("--alpha"));
     }
 }

@@ -15,7 +15,7 @@ use sweep_job::{Config, Scheduler, TaskKey};
 use sweep_proto::bundle::Bundle;
 use sweep_proto::pb::{control_server::ControlServer, coordinator_server::CoordinatorServer};
 use sweep_proto::{MAX_MESSAGE_BYTES, codec, meta::ServerCheck};
-use sweep_render::{RenderSettings, World};
+use sweep_core::{RenderSettings, World};
 use sweep_scene::Scene;
 use tonic::service::interceptor::InterceptedService;
 

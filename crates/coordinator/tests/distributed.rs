@@ -236,7 +236,7 @@ fn render_runs_the_service_and_equals_the_direct_loop() {
     // The direct loop with the settings render.json recorded.
     let rj: Value = serde_json::from_slice(&std::fs::read(outs[0].join("render.json")).unwrap()).unwrap();
     assert_eq!(rj["settings"]["integrator"], "pmcer-time", "the default integrator");
-    let settings: sweep_render::RenderSettings = serde_json::from_value(rj["settings"].clone()).unwrap();
+    let settings: sweep_core::RenderSettings = serde_json::from_value(rj["settings"].clone()).unwrap();
     let loaded = Arc::new(sweep_scene::load(&scene()).unwrap());
     let direct = d.path().join("direct");
     let progress = |_: sweep_coordinator::embedded::Progress| {};
@@ -410,16 +410,16 @@ fn duplicates_are_dropped_and_bad_results_refused() {
         let reg = c.register(reg(PROTOCOL_VERSION)).await.unwrap().into_inner();
         let id = reg.worker_id;
         let job = reg.job.unwrap();
-        let settings: sweep_render::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
-        let world = sweep_render::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings);
+        let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
+        let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings);
         let g = match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner().outcome {
             Some(pb::lease_task_response::Outcome::Task(g)) => g,
             o => panic!("no task: {o:?}"),
         };
         let key = g.key.unwrap();
-        let good = sweep_render::run_task(&world, sweep_render::TaskKey { iteration: key.iteration, frame: key.frame });
+        let good = sweep_integrators::run_task(&world, sweep_core::TaskKey { iteration: key.iteration, frame: key.frame });
         let bytes = postcard::to_stdvec(&good).unwrap();
-        let msgs = |res: &sweep_render::TaskResult, w: u32, h: u32| {
+        let msgs = |res: &sweep_core::TaskResult, w: u32, h: u32| {
             let b = postcard::to_stdvec(res).unwrap();
             codec::result_messages(header(id, &g, b.len(), w, h), &b, 4096)
         };

@@ -1,6 +1,6 @@
 //! `worker join --host URL`: registers with a coordinator, fetches and
 //! caches the scene by digest, pulls tasks, renders each with all its
-//! threads (the same `sweep_render::run_task` as the embedded render),
+//! threads (the same `sweep_integrators::run_task` as the embedded render),
 //! streams the result in chunks, and keeps it until the coordinator has
 //! answered. Reconnects with backoff when the coordinator restarts; exits 0
 //! when told the job is done, or on SIGTERM after its current task.
@@ -13,12 +13,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use sweep_proto::pb::{self, coordinator_client::CoordinatorClient, lease_task_response::Outcome};
 use sweep_proto::{ApiError, MAX_CHUNK_BYTES, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, codec, meta::ClientMeta};
-use sweep_render::{RenderSettings, World};
+use sweep_core::{Integrator, RenderSettings, World};
 use tokio::sync::watch;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 
-/// Results travel as the postcard encoding of `sweep_render::TaskResult`.
+/// Results travel as the postcard encoding of `sweep_core::TaskResult`.
 pub const CODEC_TASK_RESULT: &str = "postcard-task-result-1";
 
 pub type Chan = InterceptedService<Channel, ClientMeta>;
@@ -183,6 +183,7 @@ enum SessionEnd {
 struct Loaded {
     job_digest: Vec<u8>,
     world: Arc<World>,
+    integrator: Arc<dyn Integrator>,
 }
 
 /// What a run did (for the embedded mode and tests).
@@ -334,18 +335,19 @@ impl Worker {
                 }
             }
         };
-        let world = tokio::task::spawn_blocking(move || -> Result<World> {
+        let (world, integrator) = tokio::task::spawn_blocking(move || -> Result<(World, Arc<dyn Integrator>)> {
             let scene = sweep_scene::load(&scene_path)?;
             let world = World::new(Arc::new(scene), settings);
+            let integrator = sweep_integrators::for_settings(&world.settings);
             if let Some(b) = pre_bytes {
-                let p = sweep_render::pmcer::Preprocess::from_wire(&b, &world.settings)
+                integrator
+                    .install_prepared(&world, &b)
                     .map_err(|e| anyhow!("the coordinator's preprocess does not fit its job: {e}"))?;
-                world.set_preprocess(p);
             }
-            Ok(world)
+            Ok((world, integrator))
         })
         .await??;
-        self.loaded = Some(Loaded { job_digest: jd, world: Arc::new(world) });
+        self.loaded = Some(Loaded { job_digest: jd, world: Arc::new(world), integrator });
         Ok(())
     }
 
@@ -461,11 +463,12 @@ impl Worker {
                     if let Ok(mut h) = held.lock() {
                         h.push(pb::HeldLease { key: Some(key), lease: Some(lease) });
                     }
-                    let world = self.loaded.as_ref().expect("loaded before the session").world.clone();
+                    let loaded = self.loaded.as_ref().expect("loaded before the session");
+                    let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
                     let pool = self.pool.clone();
-                    let k = sweep_render::TaskKey { iteration: key.iteration, frame: key.frame };
+                    let k = sweep_core::TaskKey { iteration: key.iteration, frame: key.frame };
                     tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
-                    let render = tokio::task::spawn_blocking(move || pool.install(|| sweep_render::run_task(&world, k)));
+                    let render = tokio::task::spawn_blocking(move || pool.install(|| integrator.run_task(&world, k)));
                     let mut render = render;
                     let r = loop {
                         tokio::select! {

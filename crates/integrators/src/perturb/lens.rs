@@ -11,9 +11,10 @@
 //! Φ = lum(colour) · |n_s·ω| |n_g'·ω| / r² over the re-linked edge
 //! (all other factors are unchanged, or constant, like 1/π).
 
+use sweep_core::task::PathCounters;
 use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain, log_uniform};
-use crate::path::{Path, Vertex, VertexKind};
-use crate::world::{SweepView, WindowView};
+use sweep_core::path::{Path, Vertex, VertexKind};
+use sweep_core::world::{FrameViews, WindowView};
 use sweep_sampling::Stream;
 
 pub struct Lens {
@@ -59,7 +60,7 @@ impl Lens {
     }
 
     /// The deterministic part of the move: re-trace X through image point `u`.
-    pub fn perturb_to(&self, view: &WindowView<'_>, x: &Path, u: [f32; 2]) -> Result<Path, Reject> {
+    pub fn perturb_to(&self, view: &WindowView<'_>, x: &Path, u: [f32; 2], rc: &mut PathCounters) -> Result<Path, Reject> {
         let c = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let cam = &view.world.camera;
         if !(u[0] >= 0.0 && u[1] >= 0.0 && u[0] < cam.width as f32 && u[1] < cam.height as f32) {
@@ -67,7 +68,7 @@ impl Lens {
         }
         let ray = cam.ray(u[0], u[1], x.time);
         let eye = Vertex::eye(ray.o);
-        let (spec, sp, _) = chain::retrace(view, &eye, ray.d, x.time, &x.v[1..c])?;
+        let (spec, sp, _) = chain::retrace(view, &eye, ray.d, x.time, &x.v[1..c], rc)?;
         let scene = &*view.world.scene;
         let mat = scene.material_of(sp.instance);
         let kind = x.v[c].kind;
@@ -80,7 +81,7 @@ impl Lens {
         v.extend(spec);
         v.push(yc);
         if kind == VertexKind::Diffuse {
-            if !chain::visible(view, &yc, &x.v[c + 1], x.time) {
+            if !chain::visible(view, &yc, &x.v[c + 1], x.time, rc) {
                 return Err(Reject::Occluded);
             }
             v.extend_from_slice(&x.v[c + 1..]);
@@ -96,13 +97,13 @@ impl Perturbation for Lens {
     fn applies(&self, x: &Path) -> bool {
         Self::anchor(x).is_some()
     }
-    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+    fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, rc: &mut PathCounters) -> Result<Proposal, Reject> {
         let view = sv.at(x.time);
         let c = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let r = log_uniform(self.r1, self.r2, rng.next_f32());
         let phi = std::f32::consts::TAU * rng.next_f32();
         let u = [x.pixel[0] + r * phi.cos(), x.pixel[1] + r * phi.sin()];
-        let y = self.perturb_to(view, x, u)?;
+        let y = self.perturb_to(view, x, u, rc)?;
         let r = acceptance_ratio(Self::phi(view, x, c), Self::phi(view, &y, c))?;
         Ok(Proposal::new(y, r))
     }

@@ -17,9 +17,6 @@ pub struct World {
     /// Shared acceleration structure when nothing moves in the whole render
     /// window; otherwise each task builds one for its own window.
     shared: Option<Arc<Accel>>,
-    /// PMC-ER's preprocess, computed on first use: a pure function of
-    /// scene, settings and seed, so every worker that needs it gets the same.
-    preprocess: OnceLock<crate::pmcer::Preprocess>,
 }
 
 /// A world restricted to one time window: the acceleration structure valid
@@ -36,23 +33,7 @@ impl World {
         let lights = LightSet::new(&scene, window.0);
         let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);
         let shared = (!effects.object_motion.enabled).then(|| Arc::new(Accel::build(&scene, window)));
-        World { scene, settings, effects, lights, camera, shared, preprocess: OnceLock::new() }
-    }
-
-    pub fn preprocess(&self) -> &crate::pmcer::Preprocess {
-        self.preprocess.get_or_init(|| crate::pmcer::preprocess::run(self))
-    }
-
-    /// Install a preprocess computed elsewhere (the coordinator's, served to
-    /// workers). Returns false if one is already there (it is then kept: both
-    /// are the same pure function of scene, settings and seed).
-    pub fn set_preprocess(&self, p: crate::pmcer::Preprocess) -> bool {
-        self.preprocess.set(p).is_ok()
-    }
-
-    /// Whether the integrator needs the PMC-ER preprocess at all.
-    pub fn needs_preprocess(&self) -> bool {
-        self.settings.integrator != crate::Integrator::Pt
+        World { scene, settings, effects, lights, camera, shared }
     }
 
     /// The view for rays with times in `window`. A static scene shares one
@@ -80,36 +61,31 @@ impl WindowView<'_> {
     }
 }
 
-/// Views for every frame of the render, built on first use: a path at time
-/// t is traced in the structure of the frame whose shutter contains t, so
-/// at a zero shutter everything is baked at that instant (no per-ray
-/// interpolation) even though chains move between frames.
-pub struct SweepView<'w> {
+/// Views for every frame of the render (the whole image sweep), built on
+/// first use: a path at time t is traced in the structure of the frame whose
+/// shutter contains t, so at a zero shutter everything is baked at that
+/// instant (no per-ray interpolation) even though chains move between frames.
+pub struct FrameViews<'w> {
+    /// The world the views are of.
     pub world: &'w World,
     views: Vec<OnceLock<WindowView<'w>>>,
 }
 
-impl<'w> SweepView<'w> {
+impl<'w> FrameViews<'w> {
+    /// Views of every rendered frame of `world`, none built yet.
     pub fn new(world: &'w World) -> Self {
         let n = world.settings.frames().len();
-        SweepView { world, views: (0..n).map(|_| OnceLock::new()).collect() }
+        FrameViews { world, views: (0..n).map(|_| OnceLock::new()).collect() }
     }
 
     /// The frame whose shutter contains `time`, if any (None: outside the
-    /// rendered range or in a closed-shutter gap).
+    /// rendered range or in a closed-shutter gap); see [`crate::Timeline::frame_of`].
+    #[inline]
     pub fn frame_at(&self, time: f32) -> Option<u32> {
-        let s = &self.world.settings;
-        let x = (time - s.start) * s.fps;
-        let k = if s.shutter > 0.0 { x.floor() } else { x.round() };
-        if !k.is_finite() || k < s.first_frame as f32 || k >= s.end_frame as f32 {
-            return None;
-        }
-        let k = k as u32;
-        let (t0, t1) = s.frame_window(k);
-        let inside = if s.shutter > 0.0 { time >= t0 && time <= t1 } else { (time - t0).abs() <= 1e-4 / s.fps };
-        inside.then_some(k)
+        self.world.settings.timeline().frame_of(time)
     }
 
+    /// The view of frame `k` (clamped to the rendered range).
     pub fn frame(&self, k: u32) -> &WindowView<'w> {
         let s = &self.world.settings;
         let i = (k.clamp(s.first_frame, s.end_frame - 1) - s.first_frame) as usize;
@@ -119,11 +95,6 @@ impl<'w> SweepView<'w> {
     /// The view for rays at `time` (that of the nearest frame if `time` is
     /// in no frame's shutter: callers reject such times first).
     pub fn at(&self, time: f32) -> &WindowView<'w> {
-        let s = &self.world.settings;
-        let k = self.frame_at(time).unwrap_or_else(|| {
-            let x = ((time - s.start) * s.fps).floor().max(0.0) as u32;
-            x.clamp(s.first_frame, s.end_frame - 1)
-        });
-        self.frame(k)
+        self.frame(self.world.settings.timeline().frame_or_nearest(time))
     }
 }

@@ -36,6 +36,8 @@
 pub mod alpha;
 pub mod population;
 pub mod preprocess;
+pub mod report;
+mod integrator;
 pub mod seeds;
 
 use std::collections::BTreeMap;
@@ -47,15 +49,16 @@ use sweep_film::FrameBuffer;
 use sweep_math::Rgb;
 use sweep_sampling::Stream;
 
-use crate::path::Path;
+use sweep_core::path::Path;
 use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens, time::TimeShift};
 use crate::pt::{self, PathCounters};
-use crate::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
-use crate::world::{SweepView, World};
-use crate::Integrator;
+use sweep_core::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
+use sweep_core::world::{FrameViews, World};
+use sweep_core::IntegratorKind;
 use population::Member;
 use seeds::SeedRecorder;
 
+pub use integrator::Pmcer;
 pub use preprocess::Preprocess;
 
 const TAG_POOL: u64 = 0x504f_4f4c;
@@ -84,7 +87,7 @@ pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
     }
     // The time perturbation needs more than one frame; on a single frame
     // pmcer-time is exactly pmcer.
-    if world.settings.integrator == Integrator::PmcerTime && world.settings.frames().len() > 1 {
+    if world.settings.integrator == IntegratorKind::PmcerTime && world.settings.frames().len() > 1 {
         for &r in &p.time_radii_s {
             k.push(Box::new(TimeShift::new(r)));
         }
@@ -166,7 +169,7 @@ struct Seed {
 /// Hot-loop counters by kernel index and rejection cause, folded into the
 /// named [`ChainStats`] once per block (no string keys per step).
 #[derive(Default)]
-struct Counters {
+struct StepCounters {
     proposed: Vec<u64>,
     acceptance_sum: Vec<f64>,
     accepted: Vec<u64>,
@@ -175,11 +178,13 @@ struct Counters {
     steps: u64,
     frozen_steps: u64,
     deposited: f64,
+    /// Rays the perturbations traced.
+    rays: PathCounters,
 }
 
-impl Counters {
+impl StepCounters {
     fn new(n: usize) -> Self {
-        Counters { proposed: vec![0; n], acceptance_sum: vec![0.0; n], accepted: vec![0; n], ..Default::default() }
+        StepCounters { proposed: vec![0; n], acceptance_sum: vec![0.0; n], accepted: vec![0; n], ..Default::default() }
     }
     fn reject(&mut self, r: Reject) {
         *self.rejected.entry(r).or_default() += 1;
@@ -203,7 +208,8 @@ impl Counters {
 }
 
 struct Ctx<'a> {
-    sv: &'a SweepView<'a>,
+    sv: &'a FrameViews<'a>,
+    pre: &'a Preprocess,
     kernels: &'a [Box<dyn Perturbation>],
     names: Vec<String>,
     e_tilde: f64,
@@ -216,7 +222,7 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// One Markov chain of N_equal steps from the member's seed (restart
     /// semantics, algorithm.md §3.4 (i)).
-    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut Counters) {
+    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut StepCounters) {
         let s = &self.sv.world.settings;
         let (w, h) = (s.width, s.height);
         let mut y = m.path.clone();
@@ -230,7 +236,7 @@ impl Ctx<'_> {
                 // h ~ α(Y), at Y's own frame (time moves change it) and tile.
                 let (k, ax) = self.alpha.pick(self.sv.frame_at(y.time), y.pixel, &m.kernels, rng);
                 st.proposed[k] += 1;
-                match self.kernels[k].propose(self.sv, &y, rng) {
+                match self.kernels[k].propose(self.sv, &y, rng, &mut st.rays) {
                     Ok(p) => {
                         // State-dependent α: the mixture's MH correction
                         // α_h(Y')/α_h(Y) on the kernel's unclamped ratio (§5).
@@ -293,23 +299,25 @@ fn variance_counts(world: &World, pre: &Preprocess, key: TaskKey) -> Vec<u32> {
     c
 }
 
-pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
-    let (mut result, st) = run_task_with_stats(world, key);
-    result.chains = Some(st);
+/// One PMC-ER task with the job's preprocess; the chain statistics travel
+/// as the result's counters.
+pub fn run_task(world: &World, pre: &Preprocess, key: TaskKey) -> TaskResult {
+    let (mut result, st) = run_task_with_stats(world, pre, key);
+    result.counters = st.to_counters();
     result
 }
 
-pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainStats) {
+/// [`run_task`], with the chain statistics returned typed.
+pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (TaskResult, ChainStats) {
     let t = Instant::now();
     let s = &world.settings;
-    let pre = world.preprocess();
-    let sv = SweepView::new(world);
+    let sv = FrameViews::new(world);
     let ks = kernels(world);
     let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
     // The preprocess's table is for these very kernels (same world); a
     // mismatch would be a bug, and uniform α is then still unbiased.
     let uniform = alpha::AlphaTable::default();
-    let table = if s.pmcer.alpha == crate::AlphaMode::Adaptive && pre.alpha.names == names {
+    let table = if s.pmcer.alpha == sweep_core::AlphaMode::Adaptive && pre.alpha.names == names {
         &pre.alpha
     } else {
         debug_assert!(pre.alpha.is_uniform() || pre.alpha.names == names, "α table for other kernels");
@@ -317,6 +325,7 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
     };
     let ctx = Ctx {
         sv: &sv,
+        pre,
         names,
         alpha: table,
         kernels: &ks,
@@ -330,7 +339,7 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
     if !(pre.e_tilde > 0.0 && pre.e_tilde.is_finite()) {
         // A black animation: no seed carries energy, nothing to redistribute.
         stats.seconds = t.elapsed().as_secs_f64();
-        return (TaskResult { key, buffer, stats, chains: None, others: Vec::new(), records: Vec::new() }, cstats);
+        return (TaskResult { key, buffer, stats, counters: Default::default(), others: Vec::new(), records: Vec::new() }, cstats);
     }
     let vcounts = variance_counts(world, pre, key);
     let rows_per_block = s.height.div_ceil(BLOCKS);
@@ -368,7 +377,7 @@ pub fn run_task_with_stats(world: &World, key: TaskKey) -> (TaskResult, ChainSta
         cstats.add(&cs);
     }
     stats.seconds = t.elapsed().as_secs_f64();
-    (TaskResult { key, buffer, stats, chains: None, others: others.into_iter().collect(), records }, cstats)
+    (TaskResult { key, buffer, stats, counters: Default::default(), others: others.into_iter().collect(), records }, cstats)
 }
 
 fn run_block(
@@ -380,13 +389,13 @@ fn run_block(
 ) -> (Sink, TaskStats, ChainStats) {
     let s = &world.settings;
     let p = &s.pmcer;
-    let mut buf = if s.integrator == Integrator::PmcerTime {
+    let mut buf = if s.integrator == IntegratorKind::PmcerTime {
         Sink::Sweep(Vec::new())
     } else {
         Sink::Frame(FrameBuffer::new(s.width, s.height))
     };
     let view = ctx.sv.frame(key.frame);
-    let pre = world.preprocess();
+    let pre = ctx.pre;
     let mut ts = TaskStats::default();
     let mut st = ChainStats::default();
     // Caustic regeneration pool (algorithm.md §8.3, generator (a) "PT with
@@ -417,7 +426,7 @@ fn run_block(
         let j = prng.next_below(i as u32 + 1) as usize;
         pool.swap(i, j);
     }
-    let (t_open, _) = s.frame_window(key.frame);
+    let timeline = s.timeline();
     let mut next = 0usize;
     let mut pending: Vec<Member<Seed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
@@ -449,7 +458,7 @@ fn run_block(
                 rng.next_f32()
             };
             let u = [x as f32 + fx, y as f32 + rng.next_f32()];
-            let time = if s.shutter > 0.0 { t_open + s.shutter * rng.next_f32() } else { t_open };
+            let time = timeline.sample_time(key.frame, || rng.next_f32());
             let ray = world.camera.ray(u[0], u[1], time);
             let mut rec = SeedRecorder::new(ray.o, u, time);
             let mut pc = PathCounters::default();
@@ -494,16 +503,12 @@ fn run_block(
         pending.pop()
     };
     let target = (p.population / BLOCKS).max(1) as usize;
-    let mut counters = Counters::new(ctx.kernels.len());
-    // Perturbation rays are counted per thread (perturb::take_rays); the
-    // block runs on one thread without yielding, so this bracket holds
-    // exactly its chains' rays.
-    let _ = crate::perturb::take_rays();
+    let mut counters = StepCounters::new(ctx.kernels.len());
     population::run(ctx.e_tilde, target, p.elimination, &mut draw, &mut |seed, rng| {
         ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
-    ts.rays += crate::perturb::take_rays();
+    ts.rays += counters.rays.rays;
     counters.into_stats(&ctx.names, &mut st);
     st.add(&seed_stats);
     (buf, ts, st)

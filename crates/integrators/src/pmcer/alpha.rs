@@ -27,6 +27,7 @@
 
 use std::collections::BTreeMap;
 
+use sweep_core::PrepareError;
 use serde::Serialize;
 use sweep_sampling::Stream;
 
@@ -246,27 +247,27 @@ impl AlphaTable {
     }
 
     /// Check a decoded table against the image size and frame count.
-    pub fn validate(&self, width: u32, height: u32, first_frame: u32, frames: usize) -> Result<(), String> {
+    pub fn validate(&self, width: u32, height: u32, first_frame: u32, frames: usize) -> Result<(), PrepareError> {
         let k = self.names.len();
         if self.pilot_n.len() != k || self.pilot_sum.len() != k || !self.pilot_sum.iter().all(|v| v.is_finite() && *v >= 0.0) {
-            return Err("preprocess α table: pilot statistics do not match its kernels".into());
+            return Err(PrepareError::Mismatch("preprocess α table: pilot statistics do not match its kernels".into()));
         }
         if self.weights.is_empty() {
             return Ok(());
         }
         if self.tile == 0 || self.tiles_x != tiles(width, self.tile) || self.tiles_y != tiles(height, self.tile) {
-            return Err(format!("preprocess α table: {}×{} tiles of {} px do not cover {width}×{height} pixels", self.tiles_x, self.tiles_y, self.tile));
+            return Err(PrepareError::Mismatch(format!("preprocess α table: {}×{} tiles of {} px do not cover {width}×{height} pixels", self.tiles_x, self.tiles_y, self.tile)));
         }
         if self.first_frame != first_frame || self.weights.len() != frames {
-            return Err(format!("preprocess α table: {} frames from {}, the job renders {frames} from {first_frame}", self.weights.len(), self.first_frame));
+            return Err(PrepareError::Mismatch(format!("preprocess α table: {} frames from {}, the job renders {frames} from {first_frame}", self.weights.len(), self.first_frame)));
         }
         let cells = (self.tiles_x * self.tiles_y) as usize * k;
         for (i, w) in self.weights.iter().enumerate() {
             if w.len() != cells {
-                return Err(format!("preprocess α table, frame {}: {} weights for {cells} cells", first_frame as usize + i, w.len()));
+                return Err(PrepareError::Mismatch(format!("preprocess α table, frame {}: {} weights for {cells} cells", first_frame as usize + i, w.len())));
             }
             if !w.iter().all(|v| v.is_finite() && *v > 0.0) {
-                return Err(format!("preprocess α table, frame {}: weights must be finite and positive", first_frame as usize + i));
+                return Err(PrepareError::Mismatch(format!("preprocess α table, frame {}: weights must be finite and positive", first_frame as usize + i)));
             }
         }
         Ok(())

@@ -10,6 +10,14 @@ pub struct TaskKey {
     pub frame: u32,
 }
 
+/// Rays traced, counted by whoever traces them and passed down explicitly
+/// (no hidden per-thread state: a count is right whatever thread runs it).
+#[derive(Default, Clone, Copy, Debug, PartialEq)]
+pub struct PathCounters {
+    /// Rays cast (intersection and visibility).
+    pub rays: u64,
+}
+
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TaskStats {
     pub samples: u64,
@@ -36,16 +44,30 @@ pub struct TaskResult {
     /// the frame is the mean over iterations of these buffers.
     pub buffer: FrameBuffer,
     pub stats: TaskStats,
-    /// Other frames of the task's window (centre ± `pmcer.window`) that
-    /// received deposits, in frame order (pmcer-time only).
+    /// Other frames of the task's window that received deposits, in frame
+    /// order (integrators that move paths between frames only).
     #[serde(default)]
     pub others: Vec<(u32, FrameBuffer)>,
-    /// Deposits outside the window (pmcer-time only). Nothing deposited is dropped.
+    /// Deposits outside the window (integrators that move paths between
+    /// frames only). Nothing deposited is dropped.
     #[serde(default)]
     pub records: Vec<OffCenterRecord>,
-    /// Markov-chain statistics (PMC-ER integrators only).
+    /// The integrator's own statistics (named sums, merged by addition;
+    /// `Integrator::report` reads their totals). Empty for `pt`.
     #[serde(default)]
-    pub chains: Option<crate::pmcer::ChainStats>,
+    pub counters: Counters,
+}
+
+/// Named sums an integrator reports per task (e.g. proposals and
+/// acceptances per perturbation): merged by addition, so any number of
+/// tasks in any order gives the same totals.
+pub type Counters = std::collections::BTreeMap<String, f64>;
+
+/// Add `o` into `acc`, key by key.
+pub fn add_counters(acc: &mut Counters, o: &Counters) {
+    for (k, v) in o {
+        *acc.entry(k.clone()).or_default() += v;
+    }
 }
 
 /// A deposit outside a task's in-memory window: frame, pixel index, radiance.

@@ -23,7 +23,8 @@ use criterion::{Criterion, Throughput};
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::Arc;
-use sweep_render::{RenderSettings, TaskKey, World, pt};
+use sweep_core::{RenderSettings, TaskKey, World};
+use sweep_integrators::pt;
 
 const SIZE: u32 = 64;
 const SPP: u32 = 4;

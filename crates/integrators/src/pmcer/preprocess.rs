@@ -12,7 +12,8 @@ use sweep_sampling::{Distribution1D, Stream};
 use super::alpha::{self, AlphaSummary, AlphaTable, Pilot};
 use super::seeds::SeedRecorder;
 use crate::pt::{self, PathCounters};
-use crate::world::{SweepView, World};
+use sweep_core::PrepareError;
+use sweep_core::world::{FrameViews, World};
 
 const TAG_PRE: u64 = 0x5052_4550;
 /// Streams of the α pilot proposals (never used by a task).
@@ -97,22 +98,22 @@ impl Preprocess {
     /// Decode what [`Preprocess::to_wire`] made and check it fits the
     /// settings (every frame once, one variance per pixel, finite values):
     /// a worker never renders with a preprocess of another job.
-    pub fn from_wire(bytes: &[u8], s: &crate::RenderSettings) -> Result<Preprocess, String> {
-        let w: Wire = postcard::from_bytes(bytes).map_err(|e| format!("undecodable preprocess: {e}"))?;
+    pub fn from_wire(bytes: &[u8], s: &sweep_core::RenderSettings) -> Result<Preprocess, PrepareError> {
+        let w: Wire = postcard::from_bytes(bytes).map_err(|e| PrepareError::Undecodable(format!("preprocess: {e}")))?;
         let npx = (s.width * s.height) as usize;
         if !(w.e_tilde.is_finite() && w.e_tilde >= 0.0) {
-            return Err(format!("preprocess: E~ = {} is not a finite energy", w.e_tilde));
+            return Err(PrepareError::Mismatch(format!("preprocess: E~ = {} is not a finite energy", w.e_tilde)));
         }
         let want: Vec<u32> = s.frames().collect();
         let got: Vec<u32> = w.frames.iter().map(|f| f.frame).collect();
         if want != got {
-            return Err(format!("preprocess covers frames {got:?}, the job renders {want:?}"));
+            return Err(PrepareError::Mismatch(format!("preprocess covers frames {got:?}, the job renders {want:?}")));
         }
         let mut frames = Vec::with_capacity(w.frames.len());
         // The α table: every frame's weights, or none (uniform).
         let with_alpha = w.frames.iter().filter(|f| !f.alpha.is_empty()).count();
         if with_alpha != 0 && with_alpha != w.frames.len() {
-            return Err(format!("preprocess α table covers {with_alpha} of {} frames", w.frames.len()));
+            return Err(PrepareError::Mismatch(format!("preprocess α table covers {with_alpha} of {} frames", w.frames.len())));
         }
         let mut table = AlphaTable {
             names: w.alpha_names,
@@ -127,12 +128,12 @@ impl Preprocess {
         };
         for f in w.frames {
             if f.variance.len() != npx {
-                return Err(format!("preprocess frame {}: {} variances for {npx} pixels", f.frame, f.variance.len()));
+                return Err(PrepareError::Mismatch(format!("preprocess frame {}: {} variances for {npx} pixels", f.frame, f.variance.len())));
             }
             let finite = [f.mean_energy, f.total_variance, f.r_c2g].iter().all(|v| v.is_finite() && *v >= 0.0)
                 && f.variance.iter().all(|v| v.is_finite() && *v >= 0.0);
             if !finite {
-                return Err(format!("preprocess frame {}: negative or non-finite values", f.frame));
+                return Err(PrepareError::Mismatch(format!("preprocess frame {}: negative or non-finite values", f.frame)));
             }
             if with_alpha != 0 {
                 table.weights.push(f.alpha);
@@ -183,7 +184,7 @@ pub fn run(world: &World) -> Preprocess {
     let ks = super::kernels(world);
     let nk = ks.len();
     // The pilot only matters when there is a choice to adapt.
-    let pilot = s.pmcer.alpha == crate::AlphaMode::Adaptive && nk >= 2;
+    let pilot = s.pmcer.alpha == sweep_core::AlphaMode::Adaptive && nk >= 2;
     let tile = alpha::TILE_PX;
     let tiles_x = alpha::tiles(s.width, tile);
     let ncells = (tiles_x * alpha::tiles(s.height, tile)) as usize * nk;
@@ -193,9 +194,9 @@ pub fn run(world: &World) -> Preprocess {
     for k in s.frames() {
         // One sweep view per frame, so a moving scene holds only the
         // structures the pilot's time moves reach while this frame runs.
-        let sv = SweepView::new(world);
+        let sv = FrameViews::new(world);
         let view = sv.frame(k);
-        let (t_open, _) = s.frame_window(k);
+        let timeline = s.timeline();
         let npx = (s.width * s.height) as usize;
         // Per pixel: (Σ lum, Σ lum², caustic seeds, all seeds, pilot n, pilot Σa).
         let per_px: Vec<(f64, f64, u64, u64, Vec<u64>, Vec<f64>)> = (0..npx)
@@ -206,7 +207,7 @@ pub fn run(world: &World) -> Preprocess {
                 for i in 0..spp {
                     let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, k as u64, pi as u64, i as u64]);
                     let u = [x + rng.next_f32(), y + rng.next_f32()];
-                    let time = if s.shutter > 0.0 { t_open + s.shutter * rng.next_f32() } else { t_open };
+                    let time = timeline.sample_time(k, || rng.next_f32());
                     let ray = world.camera.ray(u[0], u[1], time);
                     let mut rec = SeedRecorder::new(ray.o, u, time);
                     let l: Rgb = pt::trace(view, ray, &mut rng, &mut PathCounters::default(), &mut rec);
@@ -237,7 +238,7 @@ pub fn run(world: &World) -> Preprocess {
                         if !cands.is_empty() {
                             let (j, set) = &cands[pr.next_below(cands.len() as u32) as usize];
                             let h = set[pr.next_below(set.len() as u32) as usize];
-                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr).map_or(0.0, |p| p.accept as f64);
+                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr, &mut PathCounters::default()).map_or(0.0, |p| p.accept as f64);
                             acc.4[h] += 1;
                             acc.5[h] += a;
                         }
@@ -293,13 +294,13 @@ pub fn run(world: &World) -> Preprocess {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Integrator, RenderSettings};
+    use sweep_core::{IntegratorKind, RenderSettings};
     use std::sync::Arc;
 
     fn world() -> World {
         let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
         let s = RenderSettings {
-            integrator: Integrator::Pmcer,
+            integrator: IntegratorKind::Pmcer,
             width: 8,
             height: 8,
             first_frame: 0,
@@ -314,7 +315,7 @@ mod tests {
     #[test]
     fn wire_round_trip_is_exact_and_checked() {
         let w = world();
-        let p = w.preprocess();
+        let p = run(&w);
         let bytes = p.to_wire();
         let q = Preprocess::from_wire(&bytes, &w.settings).unwrap();
         assert_eq!(p.e_tilde.to_bits(), q.e_tilde.to_bits());
@@ -337,20 +338,20 @@ mod tests {
         // A broken α table is refused with a reason.
         let mut bad = p.clone();
         bad.alpha.weights[0][0] = -1.0;
-        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().to_string().contains("α"));
         let mut bad = p.clone();
         bad.alpha.weights[1].pop();
-        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().to_string().contains("α"));
         let mut bad = p.clone();
         bad.alpha.weights[1].clear();
-        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().contains("α"));
+        assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().to_string().contains("α"));
         // Another job's settings, truncated bytes: refused with a reason.
         let mut other = w.settings.clone();
         other.end_frame = 3;
-        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().contains("frames"));
+        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().to_string().contains("frames"));
         other = w.settings.clone();
         other.width = 16;
-        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().contains("pixels"));
+        assert!(Preprocess::from_wire(&bytes, &other).unwrap_err().to_string().contains("pixels"));
         assert!(Preprocess::from_wire(&bytes[..bytes.len() / 2], &w.settings).is_err());
     }
 }

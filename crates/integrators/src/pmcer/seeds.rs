@@ -3,7 +3,7 @@
 
 use sweep_math::{Rgb, Vec3A};
 
-use crate::path::{Path, Vertex};
+use sweep_core::path::{Path, Vertex};
 use crate::pt::Recorder;
 
 pub struct Seed {

@@ -12,9 +12,9 @@ use sweep_math::{Ray, Rgb};
 use sweep_sampling::{Stream, mis::power_heuristic};
 use sweep_shading::{Bsdf, bsdf::Mode, lights::emitted};
 
-use crate::path::{Vertex, VertexKind};
-use crate::task::{TaskKey, TaskResult, TaskStats};
-use crate::world::{WindowView, World};
+use sweep_core::path::{Vertex, VertexKind};
+use sweep_core::task::{TaskKey, TaskResult, TaskStats};
+use sweep_core::world::{WindowView, World};
 
 /// Stream tags, so the streams of different purposes never coincide.
 const TAG_PIXEL: u64 = 0x5058_4c00;
@@ -24,10 +24,7 @@ const TAG_SAMPLE: u64 = 0x534d_504c;
 /// relative to the segment, so it is scale-free.
 const SHADOW_EPS: f32 = 1e-4;
 
-#[derive(Default, Clone, Copy)]
-pub struct PathCounters {
-    pub rays: u64,
-}
+pub use sweep_core::task::PathCounters;
 
 /// Observes the individual light paths a path-traced sample is made of.
 /// Each event's `contrib` is that path's MIS-weighted contribution
@@ -174,18 +171,14 @@ fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut Ta
     let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, key.frame as u64, key.iteration as u64, pixel]);
     let py = permutation(n, &mut prng);
     let pt = permutation(n, &mut prng);
-    let (t_open, _) = s.frame_window(key.frame);
+    let timeline = s.timeline();
     let mut sum = [0.0f64; 3];
     let mut c = PathCounters::default();
     for i in 0..n {
         let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, key.frame as u64, pixel, first + i as u64]);
         let fx = (i as f32 + rng.next_f32()) / n as f32;
         let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
-        let time = if s.shutter > 0.0 {
-            t_open + s.shutter * (pt[i as usize] as f32 + rng.next_f32()) / n as f32
-        } else {
-            t_open
-        };
+        let time = timeline.sample_time_stratified(key.frame, pt[i as usize], n, || rng.next_f32());
         let ray = world.camera.ray(x as f32 + fx, y as f32 + fy, time);
         let l = radiance(view, ray, &mut rng, &mut c);
         if l.is_valid_radiance() {
@@ -225,6 +218,22 @@ pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
         });
     let mut stats = stats;
     stats.seconds = t.elapsed().as_secs_f64();
-    TaskResult { key, buffer, stats, chains: None, others: Vec::new(), records: Vec::new() }
+    TaskResult { key, buffer, stats, counters: Default::default(), others: Vec::new(), records: Vec::new() }
 }
 
+
+/// The path tracer behind the integrator interface: no prepared state, one
+/// frame at `spp` samples per pixel per task.
+pub struct PathTracer;
+
+impl sweep_core::Integrator for PathTracer {
+    fn name(&self) -> &'static str {
+        "pt"
+    }
+    fn work_per_pixel(&self, settings: &sweep_core::RenderSettings) -> String {
+        format!("{} spp", settings.spp)
+    }
+    fn run_task(&self, world: &World, key: TaskKey) -> TaskResult {
+        run_task(world, key)
+    }
+}

@@ -26,9 +26,10 @@
 //! Jacobian is 1 for rigid motion, the product of triangle area ratios where
 //! an animated scale makes it non-rigid (a zero area is a rejection).
 
+use sweep_core::task::PathCounters;
 use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain};
-use crate::path::{Path, Vertex, VertexKind};
-use crate::world::SweepView;
+use sweep_core::path::{Path, Vertex, VertexKind};
+use sweep_core::world::FrameViews;
 use sweep_accel::surface::surface_at;
 use sweep_math::Ray;
 use sweep_sampling::Stream;
@@ -46,7 +47,7 @@ impl TimeShift {
 
     /// Φ of a path: lum(colour) · W(z₁) · Π over diffuse vertices of
     /// |n_s·ω| |n_g'·ω| / r² on the edge toward the light.
-    pub fn phi(sv: &SweepView<'_>, z: &Path) -> f32 {
+    pub fn phi(sv: &FrameViews<'_>, z: &Path) -> f32 {
         let world = sv.world;
         let lum = z.color(&world.scene).luminance();
         if !(lum > 0.0) {
@@ -71,7 +72,7 @@ impl TimeShift {
     }
 
     /// Rebuild X at time `t1`; also returns the area Jacobian of the move.
-    pub fn perturb_to(&self, sv: &SweepView<'_>, x: &Path, t1: f32) -> Result<(Path, f32), Reject> {
+    pub fn perturb_to(&self, sv: &FrameViews<'_>, x: &Path, t1: f32, rc: &mut PathCounters) -> Result<(Path, f32), Reject> {
         sv.frame_at(t1).ok_or(Reject::OutOfSweep)?;
         let world = sv.world;
         let fx = &world.effects;
@@ -107,7 +108,7 @@ impl TimeShift {
                     jac *= sp.tri_area / a0;
                 }
                 let yi = Vertex::on_surface(xi.kind, &sp);
-                if !chain::visible(view, &prev, &yi, t1) {
+                if !chain::visible(view, &prev, &yi, t1, rc) {
                     return Err(Reject::Occluded);
                 }
                 yi
@@ -120,7 +121,7 @@ impl TimeShift {
                 let bsdf = Bsdf::new(&mat.kind, s.ns, s.ng);
                 let (wi, _, _) = bsdf.follow(wo, lobe, Mode::Radiance).ok_or(Reject::LobeLost)?;
                 let ray = Ray::new(s.spawn(wi), wi, t1);
-                super::count_ray();
+                rc.rays += 1;
                 let (hit, sp) = view.intersect(&ray).ok_or(Reject::Miss)?;
                 let m = scene.material_of(hit.instance);
                 let ok = match xi.kind {
@@ -143,15 +144,15 @@ impl TimeShift {
     /// A symmetric offset: whole frames at a zero shutter (a continuous Δ
     /// would almost never land on a frame instant), uniform in
     /// [−radius, radius] otherwise (algorithm.md §7.4, step 0).
-    pub fn sample_offset(&self, sv: &SweepView<'_>, rng: &mut Stream) -> f32 {
-        let s = &sv.world.settings;
-        if s.shutter > 0.0 {
+    pub fn sample_offset(&self, sv: &FrameViews<'_>, rng: &mut Stream) -> f32 {
+        let tl = sv.world.settings.timeline();
+        if tl.has_shutter() {
             (2.0 * rng.next_f32() - 1.0) * self.radius_s
         } else {
-            let nh = (self.radius_s * s.fps).round().max(1.0) as u32;
+            let nh = tl.frames_within(self.radius_s);
             let n = 1 + rng.next_below(nh) as i32;
             let sign = if rng.next_f32() < 0.5 { -1 } else { 1 };
-            (sign * n) as f32 / s.fps
+            tl.frames_to_seconds(sign * n)
         }
     }
 }
@@ -163,17 +164,12 @@ impl Perturbation for TimeShift {
     fn applies(&self, x: &Path) -> bool {
         x.v.len() >= 2
     }
-    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+    fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, rc: &mut PathCounters) -> Result<Proposal, Reject> {
         let dt = self.sample_offset(sv, rng);
         let t1 = x.time + dt;
         // Snap to the frame instant so times never drift by rounding.
-        let t1 = if sv.world.settings.shutter > 0.0 {
-            t1
-        } else {
-            let s = &sv.world.settings;
-            s.start + ((t1 - s.start) * s.fps).round() / s.fps
-        };
-        let (y, jac) = self.perturb_to(sv, x, t1)?;
+        let t1 = sv.world.settings.timeline().snap(t1);
+        let (y, jac) = self.perturb_to(sv, x, t1, rc)?;
         if jac == 1.0 && y.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p) && y.pixel == x.pixel {
             return Ok(Proposal::new(y, 1.0));
         }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Integrator {
+pub enum IntegratorKind {
     /// Frame-by-frame path tracing.
     Pt,
     /// PMC-ER-E frame by frame.
@@ -14,19 +14,19 @@ pub enum Integrator {
     PmcerTime,
 }
 
-impl Integrator {
+impl IntegratorKind {
     pub fn name(self) -> &'static str {
         match self {
-            Integrator::Pt => "pt",
-            Integrator::Pmcer => "pmcer",
-            Integrator::PmcerTime => "pmcer-time",
+            IntegratorKind::Pt => "pt",
+            IntegratorKind::Pmcer => "pmcer",
+            IntegratorKind::PmcerTime => "pmcer-time",
         }
     }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RenderSettings {
-    pub integrator: Integrator,
+    pub integrator: IntegratorKind,
     pub width: u32,
     pub height: u32,
     pub fps: f32,
@@ -134,18 +134,28 @@ impl Default for PmcerSettings {
 }
 
 impl RenderSettings {
+    /// The render's frame timing: the one owner of frame ↔ time and of the shutter.
+    #[inline]
+    pub fn timeline(&self) -> crate::Timeline {
+        crate::Timeline { fps: self.fps, shutter: self.shutter, start: self.start, first: self.first_frame, end: self.end_frame }
+    }
+    /// `T_k` (shorthand for [`crate::Timeline::frame_time`]).
+    #[inline]
     pub fn frame_time(&self, frame: u32) -> f32 {
-        self.start + frame as f32 / self.fps
+        self.timeline().frame_time(frame)
     }
-    /// [shutter open, shutter close] of a frame.
+    /// [shutter open, shutter close] of a frame (shorthand for [`crate::Timeline::shutter_window`]).
+    #[inline]
     pub fn frame_window(&self, frame: u32) -> (f32, f32) {
-        let t = self.frame_time(frame);
-        (t, t + self.shutter)
+        self.timeline().shutter_window(frame)
     }
-    /// The time window covered by all frames rendered.
+    /// The time window covered by all frames rendered (shorthand for [`crate::Timeline::window`]).
+    #[inline]
     pub fn render_window(&self) -> (f32, f32) {
-        (self.frame_time(self.first_frame), self.frame_time(self.end_frame.saturating_sub(1)) + self.shutter)
+        self.timeline().window()
     }
+    /// The rendered frames.
+    #[inline]
     pub fn frames(&self) -> std::ops::Range<u32> {
         self.first_frame..self.end_frame
     }
@@ -154,7 +164,7 @@ impl RenderSettings {
 impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {
-            integrator: Integrator::Pt,
+            integrator: IntegratorKind::Pt,
             width: 256,
             height: 256,
             fps: 30.0,

@@ -9,11 +9,12 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use sweep_film::FrameBuffer;
 use sweep_math::{AnimatedTransform, Interpolation, Quat, Rgb, Vec3};
-use sweep_render::path::Path;
-use sweep_render::perturb::time::TimeShift;
-use sweep_render::perturb::{Perturbation, Reject};
-use sweep_render::world::SweepView;
-use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_core::path::Path;
+use sweep_integrators::perturb::time::TimeShift;
+use sweep_integrators::perturb::{Perturbation, Reject};
+use sweep_core::world::FrameViews;
+use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskKey, World};
+use sweep_core::task::PathCounters;
 use sweep_sampling::Stream;
 use sweep_scene::builder::{rotate_keys, translate_keys};
 use sweep_scene::{Material, MaterialKind, Scene, SceneBuilder, shapes};
@@ -90,7 +91,7 @@ fn settings(integrator: Integrator, w: u32, frames: u32, seed: u64) -> RenderSet
 }
 
 fn seeds_at(world: &World, frame: u32, n: usize) -> Vec<Path> {
-    let sv = SweepView::new(world);
+    let sv = FrameViews::new(world);
     common::trace_seed_paths(world, sv.frame(frame), world.settings.frame_time(frame), n, 100_000, &[91, frame as u64], 92)
 }
 
@@ -98,7 +99,7 @@ fn seeds_at(world: &World, frame: u32, n: usize) -> Vec<Path> {
 fn time_perturbation_is_reversible_for_every_path_class() {
     for camera_moves in [false, true] {
         let world = World::new(Arc::new(animated_box(camera_moves, Interpolation::Linear)), settings(Integrator::PmcerTime, 48, 6, 0));
-        let sv = SweepView::new(&world);
+        let sv = FrameViews::new(&world);
         let ts = TimeShift::new(0.1);
         let t0 = world.settings.frame_time(2);
         let mut by_class: BTreeMap<String, (u32, u32)> = BTreeMap::new();
@@ -107,10 +108,10 @@ fn time_perturbation_is_reversible_for_every_path_class() {
                 let t1 = world.settings.frame_time((2 + dk) as u32);
                 let e = by_class.entry(x.signature()).or_default();
                 e.0 += 1;
-                let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1) else { continue };
+                let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1, &mut PathCounters::default()) else { continue };
                 assert_eq!(jac, 1.0, "rigid motion has a unit Jacobian");
                 assert_eq!(y.signature(), x.signature());
-                let (back, _) = ts.perturb_to(&sv, &y, t0).expect("the reverse move must exist");
+                let (back, _) = ts.perturb_to(&sv, &y, t0, &mut PathCounters::default()).expect("the reverse move must exist");
                 assert!(close(&back, &x, 2e-4), "{}: {:?} vs {:?}", x.signature(), back.v.iter().map(|v| v.p).collect::<Vec<_>>(), x.v.iter().map(|v| v.p).collect::<Vec<_>>());
                 assert!((back.pixel[0] - x.pixel[0]).abs() < 1e-2 && (back.pixel[1] - x.pixel[1]).abs() < 1e-2);
                 // Detailed balance: Φ(X)·a(X→Y) = Φ(Y)·a(Y→X) with a = min(1, ratio).
@@ -137,12 +138,12 @@ fn static_scene_time_moves_keep_f_and_pixel_and_always_accept() {
     let scene = sweep_scenegen::demos::cornell();
     let s = RenderSettings { end_frame: 10, ..settings(Integrator::PmcerTime, 32, 10, 0) };
     let world = World::new(Arc::new(scene), s);
-    let sv = SweepView::new(&world);
+    let sv = FrameViews::new(&world);
     let ts = TimeShift::new(0.165);
     let mut rng = Stream::from_keys(&[3]);
     let mut n = 0;
     for x in seeds_at(&world, 5, 500) {
-        match ts.propose(&sv, &x, &mut rng) {
+        match ts.propose(&sv, &x, &mut rng, &mut PathCounters::default()) {
             Ok(p) => {
                 assert_eq!(p.accept, 1.0);
                 assert_eq!(p.path.pixel, x.pixel);
@@ -162,12 +163,11 @@ fn render_frames(world: &World) -> (BTreeMap<u32, FrameBuffer>, f64, usize) {
     let s = &world.settings;
     let mut acc: BTreeMap<u32, FrameBuffer> = s.frames().map(|k| (k, FrameBuffer::new(s.width, s.height))).collect();
     let (mut deposited, mut records) = (0.0, 0);
+    let integrator = sweep_integrators::for_settings(&world.settings);
     for k in s.frames() {
-        let r = sweep_render::run_task(world, TaskKey { iteration: 0, frame: k });
+        let r = integrator.run_task(world, TaskKey { iteration: 0, frame: k });
         assert_eq!(r.stats.non_finite, 0);
-        if let Some(c) = &r.chains {
-            deposited += c.deposited;
-        }
+        deposited += r.counters.get("deposited").copied().unwrap_or(0.0);
         records += r.records.len();
         for rec in &r.records {
             assert!((rec.frame as i64 - k as i64).abs() > s.pmcer.window as i64, "a record inside the window");
@@ -249,20 +249,20 @@ fn hard_cases_step_keys_vanishing_objects_and_times_outside() {
     // A STEP key inside the perturbation radius: positions jump; the move is
     // still a rigid bijection per Δ and must stay reversible.
     let world = World::new(Arc::new(animated_box(false, Interpolation::Step)), settings(Integrator::PmcerTime, 32, 7, 1));
-    let sv = SweepView::new(&world);
+    let sv = FrameViews::new(&world);
     let ts = TimeShift::new(0.2);
     let t0 = world.settings.frame_time(1);
     let t1 = world.settings.frame_time(6); // past the ball's STEP key at 0.2 s
     let mut moved = 0;
     for x in seeds_at(&world, 1, 2000) {
-        if let Ok((y, _)) = ts.perturb_to(&sv, &x, t1) {
-            let (back, _) = ts.perturb_to(&sv, &y, t0).expect("reverse");
+        if let Ok((y, _)) = ts.perturb_to(&sv, &x, t1, &mut PathCounters::default()) {
+            let (back, _) = ts.perturb_to(&sv, &y, t0, &mut PathCounters::default()).expect("reverse");
             assert!(close(&back, &x, 2e-4));
             moved += 1;
         }
         // Outside the rendered frames: rejected, never clamped.
-        assert_eq!(ts.perturb_to(&sv, &x, world.settings.frame_time(7)).unwrap_err(), Reject::OutOfSweep);
-        assert_eq!(ts.perturb_to(&sv, &x, -1.0 / 30.0).unwrap_err(), Reject::OutOfSweep);
+        assert_eq!(ts.perturb_to(&sv, &x, world.settings.frame_time(7), &mut PathCounters::default()).unwrap_err(), Reject::OutOfSweep);
+        assert_eq!(ts.perturb_to(&sv, &x, -1.0 / 30.0, &mut PathCounters::default()).unwrap_err(), Reject::OutOfSweep);
     }
     assert!(moved > 1000);
 
@@ -278,14 +278,14 @@ fn hard_cases_step_keys_vanishing_objects_and_times_outside() {
     b.camera_look_at(Vec3::new(0.0, 1.5, 3.0), Vec3::ZERO, Vec3::Y, 0.6);
     let world = World::new(Arc::new(b.build()), settings(Integrator::PmcerTime, 16, 4, 1));
     assert!(world.effects.nonrigid_scale.enabled);
-    let sv = SweepView::new(&world);
+    let sv = FrameViews::new(&world);
     let (mut jac_seen, mut refused) = (false, 0);
     for x in seeds_at(&world, 0, 300) {
-        if let Ok((_, j)) = ts.perturb_to(&sv, &x, world.settings.frame_time(1)) {
+        if let Ok((_, j)) = ts.perturb_to(&sv, &x, world.settings.frame_time(1), &mut PathCounters::default()) {
             assert!(j.is_finite() && j > 0.0 && j < 1.0, "shrinking: area ratio in (0,1), got {j}");
             jac_seen = true;
         }
-        match ts.perturb_to(&sv, &x, world.settings.frame_time(3)) {
+        match ts.perturb_to(&sv, &x, world.settings.frame_time(3), &mut PathCounters::default()) {
             Err(Reject::Degenerate) | Err(Reject::Miss) | Err(Reject::Occluded) | Err(Reject::OffFilm) => refused += 1,
             other => panic!("a vanished floor cannot hold a vertex: {:?}", other.map(|p| p.0.signature())),
         }

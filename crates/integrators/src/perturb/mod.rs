@@ -17,28 +17,12 @@ pub mod chain;
 pub mod lens;
 pub mod time;
 
-use crate::path::Path;
-use crate::world::SweepView;
+use sweep_core::path::Path;
+use sweep_core::world::FrameViews;
 use serde::Serialize;
 
+use sweep_core::task::PathCounters;
 use sweep_sampling::Stream;
-
-thread_local! {
-    /// Rays traced by perturbations on this thread since the last
-    /// [`take_rays`]: the trait's methods are `&self` and shared between
-    /// threads, and a chain runs on one thread from start to end, so the
-    /// caller brackets its chains with `take_rays` (TaskStats::rays).
-    static RAYS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
-}
-
-pub(crate) fn count_ray() {
-    RAYS.with(|c| c.set(c.get() + 1));
-}
-
-/// Rays traced by perturbations on this thread since the last call.
-pub fn take_rays() -> u64 {
-    RAYS.with(|c| c.replace(0))
-}
 
 /// Why a proposal was rejected (counted per cause in `render.json`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, PartialOrd, Ord)]
@@ -79,7 +63,8 @@ impl Proposal {
 pub trait Perturbation: Sync + Send {
     fn name(&self) -> String;
     fn applies(&self, x: &Path) -> bool;
-    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject>;
+    /// Propose Y from X; the rays it traces are counted in `c`.
+    fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, c: &mut PathCounters) -> Result<Proposal, Reject>;
 }
 
 /// Log-uniform radius on [r1, r2] (Veach 1997 p. 354; Mitsuba `mut_lens`):

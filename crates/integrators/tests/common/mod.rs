@@ -1,11 +1,11 @@
 //! What the perturbation tests share: path-traced seed paths to perturb,
 //! and comparing two paths vertex by vertex.
 
-use sweep_render::World;
-use sweep_render::path::Path;
-use sweep_render::pmcer::seeds::SeedRecorder;
-use sweep_render::pt::{self, PathCounters};
-use sweep_render::world::WindowView;
+use sweep_core::World;
+use sweep_core::path::Path;
+use sweep_integrators::pmcer::seeds::SeedRecorder;
+use sweep_integrators::pt::{self, PathCounters};
+use sweep_core::world::WindowView;
 use sweep_sampling::Stream;
 
 /// Up to `n` seed paths (every MIS-weighted path of a sample) from camera

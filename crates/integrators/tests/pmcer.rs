@@ -7,10 +7,11 @@ mod common;
 use common::close;
 use std::sync::Arc;
 use sweep_math::{Rgb, Vec3};
-use sweep_render::path::Path;
-use sweep_render::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
-use sweep_render::pmcer::{self, alpha::AlphaTable};
-use sweep_render::{Integrator, RenderSettings, TaskKey, World};
+use sweep_core::path::Path;
+use sweep_integrators::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
+use sweep_integrators::pmcer::{self, alpha::AlphaTable};
+use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskKey, TaskResult, World};
+use sweep_core::task::PathCounters;
 use sweep_sampling::Stream;
 use sweep_scene::{Material, Scene, SceneBuilder, shapes};
 
@@ -19,8 +20,8 @@ fn settings(integrator: Integrator, w: u32, seed: u64) -> RenderSettings {
 }
 
 /// Luminance block means (b×b blocks) of one frame.
-fn block_means(world: &World, key: TaskKey, b: u32) -> Vec<f64> {
-    let r = sweep_render::run_task(world, key);
+fn block_means(world: &World, integrator: &dyn sweep_core::Integrator, key: TaskKey, b: u32) -> Vec<f64> {
+    let r = integrator.run_task(world, key);
     assert_eq!(r.buffer.non_finite_count(), 0);
     assert_eq!(r.stats.non_finite, 0);
     let w = r.buffer.width;
@@ -34,6 +35,12 @@ fn block_means(world: &World, key: TaskKey, b: u32) -> Vec<f64> {
         }
     }
     m
+}
+
+/// One PMC-ER task with a fresh preprocess of `world`, and its chain statistics.
+fn task_with_stats(world: &World, key: TaskKey) -> (TaskResult, pmcer::ChainStats) {
+    let pre = pmcer::preprocess::run(world);
+    pmcer::run_task_with_stats(world, &pre, key)
 }
 
 /// Mean and standard error over replicas, per block.
@@ -74,11 +81,11 @@ fn assert_agree(name: &str, a: &[(f64, f64)], b: &[(f64, f64)], crit: f64) {
 }
 
 fn replicas(scene: &Arc<Scene>, integ: Integrator, w: u32, n: u64, b: u32, tweak: impl Fn(&mut RenderSettings)) -> Vec<(f64, f64)> {
-    replicas_with(scene, integ, w, n, b, tweak, |_| {})
+    replicas_with(scene, integ, w, n, b, tweak, |w| sweep_integrators::for_settings(&w.settings))
 }
 
-/// `replicas`, with `prep` run on each world before it renders (e.g. to
-/// install a hand-made preprocess).
+/// `replicas`, with the integrator of each world made by `make` (e.g. with
+/// a hand-made preprocess).
 fn replicas_with(
     scene: &Arc<Scene>,
     integ: Integrator,
@@ -86,15 +93,15 @@ fn replicas_with(
     n: u64,
     b: u32,
     tweak: impl Fn(&mut RenderSettings),
-    prep: impl Fn(&World),
+    make: impl Fn(&World) -> Arc<dyn sweep_core::Integrator>,
 ) -> Vec<(f64, f64)> {
     let reps: Vec<Vec<f64>> = (0..n)
         .map(|seed| {
             let mut s = settings(integ, w, 1000 + seed);
             tweak(&mut s);
             let world = World::new(scene.clone(), s);
-            prep(&world);
-            let mut m = block_means(&world, TaskKey { iteration: 0, frame: 0 }, b);
+            let integrator = make(&world);
+            let mut m = block_means(&world, &*integrator, TaskKey { iteration: 0, frame: 0 }, b);
             // Whole image as a last "block".
             m.push(m.iter().sum::<f64>() / m.len() as f64);
             m
@@ -186,8 +193,8 @@ fn zero_energy_population_gives_a_black_frame() {
     b.instance("room", m, sweep_math::AnimatedTransform::identity());
     b.camera_look_at(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), Vec3::Y, 0.8);
     let world = World::new(Arc::new(b.build()), settings(Integrator::Pmcer, 8, 1));
-    let (r, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
-    assert_eq!(world.preprocess().e_tilde, 0.0);
+    let (r, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    assert_eq!(pmcer::preprocess::run(&world).e_tilde, 0.0);
     assert!(r.buffer.px.iter().all(|p| *p == [0.0; 3]));
     assert_eq!(st.chains, 0);
 }
@@ -196,7 +203,7 @@ fn zero_energy_population_gives_a_black_frame() {
 fn deposited_energy_equals_seed_energy() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 16, 3));
-    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
     assert!(st.seeds > 100 && st.chains > 100, "{st:?}");
     assert_deposits_match_seed_energy(&world, &st);
 }
@@ -206,7 +213,7 @@ fn deposited_energy_equals_seed_energy() {
 /// chain of energy R·Ẽ: variance ≤ (R·Ẽ)²/4 per event, R ≤ 1/N_uniform.
 #[track_caller]
 fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) {
-    let e_t = world.preprocess().e_tilde;
+    let e_t = pmcer::preprocess::run(world).e_tilde;
     let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
     let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
     assert!(
@@ -240,8 +247,8 @@ fn caustic_pool_keeps_the_energy_bookkeeping() {
     let mut s = settings(Integrator::Pmcer, 16, 3);
     s.pmcer.s_caustics = 1.25;
     let world = World::new(scene, s);
-    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
-    assert!(world.preprocess().frames[0].r_c2g > 0.0);
+    let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    assert!(pmcer::preprocess::run(&world).frames[0].r_c2g > 0.0);
     // n_kj = N_uniform = 4 (no variance positions): s_kj = round(1.25·4) = 5.
     assert_eq!(st.caustic_pool_positions, 16 * 16 * 5);
     assert!(st.caustic_pool_seeds > 20, "{st:?}");
@@ -256,11 +263,11 @@ fn caustic_pool_is_skipped_without_specular_surfaces() {
     let scene = Arc::new(diffuse_box());
     let key = TaskKey { iteration: 0, frame: 0 };
     let mut s = settings(Integrator::Pmcer, 16, 4);
-    let (r0, st0) = pmcer::run_task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    let (r0, st0) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.s_caustics = 1.0;
     let w1 = World::new(scene, s);
     assert!(!w1.effects.specular.enabled);
-    let (r1, st1) = pmcer::run_task_with_stats(&w1, key);
+    let (r1, st1) = task_with_stats(&w1, key);
     assert_eq!(st1.caustic_pool_positions, 0);
     assert_eq!(st1.caustic_pool_seeds, 0);
     assert!(st0.chains > 100);
@@ -285,10 +292,10 @@ fn lens_perturbation_is_reversible_and_balanced() {
     for x in seed_paths(&world, 3000).iter().filter(|p| lens.applies(p)) {
         tried += 1;
         let d = [rng.next_f32() * 6.0 - 3.0, rng.next_f32() * 6.0 - 3.0];
-        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]]) else { continue };
+        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]], &mut PathCounters::default()) else { continue };
         moved += 1;
         assert_eq!(y.signature(), x.signature(), "configuration must be preserved");
-        let back = lens.perturb_to(&view, &y, x.pixel).expect("the reverse move must exist");
+        let back = lens.perturb_to(&view, &y, x.pixel, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, x, 1e-4), "{} -> {} -> {}", x.signature(), y.signature(), back.signature());
         // Detailed balance in the image-plane measure (symmetric proposal):
         // Φ(X)·a(X→Y) = Φ(Y)·a(Y→X).
@@ -309,7 +316,7 @@ fn caustic_perturbation_is_reversible_and_balanced() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
-    let sv = sweep_render::world::SweepView::new(&world);
+    let sv = sweep_core::world::FrameViews::new(&world);
     let ca = Caustic::new(10.0);
     let mut rng = Stream::from_keys(&[6]);
     let caustics: Vec<Path> = seed_paths(&world, 40_000).into_iter().filter(|p| ca.applies(p)).take(400).collect();
@@ -318,12 +325,12 @@ fn caustic_perturbation_is_reversible_and_balanced() {
     for x in &caustics {
         let j = Caustic::anchor(x).unwrap();
         let w = (x.v[j - 1].p - x.v[j].p).normalize();
-        let Ok(y) = ca.propose(&sv, x, &mut rng) else { continue };
+        let Ok(y) = ca.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
         moved += 1;
         assert_eq!(y.path.signature(), x.signature());
         let wy = (y.path.v[j - 1].p - y.path.v[j].p).normalize();
         let _ = wy;
-        let back = ca.perturb_to(&view, &y.path, w).expect("the reverse move must exist");
+        let back = ca.perturb_to(&view, &y.path, w, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, x, 2e-3), "{:?} vs {:?}", back.v[1].p, x.v[1].p);
         let (px, py) = (Caustic::phi(&view, x, j), Caustic::phi(&view, &y.path, j));
         let a_yx = acceptance(py, Caustic::phi(&view, &back, j)).unwrap() as f64;
@@ -342,8 +349,8 @@ fn caustic_perturbation_is_reversible_and_balanced() {
 #[test]
 fn caustic_phi_equals_path_tracer_f_times_numerical_jacobian() {
     use sweep_math::{Frame, Vec3A};
-    use sweep_render::path::Vertex;
-    use sweep_render::perturb::chain;
+    use sweep_core::path::Vertex;
+    use sweep_integrators::perturb::chain;
     let scene = Arc::new(caustic_spot());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
@@ -364,7 +371,7 @@ fn caustic_phi_equals_path_tracer_f_times_numerical_jacobian() {
             let mut from = xj;
             from.p = xj.p + fl.x * a[0] + fl.y * a[1];
             let dir = (w0 + fw.x * d[0] + fw.y * d[1]).normalize();
-            let (spec, sp, _) = chain::retrace(&view, &from, dir, 0.0, &template).ok()?;
+            let (spec, sp, _) = chain::retrace(&view, &from, dir, 0.0, &template, &mut PathCounters::default()).ok()?;
             let pr = world.camera.project(sp.p, 0.0)?;
             let w12 = (spec.last()?.p - sp.p).normalize();
             Some([pr.pixel[0] as f64, pr.pixel[1] as f64, w12.dot(f12.x) as f64, w12.dot(f12.y) as f64])
@@ -470,11 +477,11 @@ fn skewed_table(world: &World, tile: u32, h: usize, hi: f32, lo: f32) -> AlphaTa
 /// α_h(Y)/α_h(X) breaks it on moves between tiles of different α.
 #[test]
 fn mixture_with_state_dependent_alpha_is_in_detailed_balance() {
-    use sweep_render::pmcer::alpha::accept;
+    use sweep_integrators::pmcer::alpha::accept;
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
-    let sv = sweep_render::world::SweepView::new(&world);
+    let sv = sweep_core::world::FrameViews::new(&world);
     let names: Vec<String> = pmcer::kernels(&world).iter().map(|k| k.name()).collect();
     let hl = names.iter().position(|n| n == "lens_10px").unwrap();
     let hc = names.iter().position(|n| n == "caustic_10px").unwrap();
@@ -509,16 +516,16 @@ fn mixture_with_state_dependent_alpha_is_in_detailed_balance() {
     let mut lens_res = Vec::new();
     for x in paths.iter().filter(|p| lens.applies(p)).take(2000) {
         let c = x.first_connectable().unwrap();
-        let Ok(p) = lens.propose(&sv, x, &mut rng) else { continue };
-        let Ok(back) = lens.perturb_to(&view, &p.path, x.pixel) else { continue };
+        let Ok(p) = lens.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
+        let Ok(back) = lens.perturb_to(&view, &p.path, x.pixel, &mut PathCounters::default()) else { continue };
         lens_res.extend(check(x, hl, &p.path, p.ratio, &back, &|z| Lens::phi(&view, z, c)));
     }
     let mut ca_res = Vec::new();
     for x in paths.iter().filter(|p| ca.applies(p)).take(400) {
         let j = Caustic::anchor(x).unwrap();
         let w = (x.v[j - 1].p - x.v[j].p).normalize();
-        let Ok(p) = ca.propose(&sv, x, &mut rng) else { continue };
-        let Ok(back) = ca.perturb_to(&view, &p.path, w) else { continue };
+        let Ok(p) = ca.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
+        let Ok(back) = ca.perturb_to(&view, &p.path, w, &mut PathCounters::default()) else { continue };
         ca_res.extend(check(x, hc, &p.path, p.ratio, &back, &|z| Caustic::phi(&view, z, j)));
     }
     let (lens_checked, checked) = (lens_res.len(), lens_res.len() + ca_res.len());
@@ -547,7 +554,7 @@ fn skewed_alpha_table_is_unbiased_and_the_literal_variant_is_not() {
             let h = pmcer::kernels(w).iter().position(|k| k.name() == "lens_50px").unwrap();
             p.alpha = skewed_table(w, 4, h, 0.9, 0.1);
             p.alpha.omit_ratio = omit;
-            assert!(w.set_preprocess(p));
+            Arc::new(pmcer::Pmcer::with_preprocess(w.settings.integrator, p)) as Arc<dyn sweep_core::Integrator>
         }
     };
     let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
@@ -569,10 +576,11 @@ fn skewed_alpha_table_is_unbiased_and_the_literal_variant_is_not() {
 fn adaptive_alpha_table_is_learned_finite_and_positive() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 32, 0));
-    let t = &world.preprocess().alpha;
+    let pre = pmcer::preprocess::run(&world);
+    let t = &pre.alpha;
     assert!(!t.is_uniform());
     assert!(t.weights.iter().flatten().all(|w| w.is_finite() && *w > 0.0));
-    let sum = world.preprocess().alpha_summary();
+    let sum = pre.alpha_summary();
     let acc = &sum.pilot_acceptance;
     let (a5, a50) = (acc["lens_5px"], acc["lens_50px"]);
     // ~ 4096 pilots share 6 kernels: SE of a mean acceptance < 0.02.
@@ -595,9 +603,10 @@ fn adaptive_alpha_table_is_learned_finite_and_positive() {
     b.instance("room", m, sweep_math::AnimatedTransform::identity());
     b.camera_look_at(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0), Vec3::Y, 0.8);
     let black = World::new(Arc::new(b.build()), settings(Integrator::Pmcer, 8, 1));
-    let t = &black.preprocess().alpha;
+    let pre = pmcer::preprocess::run(&black);
+    let t = &pre.alpha;
     assert!(t.is_uniform());
-    let sum = black.preprocess().alpha_summary();
+    let sum = pre.alpha_summary();
     assert!(!sum.adaptive);
     assert!(sum.mean_alpha.values().chain(sum.pilot_acceptance.values()).all(|v| v.is_finite()), "{sum:?}");
 }
@@ -611,14 +620,14 @@ fn task_rays_include_perturbation_rays() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let key = TaskKey { iteration: 0, frame: 0 };
     let mut s = settings(Integrator::Pmcer, 16, 2);
-    let (r1, st1) = pmcer::run_task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    let (r1, st1) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.lens = false;
     s.pmcer.caustic = false;
-    let (r0, st0) = pmcer::run_task_with_stats(&World::new(scene, s), key);
+    let (r0, st0) = task_with_stats(&World::new(scene, s), key);
     assert_eq!(st0.proposed.values().sum::<u64>(), 0);
     assert_eq!(r0.stats.samples, r1.stats.samples);
     let proposed: u64 = st1.proposed.values().sum();
-    let off = st1.rejected.get(&sweep_render::perturb::Reject::OffFilm).copied().unwrap_or(0);
+    let off = st1.rejected.get(&sweep_integrators::perturb::Reject::OffFilm).copied().unwrap_or(0);
     assert!(proposed > 1000);
     assert!(r1.stats.rays >= r0.stats.rays + proposed - off, "rays {} vs {} + {proposed} − {off}", r1.stats.rays, r0.stats.rays);
 }

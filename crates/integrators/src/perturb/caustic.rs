@@ -20,9 +20,10 @@
 //! specular factor f_s·G collapses to its lobe weight ρ (in the colour),
 //! and the camera term is no longer absorbed by the image-plane measure.
 
+use sweep_core::task::PathCounters;
 use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain, log_uniform};
-use crate::path::{Path, Vertex, VertexKind};
-use crate::world::{SweepView, WindowView};
+use sweep_core::path::{Path, Vertex, VertexKind};
+use sweep_core::world::{FrameViews, WindowView};
 use sweep_math::{Frame, Vec3A};
 use sweep_sampling::Stream;
 
@@ -69,11 +70,11 @@ impl Caustic {
     }
 
     /// The deterministic part: re-trace from X along `dir`.
-    pub fn perturb_to(&self, view: &WindowView<'_>, x: &Path, dir: Vec3A) -> Result<Path, Reject> {
+    pub fn perturb_to(&self, view: &WindowView<'_>, x: &Path, dir: Vec3A, rc: &mut PathCounters) -> Result<Path, Reject> {
         let j = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let xj = x.v[j];
         let template: Vec<Vertex> = x.v[2..j].iter().rev().copied().collect();
-        let (spec, sp, _) = chain::retrace(view, &xj, dir, x.time, &template)?;
+        let (spec, sp, _) = chain::retrace(view, &xj, dir, x.time, &template, rc)?;
         let mat = view.world.scene.material_of(sp.instance);
         if mat.kind.is_specular() {
             return Err(Reject::ConfigChange);
@@ -81,7 +82,7 @@ impl Caustic {
         let y1 = Vertex::on_surface(VertexKind::Diffuse, &sp);
         let pr = view.world.camera.project(y1.p, x.time).ok_or(Reject::OffFilm)?;
         let eye = Vertex::eye(pr.eye);
-        if !chain::visible(view, &y1, &eye, x.time) {
+        if !chain::visible(view, &y1, &eye, x.time, rc) {
             return Err(Reject::Occluded);
         }
         let mut v = Vec::with_capacity(x.v.len());
@@ -123,7 +124,7 @@ impl Perturbation for Caustic {
     fn applies(&self, x: &Path) -> bool {
         Self::anchor(x).is_some()
     }
-    fn propose(&self, sv: &SweepView<'_>, x: &Path, rng: &mut Stream) -> Result<Proposal, Reject> {
+    fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, rc: &mut PathCounters) -> Result<Proposal, Reject> {
         let view = sv.at(x.time);
         let j = Self::anchor(x).ok_or(Reject::NotApplicable)?;
         let (t1, t2) = self.theta_bounds(view, x, j);
@@ -132,7 +133,7 @@ impl Perturbation for Caustic {
         let phi = std::f32::consts::TAU * rng.next_f32();
         let (st, ct) = theta.sin_cos();
         let dir = Frame::from_z(w).to_world(Vec3A::new(st * phi.cos(), st * phi.sin(), ct)).normalize();
-        let y = self.perturb_to(view, x, dir)?;
+        let y = self.perturb_to(view, x, dir, rc)?;
         // The reverse move samples θ from Y's own range: it must contain θ.
         let wy = (y.v[j - 1].p - y.v[j].p).normalize_or_zero();
         let realised = w.dot(wy).clamp(-1.0, 1.0).acos();

@@ -2,8 +2,9 @@
 //! `propagatePerturbation` with the source vertex's component type).
 
 use super::Reject;
-use crate::path::{Vertex, VertexKind};
-use crate::world::WindowView;
+use sweep_core::path::{Vertex, VertexKind};
+use sweep_core::task::PathCounters;
+use sweep_core::world::WindowView;
 use sweep_accel::SurfacePoint;
 use sweep_math::{Ray, Vec3A};
 use sweep_shading::{Bsdf, bsdf::Mode};
@@ -17,12 +18,13 @@ pub fn retrace(
     dir: Vec3A,
     time: f32,
     template: &[Vertex],
+    c: &mut PathCounters,
 ) -> Result<(Vec<Vertex>, SurfacePoint, Vec3A), Reject> {
     let scene = &*view.world.scene;
     let mut out = Vec::with_capacity(template.len());
     let mut ray = Ray::new(from.spawn(dir), dir, time);
     for t in template {
-        super::count_ray();
+        c.rays += 1;
         let Some((hit, sp)) = view.intersect(&ray) else { return Err(Reject::Miss) };
         let mat = scene.material_of(hit.instance);
         if !mat.kind.is_specular() || hit.instance != t.instance {
@@ -35,17 +37,17 @@ pub fn retrace(
         ray = Ray::new(v.spawn(wi), wi, time);
         out.push(v);
     }
-    super::count_ray();
+    c.rays += 1;
     let Some((hit, sp)) = view.intersect(&ray) else { return Err(Reject::Miss) };
     let _ = hit;
     Ok((out, sp, ray.d))
 }
 
 /// Whether the segment between two vertices is unoccluded.
-pub fn visible(view: &WindowView<'_>, a: &Vertex, b: &Vertex, time: f32) -> bool {
+pub fn visible(view: &WindowView<'_>, a: &Vertex, b: &Vertex, time: f32, c: &mut PathCounters) -> bool {
     let o = a.spawn(b.p - a.p);
     let target = b.spawn(o - b.p);
     let ray = Ray::segment(o, target - o, 1.0 - 1e-4, time);
-    super::count_ray();
+    c.rays += 1;
     !view.occluded(&ray)
 }

@@ -1,0 +1,78 @@
+//! The integrator interface: the only thing the worker, the coordinator and
+//! the embedded render loop know of an integrator.
+//!
+//! An integrator is created per job from the settings (`sweep-integrators`'
+//! `for_settings`). It may need job-wide state computed once before any task
+//! (PMC-ER's 16-spp preprocess); that state is a pure function of (scene,
+//! settings, seed), has a wire form, and is computed by the coordinator and
+//! served to workers by digest, so every worker renders with the same bytes.
+//! Tasks are synchronous and deterministic: a result is a pure function of
+//! (world, prepared state, key).
+
+use crate::settings::RenderSettings;
+use crate::task::{Counters, TaskKey, TaskResult};
+
+/// A prepared state in brief.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PreparedSummary {
+    /// Seconds the preparation took.
+    pub seconds: f64,
+    /// One line in the integrator's terms (e.g. "E~ = 0.1234").
+    pub detail: String,
+}
+use crate::world::World;
+
+/// Why a prepared state could not be installed (a wire form from another
+/// job, another version or a corrupt transfer).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PrepareError {
+    /// The bytes do not decode as this integrator's prepared state.
+    #[error("undecodable prepared state: {0}")]
+    Undecodable(String),
+    /// The bytes decode but belong to other settings or another scene.
+    #[error("prepared state does not match this job: {0}")]
+    Mismatch(String),
+}
+
+/// One integrator of the image sweep, behind the interface every scheduler uses.
+pub trait Integrator: Send + Sync {
+    /// The name the command line and `render.json` use (`pt`, `pmcer`, `pmcer-time`).
+    fn name(&self) -> &'static str;
+
+    /// What one task traces per pixel, in the integrator's own terms, for
+    /// the job's log line (e.g. "16 spp").
+    fn work_per_pixel(&self, settings: &RenderSettings) -> String;
+
+    /// Whether this integrator computes job-wide state before its first task.
+    fn needs_preparation(&self) -> bool {
+        false
+    }
+
+    /// Compute the job-wide state (if any) and keep it; return its wire form.
+    /// Idempotent: a second call returns the same bytes without recomputing.
+    fn prepare(&self, _world: &World) -> Vec<u8> {
+        Vec::new()
+    }
+
+    /// Install a prepared state computed elsewhere (the coordinator's, served
+    /// to a worker), after checking it against this job's settings.
+    fn install_prepared(&self, _world: &World, _wire: &[u8]) -> Result<(), PrepareError> {
+        Ok(())
+    }
+
+    /// Render one task. Prepares first if needed and nothing was installed.
+    fn run_task(&self, world: &World, key: TaskKey) -> TaskResult;
+
+    /// The integrator's section of `render.json` (its key and value) from the
+    /// sum of its tasks' counters (`TaskResult::counters`), or `None` when it
+    /// has nothing to say.
+    fn report(&self, _world: &World, _totals: &Counters) -> Option<(&'static str, serde_json::Value)> {
+        None
+    }
+
+    /// The prepared state in brief, once it exists (for the log and the
+    /// summary line).
+    fn prepared_summary(&self) -> Option<PreparedSummary> {
+        None
+    }
+}

@@ -1,0 +1,69 @@
+//! PMC-ER behind the integrator interface. Its prepared state is the
+//! preprocess (Ẽ, e_d, R_C2G^k, γ_k, the frozen α table): computed once per
+//! job — by the coordinator, which serves its wire form to the workers by
+//! digest — and shared by every task, so every worker renders with the same
+//! bytes (a pure function of scene, settings and seed).
+
+use std::sync::OnceLock;
+
+use sweep_core::{Counters, Integrator, IntegratorKind, PrepareError, PreparedSummary, RenderSettings, TaskKey, TaskResult, World};
+
+use super::{Preprocess, preprocess, report};
+
+/// PMC-ER-E, frame by frame or over the image sweep (`settings.integrator`
+/// says which), with its preprocess once computed or installed.
+pub struct Pmcer {
+    kind: IntegratorKind,
+    prepared: OnceLock<Preprocess>,
+}
+
+impl Pmcer {
+    /// A PMC-ER integrator of `kind` (`Pmcer` or `PmcerTime`) with no preprocess yet.
+    pub fn new(kind: IntegratorKind) -> Self {
+        Pmcer { kind, prepared: OnceLock::new() }
+    }
+
+    /// A PMC-ER integrator with a given preprocess (e.g. a hand-made α
+    /// table in a test).
+    pub fn with_preprocess(kind: IntegratorKind, p: Preprocess) -> Self {
+        Pmcer { kind, prepared: OnceLock::from(p) }
+    }
+
+    /// The preprocess, computed on first use.
+    pub fn preprocess(&self, world: &World) -> &Preprocess {
+        self.prepared.get_or_init(|| preprocess::run(world))
+    }
+}
+
+impl Integrator for Pmcer {
+    fn name(&self) -> &'static str {
+        self.kind.name()
+    }
+    fn work_per_pixel(&self, settings: &RenderSettings) -> String {
+        format!("{} stratified seed positions (N_uniform)", settings.pmcer.n_uniform)
+    }
+    fn needs_preparation(&self) -> bool {
+        true
+    }
+    fn prepare(&self, world: &World) -> Vec<u8> {
+        self.preprocess(world).to_wire()
+    }
+    fn install_prepared(&self, world: &World, wire: &[u8]) -> Result<(), PrepareError> {
+        let p = Preprocess::from_wire(wire, &world.settings)?;
+        // A second install keeps the first: both are the same pure function.
+        let _ = self.prepared.set(p);
+        Ok(())
+    }
+    fn run_task(&self, world: &World, key: TaskKey) -> TaskResult {
+        super::run_task(world, self.preprocess(world), key)
+    }
+    fn report(&self, world: &World, totals: &Counters) -> Option<(&'static str, serde_json::Value)> {
+        Some(("pmcer", report::section(world, self.preprocess(world), totals)))
+    }
+    fn prepared_summary(&self) -> Option<PreparedSummary> {
+        self.prepared.get().map(|p| PreparedSummary {
+            seconds: p.seconds,
+            detail: format!("16-spp preprocess: E~ = {:.6}, {} samples", p.e_tilde, p.samples),
+        })
+    }
+}

@@ -1,0 +1,177 @@
+//! What PMC-ER tells `render.json`: the preprocess estimates, the kernels
+//! the scene called for and why, acceptance per perturbation and radius,
+//! rejections by cause, population statistics. Chain statistics travel
+//! between worker and coordinator as the interface's named counters
+//! ([`ChainStats::to_counters`]) and are read back here.
+
+use serde_json::json;
+use sweep_core::{AlphaMode, Counters, IntegratorKind, World};
+
+use super::{ChainStats, Preprocess, kernels};
+use crate::perturb::Reject;
+
+const PROPOSED: &str = "proposed/";
+const ACCEPTANCE_SUM: &str = "acceptance_sum/";
+const ACCEPTED: &str = "accepted/";
+const REJECTED: &str = "rejected/";
+
+fn reject_name(r: Reject) -> String {
+    serde_json::to_value(r).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_else(|| format!("{r:?}"))
+}
+
+impl ChainStats {
+    /// The statistics as named sums (the interface's counters).
+    pub fn to_counters(&self) -> Counters {
+        let mut c = Counters::new();
+        c.insert("seeds".into(), self.seeds as f64);
+        c.insert("chains".into(), self.chains as f64);
+        c.insert("steps".into(), self.steps as f64);
+        c.insert("frozen_steps".into(), self.frozen_steps as f64);
+        c.insert("deposited".into(), self.deposited);
+        c.insert("seed_energy".into(), self.seed_energy);
+        c.insert("caustic_pool_positions".into(), self.caustic_pool_positions as f64);
+        c.insert("caustic_pool_seeds".into(), self.caustic_pool_seeds as f64);
+        for (k, v) in &self.proposed {
+            c.insert(format!("{PROPOSED}{k}"), *v as f64);
+        }
+        for (k, v) in &self.acceptance_sum {
+            c.insert(format!("{ACCEPTANCE_SUM}{k}"), *v);
+        }
+        for (k, v) in &self.accepted {
+            c.insert(format!("{ACCEPTED}{k}"), *v as f64);
+        }
+        for (k, v) in &self.rejected {
+            c.insert(format!("{REJECTED}{}", reject_name(*k)), *v as f64);
+        }
+        c
+    }
+
+    /// Read back what [`ChainStats::to_counters`] wrote (unknown keys are
+    /// ignored: counters of another version never break a report).
+    pub fn from_counters(c: &Counters) -> ChainStats {
+        let mut s = ChainStats::default();
+        let get = |k: &str| c.get(k).copied().unwrap_or(0.0);
+        s.seeds = get("seeds") as u64;
+        s.chains = get("chains") as u64;
+        s.steps = get("steps") as u64;
+        s.frozen_steps = get("frozen_steps") as u64;
+        s.deposited = get("deposited");
+        s.seed_energy = get("seed_energy");
+        s.caustic_pool_positions = get("caustic_pool_positions") as u64;
+        s.caustic_pool_seeds = get("caustic_pool_seeds") as u64;
+        for (k, v) in c {
+            if let Some(n) = k.strip_prefix(PROPOSED) {
+                s.proposed.insert(n.to_owned(), *v as u64);
+            } else if let Some(n) = k.strip_prefix(ACCEPTANCE_SUM) {
+                s.acceptance_sum.insert(n.to_owned(), *v);
+            } else if let Some(n) = k.strip_prefix(ACCEPTED) {
+                s.accepted.insert(n.to_owned(), *v as u64);
+            } else if let Some(n) = k.strip_prefix(REJECTED) {
+                if let Ok(r) = serde_json::from_value::<Reject>(json!(n)) {
+                    s.rejected.insert(r, *v as u64);
+                }
+            }
+        }
+        s
+    }
+}
+
+/// PMC-ER's section of `render.json`.
+pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json::Value {
+    let all = ChainStats::from_counters(totals);
+    let acceptance: serde_json::Map<String, serde_json::Value> = all
+        .proposed
+        .iter()
+        .map(|(k, &n)| (k.clone(), json!(all.acceptance_sum.get(k).copied().unwrap_or(0.0) / n.max(1) as f64)))
+        .collect();
+    let kernels: Vec<String> = kernels(world).iter().map(|k| k.name()).collect();
+    let caustic_reason = if !world.settings.pmcer.caustic {
+        "disabled in the settings".to_string()
+    } else if world.effects.specular.enabled {
+        format!("used: {}", world.effects.specular.reason)
+    } else {
+        format!("not used: {}", world.effects.specular.reason)
+    };
+    let fx = &world.effects;
+    let time_branch = if world.settings.integrator != IntegratorKind::PmcerTime {
+        "not used: frame-by-frame integrator".to_string()
+    } else if world.settings.frames().len() < 2 {
+        "not used: a single frame is rendered, so pmcer-time is exactly pmcer".to_string()
+    } else if !fx.object_motion.enabled && !fx.camera_motion.enabled {
+        "shift only: nothing moves, so a time move re-deposits the same path in another frame (a = 1) with no transforms or re-tracing".to_string()
+    } else {
+        format!(
+            "full: rigid transforms and backward re-tracing of specular runs ({}; {}){}",
+            fx.object_motion.reason,
+            fx.camera_motion.reason,
+            if fx.nonrigid_scale.enabled { "; animated scale: area Jacobians applied" } else { "" }
+        )
+    };
+    let p = &world.settings.pmcer;
+    let mixture = match p.alpha {
+        AlphaMode::Adaptive => "adaptive: α_h per (frame, 32-px tile, kernel), learned in the preprocess from pilot proposals and frozen for the render; the acceptance includes α_h(Y')/α_h(Y) (algorithm.md §5, §6 strict)",
+        AlphaMode::Uniform => "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
+    };
+    let frames_with_caustics = pre.frames.iter().filter(|f| f.r_c2g > 0.0).count();
+    let caustic_pool = if !(p.s_caustics > 0.0) {
+        "not used: --s-caustics is 0".to_string()
+    } else if !world.effects.specular.enabled {
+        format!("not used: {}", world.effects.specular.reason)
+    } else if frames_with_caustics == 0 {
+        "not used: the preprocess found no caustic paths (R_C2G = 0 in every frame)".to_string()
+    } else {
+        format!(
+            "used in {frames_with_caustics} of {} frames (R_C2G > 0): round({} n) extra positions per pixel, caustic paths kept",
+            pre.frames.len(),
+            p.s_caustics
+        )
+    };
+    json!({
+        "caustic_pool": caustic_pool,
+        "time_perturbation": time_branch,
+        "window_frames_each_side": world.settings.pmcer.window,
+        "preprocess": {
+            "e_tilde": pre.e_tilde,
+            "e_d": pre.e_tilde / world.settings.pmcer.n_equal.max(1) as f64,
+            "samples": pre.samples,
+            "seconds": pre.seconds,
+            "frames": pre.frames,
+            "alpha": pre.alpha_summary(),
+        },
+        "kernels": kernels,
+        "caustic_perturbation": caustic_reason,
+        "mixture": mixture,
+        "acceptance_rate": acceptance,
+        "totals": all,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn chain_stats_survive_the_counters_round_trip() {
+        let s = ChainStats {
+            seeds: 7,
+            chains: 11,
+            steps: 220,
+            frozen_steps: 3,
+            proposed: BTreeMap::from([("lens_5px".to_string(), 100), ("time_0.066s".to_string(), 20)]),
+            acceptance_sum: BTreeMap::from([("lens_5px".to_string(), 61.25)]),
+            accepted: BTreeMap::from([("lens_5px".to_string(), 60)]),
+            rejected: BTreeMap::from([(Reject::OffFilm, 4), (Reject::OutOfSweep, 2)]),
+            deposited: 1.5,
+            seed_energy: 1.25,
+            caustic_pool_positions: 9,
+            caustic_pool_seeds: 1,
+        };
+        assert_eq!(ChainStats::from_counters(&s.to_counters()), s);
+        let mut twice = s.to_counters();
+        sweep_core::task::add_counters(&mut twice, &s.to_counters());
+        let mut sum = s.clone();
+        sum.add(&s);
+        assert_eq!(ChainStats::from_counters(&twice), sum, "counters add as the statistics do");
+    }
+}
