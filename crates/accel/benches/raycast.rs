@@ -28,7 +28,8 @@
 //! (groups prefixed `cpu/`, one thread only): rays per CPU-second, which a
 //! neighbour's compile hardly moves (it still pollutes caches a little).
 
-use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::measurement::Measurement;
+use sweep_bench_clock::{CpuTime, cpu_clock_requested};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use std::path::Path;
@@ -234,52 +235,6 @@ fn bench_scene<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, thr
     g.finish();
 }
 
-/// CPU time of the whole process (`clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`),
-/// in nanoseconds, formatted like wall time.
-struct CpuTime;
-
-#[repr(C)]
-struct Timespec {
-    tv_sec: i64,
-    tv_nsec: i64,
-}
-
-unsafe extern "C" {
-    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-}
-
-fn cpu_ns() -> u64 {
-    const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
-    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: a valid out-pointer to a timespec laid out as on x86_64/aarch64 Linux.
-    let r = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    assert_eq!(r, 0, "clock_gettime(CLOCK_PROCESS_CPUTIME_ID) failed");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-impl Measurement for CpuTime {
-    type Intermediate = u64;
-    type Value = u64;
-    fn start(&self) -> u64 {
-        cpu_ns()
-    }
-    fn end(&self, i: u64) -> u64 {
-        cpu_ns() - i
-    }
-    fn add(&self, a: &u64, b: &u64) -> u64 {
-        a + b
-    }
-    fn zero(&self) -> u64 {
-        0
-    }
-    fn to_f64(&self, v: &u64) -> f64 {
-        *v as f64
-    }
-    fn formatter(&self) -> &dyn ValueFormatter {
-        static WALL: WallTime = WallTime;
-        WALL.formatter()
-    }
-}
 
 fn run_all<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, threads: &[usize]) {
     bench_scene(c, prefix, threads, "cornell-caustics", &caustics());
@@ -287,7 +242,7 @@ fn run_all<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, threads
 }
 
 fn main() {
-    if std::env::var("SWEEP_BENCH_CLOCK").is_ok_and(|v| v == "cpu") {
+    if cpu_clock_requested() {
         let mut c = Criterion::default().with_measurement(CpuTime).configure_from_args();
         run_all(&mut c, "cpu/", &[1]);
         c.final_summary();

@@ -22,7 +22,7 @@ use sweep_job::journal::Record;
 use sweep_job::{Grant, Scheduler, Submit, TaskKey};
 use sweep_proto::pb::{self, result_chunk::Part};
 use sweep_proto::{ApiError, MAX_CHUNK_BYTES, PROTOCOL_VERSION, codec};
-use sweep_core::{Integrator, RenderSettings, TaskResult, TaskStats, World};
+use sweep_core::{Integrator, RenderSettings, TaskResult, World};
 use sweep_scene::Scene;
 use tokio::sync::{Notify, Semaphore, watch};
 use tokio_stream::Stream;
@@ -869,16 +869,7 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
     }
     let state_dir = job.state_dir.clone();
     let report = |reports: &BTreeMap<u32, FrameReport>, iterations: u32| {
-        let mut totals = TaskStats::default();
-        for r in reports.values() {
-            totals.add(&r.stats);
-        }
-        RenderReport {
-            iterations_completed: iterations,
-            seconds: job.started.elapsed().as_secs_f64(),
-            frames: reports.values().cloned().collect(),
-            totals,
-        }
+        RenderReport::from_frames(iterations, job.started.elapsed().as_secs_f64(), reports)
     };
     // Sum every complete iteration; false on a fatal error.
     let step = |merged: &mut u32,

@@ -1,7 +1,15 @@
-//! `coordinator render`: the scheduler and in-process workers in one
-//! process. Work is cut into per-frame tasks keyed by (iteration, frame);
-//! results merge by addition into per-frame accumulators in iteration
-//! order, so the bytes depend only on scene, settings and seed.
+//! The direct render loop: per-frame tasks keyed by (iteration, frame) run
+//! on in-process thread pools, and results merge by addition into
+//! per-frame accumulators in iteration order, so the bytes depend only on
+//! scene, settings and seed.
+//!
+//! `coordinator render` does not use it: it runs the real service on
+//! loopback with in-process workers (local.rs), so there is one code path
+//! to trust. This loop stays for what the service cannot take: scenes built
+//! in memory (`SceneBuilder`, the analytic and hard-case tests, the
+//! benches), which have no file to bundle and serve to workers. The test
+//! `render_runs_the_service_and_equals_the_direct_loop` holds the two
+//! byte-identical.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -126,21 +134,26 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
         }
         let elapsed = started.elapsed().as_secs_f64();
         (opts.progress)(Progress::IterationDone { iteration, elapsed });
-        let report = make_report(done_iterations, elapsed, &reports);
+        let report = RenderReport::from_frames(done_iterations, elapsed, &reports);
         output::write_render_json(out, &scene, &world, &*integrator, &report)?;
         if settings.time_budget.is_some_and(|b| elapsed >= b) {
             break;
         }
     }
-    let report = make_report(done_iterations, started.elapsed().as_secs_f64(), &reports);
+    let report = RenderReport::from_frames(done_iterations, started.elapsed().as_secs_f64(), &reports);
     output::write_render_json(out, &scene, &world, &*integrator, &report)?;
     Ok(report)
 }
 
-fn make_report(iterations: u32, seconds: f64, reports: &BTreeMap<u32, FrameReport>) -> RenderReport {
-    let mut totals = TaskStats::default();
-    for r in reports.values() {
-        totals.add(&r.stats);
+impl RenderReport {
+    /// The report of a render after `iterations` whole iterations and
+    /// `seconds`, from its per-frame reports (the one builder for the direct
+    /// loop and the service).
+    pub fn from_frames(iterations: u32, seconds: f64, reports: &BTreeMap<u32, FrameReport>) -> RenderReport {
+        let mut totals = TaskStats::default();
+        for r in reports.values() {
+            totals.add(&r.stats);
+        }
+        RenderReport { iterations_completed: iterations, seconds, frames: reports.values().cloned().collect(), totals }
     }
-    RenderReport { iterations_completed: iterations, seconds, frames: reports.values().cloned().collect(), totals }
 }

@@ -4,16 +4,21 @@
 use sweep_math::{Ray, Vec3A};
 use sweep_scene::Camera;
 
+/// A pinhole camera for one image size: image points to rays and back.
 #[derive(Clone, Debug)]
 pub struct CameraModel {
+    /// The scene's camera (its pose is animated).
     pub camera: Camera,
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
     tan_half_y: f32,
     aspect: f32,
 }
 
 impl CameraModel {
+    /// The camera model of `camera` for a `width`×`height` image.
     pub fn new(camera: Camera, width: u32, height: u32) -> Self {
         let tan_half_y = (camera.yfov * 0.5).tan();
         CameraModel { camera, width, height, tan_half_y, aspect: width as f32 / height as f32 }
@@ -27,6 +32,7 @@ impl CameraModel {
         Vec3A::new(sx, sy, -1.0)
     }
 
+    /// The primary ray through image point (x, y) at `time`, from the camera pose at that time.
     pub fn ray(&self, x: f32, y: f32, time: f32) -> Ray {
         let m = self.camera.transform.eval(time);
         let d = m.transform_vector3a(self.local_dir(x, y)).normalize();
@@ -37,10 +43,13 @@ impl CameraModel {
 /// Where a world point lands on the image, seen from the camera at `time`.
 #[derive(Clone, Copy, Debug)]
 pub struct Projection {
+    /// Image point, pixels.
     pub pixel: [f32; 2],
+    /// The camera position at that time.
     pub eye: Vec3A,
     /// Unit direction from the eye to the point.
     pub dir: Vec3A,
+    /// Squared distance from the eye to the point.
     pub dist2: f32,
     /// Cosine between `dir` and the optical axis.
     pub cos_axis: f32,
@@ -56,6 +65,7 @@ impl CameraModel {
         1.0 / self.focal_px()
     }
 
+    /// Where `p` lands on the image at `time`, if in front of the camera and on the film.
     pub fn project(&self, p: Vec3A, time: f32) -> Option<Projection> {
         let m = self.camera.transform.eval(time);
         let eye = m.translation;

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! L3, the rendering core: everything an integrator queries and returns,
 //! and the one small interface every integrator implements. It knows no
 //! integrator: `sweep-integrators` sits above it, the worker and the

@@ -19,8 +19,10 @@ use sweep_math::{Rgb, Vec3A};
 use sweep_scene::{MaterialKind, Scene};
 use sweep_shading::{Lobe, fresnel::fr_dielectric};
 
+/// What a vertex does in its path (Heckbert notation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VertexKind {
+    /// The pinhole.
     Eye,
     /// Connectable (Lambertian) scattering vertex: "D".
     Diffuse,
@@ -30,20 +32,31 @@ pub enum VertexKind {
     Light,
 }
 
+/// One vertex of a path: its world position at the path time and its object-space identity.
 #[derive(Clone, Copy, Debug)]
 pub struct Vertex {
+    /// What the vertex does.
     pub kind: VertexKind,
+    /// World position at the path time.
     pub p: Vec3A,
+    /// Bound on the rounding error of `p` (for offset ray origins).
     pub p_err: Vec3A,
+    /// Geometric normal.
     pub ng: Vec3A,
+    /// Shading normal.
     pub ns: Vec3A,
+    /// Instance hit (`u32::MAX` for the eye).
     pub instance: u32,
+    /// Triangle of the instance.
     pub prim: u32,
+    /// Barycentric coordinate b1 on the triangle.
     pub b1: f32,
+    /// Barycentric coordinate b2 on the triangle.
     pub b2: f32,
 }
 
 impl Vertex {
+    /// The eye vertex at `p`.
     pub fn eye(p: Vec3A) -> Self {
         Vertex {
             kind: VertexKind::Eye,
@@ -57,6 +70,7 @@ impl Vertex {
             b2: 0.0,
         }
     }
+    /// A vertex of `kind` on the surface point `sp`.
     pub fn on_surface(kind: VertexKind, sp: &SurfacePoint) -> Self {
         Vertex {
             kind,
@@ -70,6 +84,7 @@ impl Vertex {
             b2: sp.b2,
         }
     }
+    /// Whether the vertex is an ideal specular one.
     pub fn is_specular(&self) -> bool {
         matches!(self.kind, VertexKind::Specular(_))
     }
@@ -83,22 +98,32 @@ impl Vertex {
     }
 }
 
+/// A light path at one time, stored eye first.
 #[derive(Clone, Debug)]
 pub struct Path {
+    /// The vertices, eye first.
     pub v: Vec<Vertex>,
     /// Continuous image position in pixels, (0,0) top-left.
     pub pixel: [f32; 2],
+    /// The time of the light-transport event, seconds.
     pub time: f32,
+    /// The rendered frame whose shutter contains `time`
+    /// ([`crate::Timeline::frame_of`]), found once when the time is set;
+    /// `None` if the time is in no rendered frame's shutter.
+    pub frame: Option<u32>,
 }
 
 /// Path classes by Heckbert's notation read from the eye (algorithm.md §5).
 impl Path {
+    /// Number of vertices.
     pub fn len(&self) -> usize {
         self.v.len()
     }
+    /// Whether the path has no vertex.
     pub fn is_empty(&self) -> bool {
         self.v.is_empty()
     }
+    /// The index of the pixel the path passes through, if on the film.
     pub fn pixel_index(&self, width: u32, height: u32) -> Option<usize> {
         let (x, y) = (self.pixel[0].floor(), self.pixel[1].floor());
         if x < 0.0 || y < 0.0 || x >= width as f32 || y >= height as f32 {

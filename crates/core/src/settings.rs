@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Which integrator renders the job.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum IntegratorKind {
@@ -15,6 +16,7 @@ pub enum IntegratorKind {
 }
 
 impl IntegratorKind {
+    /// The name the command line and `render.json` use.
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Pt => "pt",
@@ -24,11 +26,16 @@ impl IntegratorKind {
     }
 }
 
+/// Everything a render depends on besides the scene and the seed-independent defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RenderSettings {
+    /// The integrator.
     pub integrator: IntegratorKind,
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// Frames per second.
     pub fps: f32,
     /// Shutter length in seconds (0 = the instant T_k).
     pub shutter: f32,
@@ -36,6 +43,7 @@ pub struct RenderSettings {
     pub start: f32,
     /// Half-open frame range [first, end).
     pub first_frame: u32,
+    /// One past the last frame rendered.
     pub end_frame: u32,
     /// Path-tracing samples per pixel per iteration.
     pub spp: u32,
@@ -43,7 +51,9 @@ pub struct RenderSettings {
     pub iterations: u32,
     /// Stop after the first iteration that ends past this many seconds.
     pub time_budget: Option<f64>,
+    /// The seed every random stream derives from.
     pub seed: u64,
+    /// Longest path, in bounces.
     pub max_depth: u32,
     /// Bounces before Russian roulette may end a path.
     pub rr_depth: u32,
@@ -105,6 +115,7 @@ pub enum AlphaMode {
 }
 
 impl AlphaMode {
+    /// The name the command line and `render.json` use.
     pub fn name(self) -> &'static str {
         match self {
             AlphaMode::Adaptive => "adaptive",

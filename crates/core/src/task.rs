@@ -4,9 +4,12 @@
 use serde::{Deserialize, Serialize};
 use sweep_film::FrameBuffer;
 
+/// A task: one frame of one iteration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct TaskKey {
+    /// Host iteration (pass) number.
     pub iteration: u32,
+    /// Frame index.
     pub frame: u32,
 }
 
@@ -18,17 +21,22 @@ pub struct PathCounters {
     pub rays: u64,
 }
 
+/// What a task did, summed over tasks for `render.json`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TaskStats {
+    /// Samples traced (path-traced samples or seed positions).
     pub samples: u64,
+    /// Rays cast, perturbation rays included.
     pub rays: u64,
     /// Samples whose estimate was NaN, ±Inf or negative: caught and dropped.
     /// The goal is zero; anything else is a bug report.
     pub non_finite: u64,
+    /// The task's wall time, seconds.
     pub seconds: f64,
 }
 
 impl TaskStats {
+    /// Add `o` into these statistics.
     pub fn add(&mut self, o: &TaskStats) {
         self.samples += o.samples;
         self.rays += o.rays;
@@ -37,12 +45,15 @@ impl TaskStats {
     }
 }
 
+/// A task's result: what it deposited and what it did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TaskResult {
+    /// Which task.
     pub key: TaskKey,
     /// Sum of this task's estimates per pixel, already normalised so that
     /// the frame is the mean over iterations of these buffers.
     pub buffer: FrameBuffer,
+    /// Samples, rays, non-finite samples, time.
     pub stats: TaskStats,
     /// Other frames of the task's window that received deposits, in frame
     /// order (integrators that move paths between frames only).
@@ -73,8 +84,11 @@ pub fn add_counters(acc: &mut Counters, o: &Counters) {
 /// A deposit outside a task's in-memory window: frame, pixel index, radiance.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OffCenterRecord {
+    /// Frame the deposit belongs to.
     pub frame: u32,
+    /// Pixel index (row-major).
     pub pixel: u32,
+    /// Deposited radiance.
     pub rgb: [f32; 3],
 }
 

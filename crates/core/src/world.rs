@@ -8,11 +8,17 @@ use sweep_shading::LightSet;
 
 use crate::{CameraModel, RenderSettings};
 
+/// Scene + acceleration + lights + camera for one job: what an integrator queries.
 pub struct World {
+    /// The scene.
     pub scene: Arc<Scene>,
+    /// The render settings.
     pub settings: RenderSettings,
+    /// The effects the scene calls for (effect analysis).
     pub effects: Effects,
+    /// The emitters and how to sample them.
     pub lights: LightSet,
+    /// The camera for the image size.
     pub camera: CameraModel,
     /// Shared acceleration structure when nothing moves in the whole render
     /// window; otherwise each task builds one for its own window.
@@ -22,11 +28,14 @@ pub struct World {
 /// A world restricted to one time window: the acceleration structure valid
 /// for rays in it.
 pub struct WindowView<'w> {
+    /// The world the view is of.
     pub world: &'w World,
+    /// The acceleration structure valid for the window.
     pub accel: Arc<Accel>,
 }
 
 impl World {
+    /// The world of `scene` under `settings` (analyses effects, builds lights and, for a static scene, the one shared acceleration structure).
     pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> World {
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
@@ -50,11 +59,13 @@ impl World {
 }
 
 impl WindowView<'_> {
+    /// The nearest surface along `ray`, with its surface point at the ray time.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, SurfacePoint)> {
         let h = self.accel.intersect(ray)?;
         Some((h, self.accel.surface(&self.world.scene, &h, ray.time)))
     }
+    /// Whether anything blocks `ray` within its extent.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
         self.accel.occluded(ray)

@@ -18,7 +18,8 @@
 //! `cpu/pt`): samples per CPU-second of one core, which a neighbour's load
 //! hardly moves. The default group `pt` is wall-clock on every core.
 
-use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::measurement::Measurement;
+use sweep_bench_clock::{CpuTime, cpu_clock_requested};
 use criterion::{Criterion, Throughput};
 use std::hint::black_box;
 use std::path::Path;
@@ -67,55 +68,9 @@ fn benches<M: Measurement + 'static>(c: &mut Criterion<M>, group: &str, pool: Op
     g.finish();
 }
 
-/// CPU time of the whole process (`clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`),
-/// in nanoseconds, formatted like wall time.
-struct CpuTime;
-
-#[repr(C)]
-struct Timespec {
-    tv_sec: i64,
-    tv_nsec: i64,
-}
-
-unsafe extern "C" {
-    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-}
-
-fn cpu_ns() -> u64 {
-    const CLOCK_PROCESS_CPUTIME_ID: i32 = 2;
-    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: a valid out-pointer to a timespec laid out as on 64-bit Linux.
-    let r = unsafe { clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    assert_eq!(r, 0, "clock_gettime(CLOCK_PROCESS_CPUTIME_ID) failed");
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
-
-impl Measurement for CpuTime {
-    type Intermediate = u64;
-    type Value = u64;
-    fn start(&self) -> u64 {
-        cpu_ns()
-    }
-    fn end(&self, i: u64) -> u64 {
-        cpu_ns() - i
-    }
-    fn add(&self, a: &u64, b: &u64) -> u64 {
-        a + b
-    }
-    fn zero(&self) -> u64 {
-        0
-    }
-    fn to_f64(&self, v: &u64) -> f64 {
-        *v as f64
-    }
-    fn formatter(&self) -> &dyn ValueFormatter {
-        static WALL: WallTime = WallTime;
-        WALL.formatter()
-    }
-}
 
 fn main() {
-    if std::env::var("SWEEP_BENCH_CLOCK").is_ok_and(|v| v == "cpu") {
+    if cpu_clock_requested() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one-thread pool");
         let mut c = Criterion::default().with_measurement(CpuTime).configure_from_args();
         benches(&mut c, "cpu/pt", Some(&pool));

@@ -90,7 +90,7 @@ impl Caustic {
         v.push(y1);
         v.extend(spec.into_iter().rev());
         v.extend_from_slice(&x.v[j..]);
-        Ok(Path { v, pixel: pr.pixel, time: x.time })
+        Ok(Path { v, pixel: pr.pixel, time: x.time, frame: x.frame })
     }
 }
 

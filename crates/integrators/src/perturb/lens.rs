@@ -86,7 +86,7 @@ impl Lens {
             }
             v.extend_from_slice(&x.v[c + 1..]);
         }
-        Ok(Path { v, pixel: u, time: x.time })
+        Ok(Path { v, pixel: u, time: x.time, frame: x.frame })
     }
 }
 

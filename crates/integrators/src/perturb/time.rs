@@ -73,13 +73,13 @@ impl TimeShift {
 
     /// Rebuild X at time `t1`; also returns the area Jacobian of the move.
     pub fn perturb_to(&self, sv: &FrameViews<'_>, x: &Path, t1: f32, rc: &mut PathCounters) -> Result<(Path, f32), Reject> {
-        sv.frame_at(t1).ok_or(Reject::OutOfSweep)?;
+        let frame = Some(sv.frame_at(t1).ok_or(Reject::OutOfSweep)?);
         let world = sv.world;
         let fx = &world.effects;
         if !fx.object_motion.enabled && !fx.camera_motion.enabled {
             // Nothing moves: Y is X at another instant, f(Y) = f(X), a = 1.
             // No transforms, no re-tracing (effects decided from the scene).
-            return Ok((Path { v: x.v.clone(), pixel: x.pixel, time: t1 }, 1.0));
+            return Ok((Path { v: x.v.clone(), pixel: x.pixel, time: t1, frame }, 1.0));
         }
         let scene = &*world.scene;
         let view = sv.at(t1);
@@ -138,7 +138,7 @@ impl TimeShift {
             y.push(yi);
         }
         let pr = world.camera.project(y[1].p, t1).ok_or(Reject::OffFilm)?;
-        Ok((Path { v: y, pixel: pr.pixel, time: t1 }, jac))
+        Ok((Path { v: y, pixel: pr.pixel, time: t1, frame }, jac))
     }
 
     /// A symmetric offset: whole frames at a zero shutter (a continuous Δ

@@ -156,8 +156,8 @@ impl ChainStats {
     }
 }
 
-/// What a chain needs of its seed.
-struct Seed {
+/// What a chain needs of its seed (the seed path, its colour, R and kernels).
+struct ChainSeed {
     path: Path,
     color: Rgb,
     /// Deposit ratio R (§8.3).
@@ -222,7 +222,7 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     /// One Markov chain of N_equal steps from the member's seed (restart
     /// semantics, algorithm.md §3.4 (i)).
-    fn run_chain(&self, m: &Seed, rng: &mut Stream, buf: &mut Sink, st: &mut StepCounters) {
+    fn run_chain(&self, m: &ChainSeed, rng: &mut Stream, buf: &mut Sink, st: &mut StepCounters) {
         let s = &self.sv.world.settings;
         let (w, h) = (s.width, s.height);
         let mut y = m.path.clone();
@@ -234,7 +234,7 @@ impl Ctx<'_> {
                 st.frozen_steps += 1;
             } else {
                 // h ~ α(Y), at Y's own frame (time moves change it) and tile.
-                let (k, ax) = self.alpha.pick(self.sv.frame_at(y.time), y.pixel, &m.kernels, rng);
+                let (k, ax) = self.alpha.pick(y.frame, y.pixel, &m.kernels, rng);
                 st.proposed[k] += 1;
                 match self.kernels[k].propose(self.sv, &y, rng, &mut st.rays) {
                     Ok(p) => {
@@ -243,7 +243,7 @@ impl Ctx<'_> {
                         let a = if self.alpha.is_uniform() || self.alpha.omit_ratio {
                             p.accept
                         } else {
-                            let ay = self.alpha.alpha(self.sv.frame_at(p.path.time), p.path.pixel, k, &m.kernels);
+                            let ay = self.alpha.alpha(p.path.frame, p.path.pixel, k, &m.kernels);
                             alpha::accept(p.ratio, ax, ay)
                         };
                         st.acceptance_sum[k] += a as f64;
@@ -268,7 +268,7 @@ impl Ctx<'_> {
                 match buf {
                     Sink::Frame(b) => b.add_f64(i, rgb),
                     Sink::Sweep(list) => {
-                        let Some(k) = self.sv.frame_at(y.time) else { continue };
+                        let Some(k) = y.frame else { continue };
                         list.push((k, i as u32, rgb.map(|v| v as f32)));
                     }
                 }
@@ -428,10 +428,10 @@ fn run_block(
     }
     let timeline = s.timeline();
     let mut next = 0usize;
-    let mut pending: Vec<Member<Seed>> = Vec::new();
+    let mut pending: Vec<Member<ChainSeed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
     // Draw members from the pool (one position may yield several seed paths).
-    let mut draw = || -> Option<Member<Seed>> {
+    let mut draw = || -> Option<Member<ChainSeed>> {
         while pending.is_empty() {
             if next >= pool.len() {
                 return None;
@@ -460,7 +460,7 @@ fn run_block(
             let u = [x as f32 + fx, y as f32 + rng.next_f32()];
             let time = timeline.sample_time(key.frame, || rng.next_f32());
             let ray = world.camera.ray(u[0], u[1], time);
-            let mut rec = SeedRecorder::new(ray.o, u, time);
+            let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
             let mut pc = PathCounters::default();
             let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
             ts.samples += 1;
@@ -493,7 +493,7 @@ fn run_block(
                 ck.push(TAG_CHAIN);
                 ck.push(si as u64);
                 pending.push(Member {
-                    seed: Seed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels },
+                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels },
                     remain: e,
                     rng: Stream::from_keys(&ck),
                 });

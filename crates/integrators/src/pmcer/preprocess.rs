@@ -209,7 +209,7 @@ pub fn run(world: &World) -> Preprocess {
                     let u = [x + rng.next_f32(), y + rng.next_f32()];
                     let time = timeline.sample_time(k, || rng.next_f32());
                     let ray = world.camera.ray(u[0], u[1], time);
-                    let mut rec = SeedRecorder::new(ray.o, u, time);
+                    let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
                     let l: Rgb = pt::trace(view, ray, &mut rng, &mut PathCounters::default(), &mut rec);
                     let e = if l.is_valid_radiance() { l.luminance() as f64 } else { 0.0 };
                     acc.0 += e;

@@ -16,12 +16,15 @@ pub struct SeedRecorder {
     prefix: Vec<Vertex>,
     pixel: [f32; 2],
     time: f32,
+    frame: Option<u32>,
     pub seeds: Vec<Seed>,
 }
 
 impl SeedRecorder {
-    pub fn new(eye: Vec3A, pixel: [f32; 2], time: f32) -> Self {
-        SeedRecorder { prefix: vec![Vertex::eye(eye)], pixel, time, seeds: Vec::new() }
+    /// A recorder for the sample through image point `pixel` at `time`, in
+    /// rendered frame `frame` (the timeline's `frame_of(time)`).
+    pub fn new(eye: Vec3A, pixel: [f32; 2], time: f32, frame: Option<u32>) -> Self {
+        SeedRecorder { prefix: vec![Vertex::eye(eye)], pixel, time, frame, seeds: Vec::new() }
     }
     fn push(&mut self, tail: &[Vertex], contrib: Rgb) {
         if !(contrib.luminance() > 0.0) || !contrib.is_valid_radiance() {
@@ -29,7 +32,7 @@ impl SeedRecorder {
         }
         let mut v = self.prefix.clone();
         v.extend_from_slice(tail);
-        self.seeds.push(Seed { path: Path { v, pixel: self.pixel, time: self.time }, contrib });
+        self.seeds.push(Seed { path: Path { v, pixel: self.pixel, time: self.time, frame: self.frame }, contrib });
     }
 }
 

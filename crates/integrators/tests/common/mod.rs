@@ -19,7 +19,7 @@ pub fn trace_seed_paths(world: &World, view: &WindowView<'_>, t: f32, n: usize, 
     for i in 0..tries {
         let u = [rng.next_f32() * w, rng.next_f32() * h];
         let ray = world.camera.ray(u[0], u[1], t);
-        let mut rec = SeedRecorder::new(ray.o, u, t);
+        let mut rec = SeedRecorder::new(ray.o, u, t, world.settings.timeline().frame_of(t));
         pt::trace(view, ray, &mut Stream::from_keys(&[trace_tag, i]), &mut PathCounters::default(), &mut rec);
         out.extend(rec.seeds.into_iter().map(|s| s.path));
         if out.len() >= n {
