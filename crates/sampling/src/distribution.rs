@@ -13,7 +13,10 @@ impl Distribution1D {
     /// Non-finite or negative weights count as zero. An all-zero input gives
     /// an empty distribution (`sample` returns None) rather than 0/0.
     pub fn new(weights: &[f64]) -> Self {
-        let clean: Vec<f64> = weights.iter().map(|&w| if w.is_finite() && w > 0.0 { w } else { 0.0 }).collect();
+        let clean: Vec<f64> = weights
+            .iter()
+            .map(|&w| if w.is_finite() && w > 0.0 { w } else { 0.0 })
+            .collect();
         let total: f64 = clean.iter().sum();
         let mut cdf = Vec::with_capacity(clean.len() + 1);
         let mut acc = 0.0;
@@ -22,7 +25,10 @@ impl Distribution1D {
             acc += w;
             cdf.push(if total > 0.0 { acc / total } else { 0.0 });
         }
-        let pmf = clean.iter().map(|&w| if total > 0.0 { (w / total) as f32 } else { 0.0 }).collect();
+        let pmf = clean
+            .iter()
+            .map(|&w| if total > 0.0 { (w / total) as f32 } else { 0.0 })
+            .collect();
         Distribution1D { cdf, pmf, total }
     }
     pub fn len(&self) -> usize {
@@ -44,11 +50,19 @@ impl Distribution1D {
             return None;
         }
         let u = u as f64;
-        let i = self.cdf.partition_point(|&c| c <= u).saturating_sub(1).min(self.pmf.len() - 1);
+        let i = self
+            .cdf
+            .partition_point(|&c| c <= u)
+            .saturating_sub(1)
+            .min(self.pmf.len() - 1);
         // Skip zero-weight bins that u may land on at the boundary.
         let mut i = i;
         while self.pmf[i] == 0.0 {
-            i = if i + 1 < self.pmf.len() { i + 1 } else { self.pmf.iter().rposition(|&p| p > 0.0)? };
+            i = if i + 1 < self.pmf.len() {
+                i + 1
+            } else {
+                self.pmf.iter().rposition(|&p| p > 0.0)?
+            };
         }
         Some((i, self.pmf[i]))
     }
@@ -80,7 +94,11 @@ mod tests {
     #[test]
     fn degenerate_inputs() {
         assert!(Distribution1D::new(&[]).sample(0.5).is_none());
-        assert!(Distribution1D::new(&[0.0, f64::NAN, -1.0]).sample(0.5).is_none());
+        assert!(
+            Distribution1D::new(&[0.0, f64::NAN, -1.0])
+                .sample(0.5)
+                .is_none()
+        );
         let d = Distribution1D::new(&[0.0, 0.0, 2.0]);
         assert_eq!(d.sample(0.0).unwrap().0, 2);
         assert_eq!(d.sample(0.9999999).unwrap().0, 2);

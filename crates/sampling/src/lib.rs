@@ -5,6 +5,7 @@
 //! a stream is a pure function of the keys it is built from (seed, frame,
 //! iteration, pixel, sample, …), never of the thread or worker that runs it.
 
+pub mod chi2;
 pub mod distribution;
 pub mod mis;
 pub mod rng;

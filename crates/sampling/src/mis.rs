@@ -19,7 +19,13 @@ mod tests {
     use super::*;
     #[test]
     fn weights_sum_to_one_and_survive_extremes() {
-        for (a, b) in [(1.0, 1.0), (0.3, 7.0), (1e-30, 1e-30), (1e30, 1e-30), (0.0, 2.0)] {
+        for (a, b) in [
+            (1.0, 1.0),
+            (0.3, 7.0),
+            (1e-30, 1e-30),
+            (1e30, 1e-30),
+            (0.0, 2.0),
+        ] {
             let s = power_heuristic(a, b) + power_heuristic(b, a);
             assert!((s - 1.0).abs() < 1e-6, "{a} {b} {s}");
         }

@@ -33,7 +33,9 @@ impl Stream {
         let h = hash_keys(keys);
         // PCG32's stream selector uses the low 63 bits; derive it from a
         // second, different mix so nearby keys do not share a sequence.
-        Stream { rng: Pcg32::new(h, mix64(h ^ 0xda94_2042_e4dd_58b5)) }
+        Stream {
+            rng: Pcg32::new(h, mix64(h ^ 0xda94_2042_e4dd_58b5)),
+        }
     }
 
     /// Uniform in [0, 1), with 24 bits of resolution (exactly representable).
@@ -66,9 +68,24 @@ mod tests {
 
     #[test]
     fn same_keys_same_numbers_different_keys_different() {
-        let a: Vec<f32> = (0..8).map({ let mut s = Stream::from_keys(&[1, 2, 3]); move |_| s.next_f32() }).collect();
-        let b: Vec<f32> = (0..8).map({ let mut s = Stream::from_keys(&[1, 2, 3]); move |_| s.next_f32() }).collect();
-        let c: Vec<f32> = (0..8).map({ let mut s = Stream::from_keys(&[1, 2, 4]); move |_| s.next_f32() }).collect();
+        let a: Vec<f32> = (0..8)
+            .map({
+                let mut s = Stream::from_keys(&[1, 2, 3]);
+                move |_| s.next_f32()
+            })
+            .collect();
+        let b: Vec<f32> = (0..8)
+            .map({
+                let mut s = Stream::from_keys(&[1, 2, 3]);
+                move |_| s.next_f32()
+            })
+            .collect();
+        let c: Vec<f32> = (0..8)
+            .map({
+                let mut s = Stream::from_keys(&[1, 2, 4]);
+                move |_| s.next_f32()
+            })
+            .collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
     }

@@ -10,7 +10,11 @@ pub fn concentric_disk(u: [f32; 2]) -> Vec2 {
     if a == 0.0 && b == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, phi) = if a.abs() > b.abs() { (a, FRAC_PI_4 * (b / a)) } else { (b, FRAC_PI_2 - FRAC_PI_4 * (a / b)) };
+    let (r, phi) = if a.abs() > b.abs() {
+        (a, FRAC_PI_4 * (b / a))
+    } else {
+        (b, FRAC_PI_2 - FRAC_PI_4 * (a / b))
+    };
     Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
@@ -98,6 +102,9 @@ mod tests {
             }
         }
         let p = inside_small as f64 / n as f64;
-        assert!((p - 0.25).abs() < 4.0 * (0.25f64 * 0.75 / n as f64).sqrt(), "{p}");
+        assert!(
+            (p - 0.25).abs() < 4.0 * (0.25f64 * 0.75 / n as f64).sqrt(),
+            "{p}"
+        );
     }
 }
