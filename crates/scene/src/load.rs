@@ -1400,6 +1400,7 @@ impl<'a> Loader<'a> {
             MaterialKind::Diffuse { .. } => "diffuse",
             MaterialKind::Mirror { .. } => "mirror",
             MaterialKind::Glass { .. } => "glass",
+            MaterialKind::Pbr(_) => "metallic-roughness",
         };
         if !notes.is_empty() {
             self.warn(format!("{mlabel}: approximated as {kind_name}: {}", notes.join("; ")));

@@ -19,12 +19,99 @@ pub enum MaterialKind {
     /// Smooth dielectric. `thin` = glTF thin-walled (no `KHR_materials_volume`):
     /// Fresnel reflection, transmission straight through without bending.
     Glass { ior: f32, tint: Rgb, thin: bool },
+    /// The glTF 2.0 metallic-roughness BRDF with the extensions Blender
+    /// writes (see [`Pbr`]).
+    Pbr(Pbr),
+}
+
+/// Below this GGX α (= roughness²) a lobe is a delta lobe: roughness
+/// < ~0.032 is rendered as a perfect mirror or smooth glass (shading and the
+/// integrators read it from here, so they agree on what is specular).
+pub const SMOOTH_ALPHA: f32 = 1e-3;
+
+/// glTF 2.0 metallic-roughness parameters (spec §3.9.2 and appendix B;
+/// `KHR_materials_ior`, `_specular`, `_transmission`, `_volume`), after the
+/// loader has applied factors (and, once textures exist, texels):
+/// material = mix(dielectric, metal, metallic) with
+/// metal = conductor GGX, F₀ = base_color (Schlick);
+/// dielectric = mix(fresnel_mix(diffuse, GGX), rough transmission, transmission).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pbr {
+    /// Linear RGB `baseColorFactor` (× texture): diffuse albedo, metal F₀
+    /// and transmission tint.
+    pub base_color: Rgb,
+    /// `metallicFactor` in [0, 1].
+    pub metallic: f32,
+    /// `roughnessFactor` in [0, 1] (perceptual; α = roughness²).
+    pub roughness: f32,
+    /// `KHR_materials_ior` (default 1.5).
+    pub ior: f32,
+    /// `KHR_materials_specular` `specularFactor` (default 1).
+    pub specular: f32,
+    /// `KHR_materials_specular` `specularColorFactor` (default white; may exceed 1).
+    pub specular_color: Rgb,
+    /// `KHR_materials_transmission` `transmissionFactor` (default 0).
+    pub transmission: f32,
+    /// No `KHR_materials_volume` (or thickness 0): thin-walled transmission.
+    pub thin: bool,
+}
+
+impl Default for Pbr {
+    /// The glTF defaults (a white metal, roughness 1, as the spec's
+    /// pbrMetallicRoughness defaults say).
+    fn default() -> Self {
+        Pbr {
+            base_color: Rgb::WHITE,
+            metallic: 1.0,
+            roughness: 1.0,
+            ior: 1.5,
+            specular: 1.0,
+            specular_color: Rgb::WHITE,
+            transmission: 0.0,
+            thin: true,
+        }
+    }
+}
+
+impl Pbr {
+    /// GGX α = roughness² (spec appendix B).
+    pub fn alpha(&self) -> f32 {
+        let r = self.roughness.clamp(0.0, 1.0);
+        r * r
+    }
+    pub fn is_smooth(&self) -> bool {
+        self.alpha() < SMOOTH_ALPHA
+    }
+    /// Weight of the diffuse base: (1 − metallic)(1 − transmission).
+    pub fn diffuse_weight(&self) -> f32 {
+        (1.0 - self.metallic.clamp(0.0, 1.0)) * (1.0 - self.transmission.clamp(0.0, 1.0))
+    }
 }
 
 impl MaterialKind {
-    /// Delta-distribution BSDF (an "S" vertex in Heckbert's notation).
+    /// Every lobe is a delta distribution (an "S" vertex in Heckbert's
+    /// notation): no light sampling, no connection.
     pub fn is_specular(&self) -> bool {
-        !matches!(self, MaterialKind::Diffuse { .. })
+        match self {
+            MaterialKind::Diffuse { .. } => false,
+            MaterialKind::Mirror { .. } | MaterialKind::Glass { .. } => true,
+            MaterialKind::Pbr(p) => p.is_smooth() && p.diffuse_weight() == 0.0,
+        }
+    }
+    /// Some lobe is a delta distribution (a smooth metal, glass or the
+    /// specular layer of a smooth plastic): a path may take an "S" vertex
+    /// here even when the material also has a diffuse lobe.
+    pub fn has_delta_lobe(&self) -> bool {
+        match self {
+            MaterialKind::Diffuse { .. } => false,
+            MaterialKind::Mirror { .. } | MaterialKind::Glass { .. } => true,
+            MaterialKind::Pbr(p) => p.is_smooth(),
+        }
+    }
+    /// Some lobe is glossy: a non-delta lobe that is not Lambertian, whose
+    /// value depends on both directions (a rough metal, plastic or glass).
+    pub fn is_glossy(&self) -> bool {
+        matches!(self, MaterialKind::Pbr(p) if !p.is_smooth())
     }
 }
 

@@ -1,9 +1,18 @@
-//! The three BSDFs of conventions.md: Lambertian, perfect mirror, smooth
-//! dielectric (solid or thin-walled). Directions are world-space unit
-//! vectors pointing away from the surface (wo toward the viewer / previous
-//! vertex, wi toward the next).
+//! The BSDF a surface point scatters with: the three of conventions.md
+//! (Lambertian, perfect mirror, smooth dielectric, solid or thin-walled) and
+//! the glTF metallic-roughness material (`metallic_roughness.rs`: GGX
+//! conductor, plastic and rough dielectric). Directions are world-space
+//! unit vectors pointing away from the surface (wo toward the viewer /
+//! previous vertex, wi toward the next).
+//!
+//! A glossy lobe is not a delta lobe: its samples have `delta: false`, it is
+//! evaluated by `eval_cos`/`pdf` (so light sampling and MIS apply), and its
+//! lobe (Reflect/Transmit) only names the side. A material may have both
+//! (a smooth plastic: a delta mirror over a diffuse base): `is_delta` is
+//! true only when every lobe is delta.
 
 use crate::fresnel::fr_dielectric;
+use crate::metallic_roughness::MetallicRoughness;
 use sweep_math::{Frame, Rgb, Vec3A};
 use sweep_sampling::warp;
 use sweep_scene::MaterialKind;
@@ -41,6 +50,7 @@ enum Kind {
     Diffuse(Rgb),
     Mirror(Rgb),
     Glass { ior: f32, tint: Rgb, thin: bool },
+    Pbr(MetallicRoughness),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -62,12 +72,50 @@ impl Bsdf {
             MaterialKind::Diffuse { albedo } => Kind::Diffuse(albedo),
             MaterialKind::Mirror { reflectance } => Kind::Mirror(reflectance),
             MaterialKind::Glass { ior, tint, thin } => Kind::Glass { ior, tint, thin },
+            MaterialKind::Pbr(ref p) => Kind::Pbr(MetallicRoughness::new(p)),
         };
         Bsdf { kind, ns, ng }
     }
 
+    /// Every lobe is a delta lobe (no light sampling, no connection).
     pub fn is_delta(&self) -> bool {
-        !matches!(self.kind, Kind::Diffuse(_))
+        match &self.kind {
+            Kind::Diffuse(_) => false,
+            Kind::Mirror(_) | Kind::Glass { .. } => true,
+            Kind::Pbr(p) => p.is_delta(),
+        }
+    }
+
+    /// The local frame of a glTF BSDF (z = shading normal on the side of
+    /// wo), wo in it, and whether wo is outside (front of ng). None when wo
+    /// lies in the geometric plane or below the shading normal.
+    fn local(&self, wo: Vec3A) -> Option<(Frame, Vec3A, bool)> {
+        let go = wo.dot(self.ng);
+        if go == 0.0 {
+            return None;
+        }
+        let f = Frame::from_z(self.side_normal(wo));
+        let lo = f.to_local(wo);
+        (lo.z > 0.0).then_some((f, lo, go > 0.0))
+    }
+
+    /// wi in the local frame, if the shading and the geometric normal agree
+    /// on its side (reflection: the side of wo; transmission: the other) —
+    /// no light leaks through shading normals.
+    fn local_wi(&self, f: &Frame, wo: Vec3A, wi: Vec3A) -> Option<Vec3A> {
+        let li = f.to_local(wi);
+        let same_geo = wi.dot(self.ng) * wo.dot(self.ng) > 0.0;
+        (li.z != 0.0 && (li.z > 0.0) == same_geo && wi.dot(self.ng) != 0.0).then_some(li)
+    }
+
+    /// f(wo, wi)·|cos θ_i| for the given transport mode (see `eval_cos`).
+    pub fn eval_cos_mode(&self, wo: Vec3A, wi: Vec3A, mode: Mode) -> Rgb {
+        if let Kind::Pbr(p) = &self.kind {
+            let Some((f, lo, entering)) = self.local(wo) else { return Rgb::BLACK };
+            let Some(li) = self.local_wi(&f, wo, wi) else { return Rgb::BLACK };
+            return p.eval(lo, li, entering, mode);
+        }
+        self.eval_cos(wo, wi)
     }
 
     /// Shading normal flipped to the side of `w` (geometric side decides).
@@ -89,6 +137,7 @@ impl Bsdf {
                 let c = wi.dot(self.side_normal(wo));
                 if c <= 0.0 { Rgb::BLACK } else { a * (c * std::f32::consts::FRAC_1_PI) }
             }
+            Kind::Pbr(_) => self.eval_cos_mode(wo, wi, Mode::Radiance),
             _ => Rgb::BLACK,
         }
     }
@@ -102,6 +151,11 @@ impl Bsdf {
                 }
                 warp::cosine_hemisphere_pdf(wi.dot(self.side_normal(wo)))
             }
+            Kind::Pbr(p) => {
+                let Some((f, lo, entering)) = self.local(wo) else { return 0.0 };
+                let Some(li) = self.local_wi(&f, wo, wi) else { return 0.0 };
+                p.pdf(lo, li, entering)
+            }
             _ => 0.0,
         }
     }
@@ -112,6 +166,18 @@ impl Bsdf {
             return None;
         }
         match self.kind {
+            Kind::Pbr(p) => {
+                let (f, lo, entering) = self.local(wo)?;
+                let s = p.sample(lo, u_lobe, u, entering, mode)?;
+                let wi = f.to_world(s.wi);
+                // The shading frame's choice of side must agree with the
+                // geometric one (else the sample would leak).
+                self.local_wi(&f, wo, wi)?;
+                if !(s.weight.is_valid_radiance() && s.pdf > 0.0 && s.pdf.is_finite()) {
+                    return None;
+                }
+                Some(BsdfSample { wi, weight: s.weight, pdf: s.pdf, lobe: s.lobe, delta: s.delta })
+            }
             Kind::Diffuse(a) => {
                 let n = self.side_normal(wo);
                 let wi = Frame::from_z(n).to_world(warp::cosine_hemisphere(u));
@@ -189,6 +255,13 @@ impl Bsdf {
                 // Weight of the lobe itself (its Fresnel factor), not divided by its selection probability.
                 Some((s.wi, s.weight * s.pdf, s.pdf))
             }
+            (Kind::Pbr(p), _) => {
+                let (f, lo, entering) = self.local(wo)?;
+                let (li, rho, prob) = p.delta(lo, lobe, entering, mode)?;
+                let wi = f.to_world(li);
+                self.local_wi(&f, wo, wi)?;
+                Some((wi, rho, prob))
+            }
             _ => None,
         }
     }
@@ -205,25 +278,23 @@ mod tests {
 
     #[test]
     fn diffuse_sampler_chi_square_against_its_pdf() {
-        // Bins in (cos θ, φ) of equal probability under cos θ/π.
-        let b = Bsdf::new(&MaterialKind::Diffuse { albedo: Rgb::splat(0.5) }, Vec3A::Z, Vec3A::Z);
-        let wo = Vec3A::new(0.3, 0.1, 0.9).normalize();
-        let mut s = Stream::from_keys(&[21]);
-        let (nt, np) = (8usize, 8usize);
-        let mut counts = vec![0usize; nt * np];
-        let n = 128_000;
-        for _ in 0..n {
-            let smp = b.sample(wo, s.next_f32(), s.next_2d(), Mode::Radiance).unwrap();
-            assert!((smp.pdf - b.pdf(wo, smp.wi)).abs() < 1e-4);
-            let c2 = smp.wi.z * smp.wi.z;
-            let phi = smp.wi.y.atan2(smp.wi.x).rem_euclid(std::f32::consts::TAU) / std::f32::consts::TAU;
-            let i = ((c2 * nt as f32) as usize).min(nt - 1) * np + ((phi * np as f32) as usize).min(np - 1);
-            counts[i] += 1;
+        // The shared harness: (cos θ, φ) grid about the normal, expected
+        // counts by quadrature of pdf(), weight = eval_cos/pdf per sample;
+        // also with a tilted shading normal (the lobe then crosses the
+        // geometric horizon, where samples are refused and pdf() is 0).
+        use sweep_sampling::chi2::{Chi2Test, Draw, SphereDomain};
+        let rgb = |c: Rgb| [c.r as f64, c.g as f64, c.b as f64];
+        for (i, ns) in [Vec3A::Z, Vec3A::new(0.4, 0.0, 0.9).normalize()].into_iter().enumerate() {
+            let b = Bsdf::new(&MaterialKind::Diffuse { albedo: Rgb::new(0.5, 0.6, 0.7) }, ns, Vec3A::Z);
+            let wo = Vec3A::new(0.3, 0.1, 0.9).normalize();
+            Chi2Test::new(format!("lambert ns {ns}"), SphereDomain::uniform()).seed(21 + i as u64).tests(2).assert(
+                |s: &mut Stream| {
+                    let smp = b.sample(wo, s.next_f32(), s.next_2d(), Mode::Radiance)?;
+                    Some(Draw::new(smp.wi, smp.pdf as f64).with_weight(rgb(smp.weight), rgb(b.eval_cos(wo, smp.wi))))
+                },
+                |wi: &Vec3A| b.pdf(wo, *wi) as f64,
+            );
         }
-        let e = n as f64 / (nt * np) as f64;
-        let chi2: f64 = counts.iter().map(|&c| (c as f64 - e).powi(2) / e).sum();
-        // 63 dof, 0.999 quantile ≈ 103.4.
-        assert!(chi2 < 103.4, "chi2 {chi2}");
     }
 
     #[test]
@@ -240,18 +311,20 @@ mod tests {
 
     #[test]
     fn glass_lobe_frequencies_match_fresnel() {
-        for &(ior, thin) in &[(1.5f32, false), (1.5, true), (2.4, false)] {
+        // Delta lobes have no density to histogram: their choice is a
+        // discrete distribution, tested against the Fresnel factor.
+        use sweep_sampling::chi2::chi2_discrete;
+        let cases = [(1.5f32, false, true), (1.5, true, true), (2.4, false, true), (1.5, false, false)];
+        for (k, &(ior, thin, outside)) in cases.iter().enumerate() {
             let b = glass(ior, thin);
-            let wo = Vec3A::new(0.8, 0.0, 0.6).normalize();
-            let fr = fr_dielectric(wo.z, ior);
-            let mut s = Stream::from_keys(&[22]);
-            let n = 50_000;
-            let refl = (0..n)
-                .filter(|_| b.sample(wo, s.next_f32(), [0.5, 0.5], Mode::Radiance).unwrap().lobe == Lobe::Reflect)
-                .count();
-            let p = refl as f64 / n as f64;
-            let se = (fr as f64 * (1.0 - fr as f64) / n as f64).sqrt();
-            assert!((p - fr as f64).abs() < 4.0 * se, "ior {ior}: {p} vs {fr}");
+            let wo = Vec3A::new(0.8, 0.0, if outside { 0.6 } else { -0.6 }).normalize();
+            let e = if thin || outside { ior } else { 1.0 / ior };
+            let fr = fr_dielectric(wo.z.abs(), e) as f64;
+            chi2_discrete(&format!("glass lobes ior {ior} thin {thin}"), &[fr, 1.0 - fr], 50_000, k as u64, cases.len(), |s| {
+                let smp = b.sample(wo, s.next_f32(), [0.5, 0.5], Mode::Radiance)?;
+                Some(if smp.lobe == Lobe::Reflect { 0 } else { 1 })
+            })
+            .unwrap_or_else(|e| panic!("{e}"));
         }
     }
 

@@ -4,8 +4,14 @@
 //! working in a local shading frame with z = shading normal.
 
 pub mod bsdf;
+pub mod conductor;
 pub mod fresnel;
 pub mod lights;
+pub mod local;
+pub mod metallic_roughness;
+pub mod microfacet;
+pub mod plastic;
+pub mod rough_dielectric;
 
 pub use bsdf::{Bsdf, BsdfSample, Lobe};
 pub use lights::{LightSample, LightSet};

@@ -62,7 +62,7 @@ pub struct Chi2Report {
     pub threshold: f64,
     /// ∫ pdf over the domain by the quadrature.
     pub pdf_mass: f64,
-    /// Cells whose quadrature stopped at the depth limit.
+    /// Quadrature sub-rectangles that stopped at the depth limit.
     pub unconverged_cells: u32,
     /// Samples refused or outside the domain: observed, expected.
     pub lost: (f64, f64),
@@ -133,7 +133,7 @@ impl fmt::Display for Chi2Failure {
             } => write!(
                 f,
                 "chi2 '{test}' rejected: χ² = {:.2} with {} dof, p = {:.3e} < {:.3e}; {samples} samples, \
-                 pdf mass {:.6}, lost observed {} expected {:.1}, {} cells unconverged; worst cells: {}",
+                 pdf mass {:.6}, lost observed {} expected {:.1}, {} quadrature leaves at the depth limit; worst cells: {}",
                 r.statistic,
                 r.dof,
                 r.p_value,
@@ -214,8 +214,13 @@ pub struct Chi2Test<D> {
     pub alpha: f64,
     pub tests: usize,
     pub quadrature: Quadrature,
-    /// Relative tolerance of the pointwise pdf and weight checks (f32 code).
+    /// Relative tolerance of the pointwise pdf and weight checks. f32 code
+    /// that recomputes a half vector from ωi loses digits where the
+    /// generalised half vector's denominator ωo·h + η ωi·h cancels, so a
+    /// fraction `mismatch_fraction` of the samples may exceed `rel_tol`,
+    /// none may exceed 25·`rel_tol`.
     pub rel_tol: f64,
+    pub mismatch_fraction: f64,
 }
 
 impl<D: Domain> Chi2Test<D> {
@@ -231,6 +236,7 @@ impl<D: Domain> Chi2Test<D> {
             tests: 1,
             quadrature: Quadrature::default(),
             rel_tol: 2e-3,
+            mismatch_fraction: 1e-4,
         }
     }
     pub fn res(mut self, nx: usize, ny: usize) -> Self {
@@ -273,7 +279,7 @@ impl<D: Domain> Chi2Test<D> {
         let n = self.samples;
         let mut hist = vec![0.0f64; nx * ny];
         let mut lost = 0.0f64;
-        let (mut pdf_bad, mut w_bad) = (0usize, 0usize);
+        let (mut pdf_bad, mut w_bad, mut gross) = (0usize, 0usize, false);
         let (mut pdf_ex, mut w_ex) = (String::new(), String::new());
         let mut rng = Stream::from_keys(&[0x00c4_1295, self.seed]);
         let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= self.rel_tol * scale + 1e-30;
@@ -295,6 +301,7 @@ impl<D: Domain> Chi2Test<D> {
             let p = pdf(&d.point);
             if !close(d.pdf, p, d.pdf.max(p)) {
                 pdf_bad += 1;
+                gross |= (d.pdf - p).abs() > 25.0 * self.rel_tol * d.pdf.max(p);
                 if pdf_ex.is_empty() {
                     pdf_ex = format!("claimed {} vs pdf() {} at unit {:?}", d.pdf, p, u);
                 }
@@ -303,6 +310,7 @@ impl<D: Domain> Chi2Test<D> {
                 let scale = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 if (0..3).any(|c| !close(w[c] * d.pdf, v[c], scale)) {
                     w_bad += 1;
+                    gross |= (0..3).any(|c| (w[c] * d.pdf - v[c]).abs() > 25.0 * self.rel_tol * scale);
                     if w_ex.is_empty() {
                         w_ex = format!(
                             "weight {:?} · pdf {} vs value {:?} at unit {:?}",
@@ -315,14 +323,15 @@ impl<D: Domain> Chi2Test<D> {
             let j = ((u[1] * ny as f64) as usize).min(ny - 1);
             hist[i * ny + j] += 1.0;
         }
-        if pdf_bad > 0 {
+        let allowed = if gross { 0 } else { (self.mismatch_fraction * n as f64) as usize };
+        if pdf_bad > allowed {
             return Err(Chi2Failure::PdfMismatch {
                 test: self.name.clone(),
                 count: pdf_bad,
                 example: pdf_ex,
             });
         }
-        if w_bad > 0 {
+        if w_bad > allowed {
             return Err(Chi2Failure::WeightMismatch {
                 test: self.name.clone(),
                 count: w_bad,
@@ -330,11 +339,12 @@ impl<D: Domain> Chi2Test<D> {
             });
         }
 
-        // Expected counts. Allowed quadrature error per cell: a hundredth of
-        // the cell's Poisson deviation (so it adds < 1e-4 to its χ² term),
-        // and never below 0.01 counts.
+        // Expected counts. Allowed quadrature error per cell: 1/20 of the
+        // cell's Poisson deviation √max(E, 1), so it changes the cell's χ²
+        // term by at most ~(1/20)² = 0.0025 — over a few hundred pooled
+        // cells ≪ the statistic's own deviation √(2·dof).
         let nf = n as f64;
-        let tol = move |est: f64| (0.01 * (est * nf).max(1.0).sqrt()).max(0.01) / nf;
+        let tol = move |est: f64| 0.05 * (est * nf).max(1.0).sqrt() / nf;
         let mut expected = vec![0.0f64; nx * ny];
         let mut unconverged = 0;
         let mut nonfinite = None;
