@@ -60,6 +60,12 @@ pub fn encode(scene: &Scene, bin_uri: &str) -> Result<(Value, Vec<u8>)> {
             MaterialKind::Diffuse { albedo } => (*albedo, 0.0, 1.0),
             MaterialKind::Mirror { reflectance } => (*reflectance, 1.0, 0.0),
             MaterialKind::Glass { tint, .. } => (*tint, 0.0, 0.0),
+            MaterialKind::Pbr(p) => {
+                // Only the core factors are written so far: refuse what would be lost.
+                let core = p.transmission == 0.0 && p.ior == 1.5 && p.specular == 1.0 && p.specular_color.to_array() == [1.0; 3];
+                ensure!(core, "{}: transmission, ior and specular of a metallic-roughness material are not written yet", ctx());
+                (p.base_color, p.metallic, p.roughness)
+            }
         };
         let base_arr = base.to_array();
         ensure!(base_arr.iter().all(|c| (0.0..=1.0).contains(c)), "{}: colour {base_arr:?} outside [0, 1]", ctx());

@@ -48,6 +48,14 @@ impl MetallicRoughness {
     pub fn new(p: &Pbr) -> Self {
         let ggx = Ggx::from_roughness(p.roughness);
         let (m, t) = (unit(p.metallic), unit(p.transmission));
+        // KHR_materials_ior allows ior = 0 (F₀ = 1: the specular-glossiness
+        // conversion) for the reflective layer; an interface that refracts
+        // needs ior > 0.
+        let layer_ior = if p.ior.is_finite() && p.ior >= 0.0 {
+            p.ior
+        } else {
+            1.5
+        };
         let ior = if p.ior.is_finite() && p.ior > 0.0 {
             p.ior
         } else {
@@ -58,7 +66,13 @@ impl MetallicRoughness {
                 f0: p.base_color,
                 ggx,
             },
-            plastic: Plastic::new(p.base_color, ior, unit(p.specular), p.specular_color, ggx),
+            plastic: Plastic::new(
+                p.base_color,
+                layer_ior,
+                unit(p.specular),
+                p.specular_color,
+                ggx,
+            ),
             dielectric: RoughDielectric {
                 ior,
                 tint: p.base_color,

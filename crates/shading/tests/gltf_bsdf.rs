@@ -442,6 +442,16 @@ fn no_nan_or_negative_at_grazing_angles_and_tiny_roughness() {
             glass(r, 1.5, false),
             glass(r, 1.5, true),
             glass(r, 1.0, false),
+            // KHR_materials_ior 0: F₀ = 1 (the specular-glossiness conversion).
+            Pbr {
+                ior: 0.0,
+                ..plastic(Rgb::splat(0.7), r)
+            },
+            Pbr {
+                metallic: 0.3,
+                transmission: 0.6,
+                ..glass(r, 1.33, false)
+            },
         ] {
             for b in [pbr(p), Bsdf::new(&MaterialKind::Pbr(p), ns, Vec3A::Z)] {
                 for i in 0..400 {
@@ -559,6 +569,34 @@ fn ior_one_is_the_identity_direction() {
             && smp.lobe == Lobe::Transmit
         {
             assert!(smp.wi.dot(-wo) > 0.999, "{smp:?}");
+        }
+    }
+}
+
+/// A shading normal tilted off the geometric one: samples that would cross
+/// the geometric surface are refused and pdf() is 0 there, consistently.
+#[test]
+fn tilted_shading_normal_keeps_sampling_and_pdf_consistent() {
+    let ns = Vec3A::new(0.35, 0.1, 0.93).normalize();
+    for p in [
+        metal(Rgb::splat(0.9), 0.5),
+        plastic(Rgb::splat(0.6), 0.4),
+        glass(0.5, 1.5, false),
+    ] {
+        let b = Bsdf::new(&MaterialKind::Pbr(p), ns, Vec3A::Z);
+        let wo = dir(70.0, true);
+        chi2(&format!("tilted ns {p:?} up"), &b, wo, Vec3A::Z, 1.0, |w| {
+            w.z > 0.0
+        });
+        if p.transmission > 0.0 {
+            chi2(
+                &format!("tilted ns {p:?} down"),
+                &b,
+                wo,
+                -Vec3A::Z,
+                1.0,
+                |w| w.z < 0.0,
+            );
         }
     }
 }
