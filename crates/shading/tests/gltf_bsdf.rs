@@ -67,7 +67,7 @@ fn chi2(
     alpha: f32,
     keep: impl Fn(Vec3A) -> bool + Copy,
 ) {
-    chi2_sized(name, b, wo, axis, alpha, keep, [24, 48], 200_000)
+    chi2_sized(name, b, wo, axis, alpha, keep, [16, 32], 500_000)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -195,7 +195,7 @@ fn rough_dielectric_case(up: bool, thin: bool) {
                 r * r,
                 side,
                 [16, 32],
-                100_000,
+                200_000,
             );
             chi2_sized(
                 &format!("{name} transmit"),
@@ -205,7 +205,7 @@ fn rough_dielectric_case(up: bool, thin: bool) {
                 r * r,
                 move |w| !side(w),
                 [16, 32],
-                100_000,
+                200_000,
             );
         }
     }
