@@ -411,7 +411,25 @@ impl Scheduler {
 
     /// The ledger's verdict on a result for `key` under `lease` from `worker`.
     pub fn check_submit(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64) -> Result<Submit, Refusal> {
-        let r = self.check_inner(worker, key, lease, now);
+        self.check_submit_from(worker, key, lease, now, false)
+    }
+
+    /// Whether `key` is a task of this job at all (opened yet or not).
+    pub fn in_job(&self, key: TaskKey) -> bool {
+        self.frames.contains(&key.frame) && key.iteration < self.final_iterations()
+    }
+
+    /// [`Scheduler::check_submit`], and with `earlier_run` a result under a
+    /// lease of an earlier run of the coordinator (whose grant the caller has
+    /// verified: coordinator/src/leasetag.rs) is accepted while its key is
+    /// not committed: results are a function of (seed, key) alone, so the
+    /// first verified one is THE result, whichever run leased it.
+    pub fn check_submit_from(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64, earlier_run: bool) -> Result<Submit, Refusal> {
+        let r = if earlier_run && lease.epoch < self.epoch {
+            self.check_earlier_run(key, lease)
+        } else {
+            self.check_inner(worker, key, lease, now)
+        };
         match &r {
             Ok(Submit::Duplicate) => self.counters.duplicates += 1,
             Err(_) => self.counters.refused += 1,
@@ -420,8 +438,26 @@ impl Scheduler {
         r
     }
 
+    fn check_earlier_run(&self, key: TaskKey, lease: LeaseId) -> Result<Submit, Refusal> {
+        if !self.in_job(key) {
+            return Err(Refusal::NoSuchTask(key));
+        }
+        match self.tasks.get(&key).map(|t| &t.state) {
+            Some(TaskState::Committed { lease: Some(l), .. }) if *l == lease => Ok(Submit::Duplicate),
+            Some(TaskState::Committed { .. }) => Err(Refusal::StaleEpoch(lease)),
+            _ => Ok(Submit::Accept),
+        }
+    }
+
     fn check_inner(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64) -> Result<Submit, Refusal> {
-        let Some(t) = self.tasks.get(&key) else { return Err(Refusal::NoSuchTask(key)) };
+        if !self.in_job(key) {
+            return Err(Refusal::NoSuchTask(key));
+        }
+        // A key of the job whose iteration is not open (yet, in this run):
+        // no live lease can name it.
+        let Some(t) = self.tasks.get(&key) else {
+            return Err(if lease.epoch != self.epoch { Refusal::StaleEpoch(lease) } else { Refusal::NeverGranted(lease) });
+        };
         if let TaskState::Committed { lease: Some(l), .. } = t.state {
             if l == lease {
                 return Ok(Submit::Duplicate);
@@ -591,6 +627,30 @@ mod tests {
         assert!(!s.renew(1, g.lease, 3));
         assert!(s.committed_under(g.key, g.lease));
         assert!(!s.committed_under(g.key, LeaseId { epoch: 1, seq: 99 }));
+    }
+
+    /// After a restart (epoch 2), a result under an epoch-1 lease whose
+    /// grant the caller verified is accepted while its key is uncommitted,
+    /// even in an iteration this run has not opened; its retry is a
+    /// duplicate; another old lease for the committed key is refused. A key
+    /// of the job that is merely not open yet is a stale or never-granted
+    /// lease (retryable in spirit: FAILED_PRECONDITION), not "not part of
+    /// this job".
+    #[test]
+    fn a_verified_lease_of_an_earlier_run_commits_once() {
+        let mut s = Scheduler::new(cfg(), 0..2, 10, 2);
+        let key = TaskKey { iteration: 3, frame: 1 };
+        let old = LeaseId { epoch: 1, seq: 17 };
+        assert_eq!(s.check_submit(5, key, old, 0), Err(Refusal::StaleEpoch(old)));
+        assert_eq!(s.check_submit(5, key, LeaseId { epoch: 2, seq: 0 }, 0), Err(Refusal::NeverGranted(LeaseId { epoch: 2, seq: 0 })));
+        assert_eq!(s.check_submit_from(5, key, old, 0, true), Ok(Submit::Accept));
+        assert_eq!(s.commit(key, Some(old), [4; 32]), Submit::Accept);
+        assert_eq!(s.check_submit_from(6, key, old, 0, true), Ok(Submit::Duplicate));
+        let other = LeaseId { epoch: 1, seq: 18 };
+        assert_eq!(s.check_submit_from(6, key, other, 0, true), Err(Refusal::StaleEpoch(other)));
+        let outside = TaskKey { iteration: 10, frame: 0 };
+        assert_eq!(s.check_submit_from(6, outside, other, 0, true), Err(Refusal::NoSuchTask(outside)));
+        assert_eq!(s.check_submit(6, TaskKey { iteration: 0, frame: 2 }, other, 0), Err(Refusal::NoSuchTask(TaskKey { iteration: 0, frame: 2 })));
     }
 
     #[test]
