@@ -8,6 +8,9 @@ pub enum ApiError {
     /// Missing or wrong token.
     #[error("{0}")]
     Unauthenticated(String),
+    /// A valid token without the right: a worker's token asking an operator's action.
+    #[error("{0}")]
+    Forbidden(String),
     /// The peer speaks another protocol version.
     #[error("protocol version {got}, this coordinator speaks {want}: upgrade the older side")]
     Version { got: u32, want: u32 },
@@ -44,6 +47,7 @@ impl ApiError {
     pub fn code(&self) -> Code {
         match self {
             ApiError::Unauthenticated(_) => Code::Unauthenticated,
+            ApiError::Forbidden(_) => Code::PermissionDenied,
             ApiError::Version { .. } => Code::FailedPrecondition,
             ApiError::StaleLease(_) => Code::FailedPrecondition,
             ApiError::UnknownWorker(_) => Code::NotFound,
@@ -59,6 +63,7 @@ impl ApiError {
     fn reason(&self) -> &'static str {
         match self {
             ApiError::Unauthenticated(_) => "unauthenticated",
+            ApiError::Forbidden(_) => "forbidden",
             ApiError::Version { .. } => "version",
             ApiError::StaleLease(_) => "stale-lease",
             ApiError::UnknownWorker(_) => "unknown-worker",
@@ -98,6 +103,7 @@ impl From<&Status> for ApiError {
         let reason = s.metadata().get(REASON).and_then(|v| v.to_str().ok()).unwrap_or("");
         match (s.code(), reason) {
             (Code::Unauthenticated, _) => ApiError::Unauthenticated(msg),
+            (Code::PermissionDenied, _) => ApiError::Forbidden(msg),
             (Code::FailedPrecondition, "version") => ApiError::Version { got: 0, want: crate::PROTOCOL_VERSION },
             (Code::FailedPrecondition, "held") => ApiError::Held(msg),
             (Code::FailedPrecondition, _) => ApiError::StaleLease(msg),
@@ -143,6 +149,7 @@ mod tests {
     fn round_trips_through_status() {
         for e in [
             ApiError::Unauthenticated("no".into()),
+            ApiError::Forbidden("operators only".into()),
             ApiError::StaleLease("late".into()),
             ApiError::Invalid("bad".into()),
             ApiError::DataLoss("flip".into()),
