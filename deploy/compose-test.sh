@@ -13,7 +13,10 @@ compose=(docker-compose)
 command -v docker-compose >/dev/null || compose=(docker compose)
 work=$(mktemp -d)
 trap '"${compose[@]}" -p "$project" down -v >/dev/null 2>&1 || true; docker rmi "$SWEEP_IMAGE" >/dev/null 2>&1 || true; rm -rf "$work"' EXIT
-export OUT="$work/cluster" FRAMES=0..3 RESOLUTION=32x32 INTEGRATOR=pt ITERATIONS=2 SEED=5 SWEEP_TOKEN=compose-test
+export OUT="$work/cluster" FRAMES=0..3 RESOLUTION=32x32 INTEGRATOR=pt ITERATIONS=2 SEED=5
+# A random token: the coordinator listens on 0.0.0.0 and refuses weak ones.
+SWEEP_TOKEN=compose-$(od -An -N16 -tx1 /dev/urandom | tr -d ' \n')
+export SWEEP_TOKEN
 mkdir -p "$OUT"
 "${compose[@]}" -p "$project" up --scale worker=2 --exit-code-from coordinator
 BIN=${SWEEP_BIN_DIR:-target/release}

@@ -6,7 +6,10 @@ metadata:
   name: sweep-token
 type: Opaque
 stringData:
-  token: change-me   # kubectl create secret generic sweep-token --from-literal=token=$(openssl rand -hex 16)
+  # A placeholder the coordinator refuses on 0.0.0.0 (it names it in its error):
+  # kubectl create secret generic sweep-token --from-literal=token=$(openssl rand -hex 16) \
+  #   --from-literal=operator=$(openssl rand -hex 16)
+  token: change-me
 ---
 apiVersion: v1
 kind: PersistentVolumeClaim
@@ -54,6 +57,9 @@ spec:
           env:
             - name: SWEEP_TOKEN
               valueFrom: {secretKeyRef: {name: sweep-token, key: token}}
+            # For `coordinator status --action hold|release|cancel` (optional key).
+            - name: SWEEP_OPERATOR_TOKEN
+              valueFrom: {secretKeyRef: {name: sweep-token, key: operator, optional: true}}
           ports:
             - {name: grpc, containerPort: 7878}
           # Margin for a slow start before liveness applies (the service

@@ -36,9 +36,19 @@ pub struct ServeArgs {
     pub listen: String,
     #[command(flatten)]
     pub flags: RenderFlags,
-    /// Shared token required from workers and operators (prefer the environment variable).
+    /// Worker token: required from workers, and enough to read the status (prefer the
+    /// environment variable). On a non-loopback address it must be at least 16 characters
+    /// and not a known placeholder such as "change-me".
     #[arg(long, env = "SWEEP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Operator token: required to hold, release or cancel the job (`status --action`).
+    /// Without one, those actions are refused whenever a worker token is set, so a
+    /// worker's credential can never stop a job (docs/distributed.md, "Security").
+    #[arg(long, env = "SWEEP_OPERATOR_TOKEN", hide_env_values = true)]
+    pub operator_token: Option<String>,
+    /// Open connections at most; further ones wait in the listen backlog.
+    #[arg(long, default_value_t = crate::limits::MAX_CONNECTIONS)]
+    pub max_connections: usize,
     /// Heartbeat period asked of workers, in milliseconds.
     #[arg(long, default_value_t = 1000)]
     pub heartbeat_ms: u64,
@@ -69,6 +79,9 @@ pub struct StatusArgs {
     pub once: bool,
     #[arg(long, env = "SWEEP_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// Operator token (needed for --action; also reads the status).
+    #[arg(long, env = "SWEEP_OPERATOR_TOKEN", hide_env_values = true)]
+    pub operator_token: Option<String>,
     /// PEM CA certificate for an https:// coordinator.
     #[arg(long)]
     pub tls_ca: Option<PathBuf>,
@@ -106,15 +119,16 @@ pub struct RenderFlags {
     #[arg(long)]
     pub iterations: Option<u32>,
     /// Stop after the first iteration that ends past this many seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub time_budget: Option<f64>,
     /// Image size WxH.
     #[arg(long)]
     pub resolution: Option<String>,
-    #[arg(long)]
+    /// Frames per second (a negative value parses, and is refused as invalid).
+    #[arg(long, allow_negative_numbers = true)]
     pub fps: Option<f32>,
     /// Shutter length in seconds (0: the instant T_k, no motion blur).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub shutter: Option<f32>,
     #[arg(long)]
     pub seed: Option<u64>,
@@ -124,10 +138,14 @@ pub struct RenderFlags {
     /// PMC-ER caustic regeneration pool S_caustics (>= 0; 0 = off): extra
     /// path-traced positions per pixel, round(S·n) of them, keeping only
     /// their caustic paths (algorithm.md §8.3).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub s_caustics: Option<f32>,
     /// PMC-ER mixture weights: adaptive (a frozen per-tile table learned in
     /// the preprocess, with the MH correction; default) or uniform.
     #[arg(long)]
     pub alpha: Option<String>,
+    /// Memory the job may need at most, e.g. 16G or 512M (default: this machine's
+    /// memory). The estimate is checked before anything is written (docs/distributed.md, "Limits").
+    #[arg(long, env = "SWEEP_MAX_MEMORY")]
+    pub max_memory: Option<String>,
 }

@@ -37,9 +37,23 @@ pub struct ServeConfig {
     pub lease_ms: u64,
     pub backoff_base_ms: u64,
     pub backoff_cap_ms: u64,
+    /// The worker token (None: no token, loopback only).
     pub token: Option<String>,
-    /// Concurrent uploads; past this a SubmitResult gets RESOURCE_EXHAUSTED.
+    /// The operator token: Cancel (cancel, hold, release). Without one, and
+    /// with a worker token, those actions are refused.
+    pub operator_token: Option<String>,
+    /// Concurrent uploads receiving data; past this a SubmitResult gets RESOURCE_EXHAUSTED.
     pub max_uploads: usize,
+    /// Open connections at most (conn.rs).
+    pub max_connections: usize,
+    /// A connection's first bytes within this; then a byte at least this often (conn.rs).
+    pub handshake_ms: u64,
+    pub conn_idle_ms: u64,
+    /// A result stream's next message within this, the whole stream within the total.
+    pub upload_idle_ms: u64,
+    pub upload_total_ms: u64,
+    /// Worker records kept for the status (departed ones pruned first).
+    pub max_workers: usize,
     /// How long `serve` waits after the last frame for workers to hear "done".
     pub linger_ms: u64,
 }
@@ -52,7 +66,14 @@ impl Default for ServeConfig {
             backoff_base_ms: 500,
             backoff_cap_ms: 30_000,
             token: None,
+            operator_token: None,
             max_uploads: 64,
+            max_connections: crate::limits::MAX_CONNECTIONS,
+            handshake_ms: crate::limits::HANDSHAKE_MS,
+            conn_idle_ms: crate::limits::CONNECTION_IDLE_MS,
+            upload_idle_ms: crate::limits::UPLOAD_IDLE_MS,
+            upload_total_ms: crate::limits::UPLOAD_TOTAL_MS,
+            max_workers: crate::limits::MAX_WORKERS,
             linger_ms: 3000,
         }
     }
@@ -142,6 +163,13 @@ pub struct Job {
     pub started: Instant,
     pub finished: watch::Sender<Option<Outcome>>,
     uploads: Semaphore,
+    /// Set while the job folder refuses writes (a full disk): LeaseTask
+    /// answers "held" with it, results get RESOURCE_EXHAUSTED (workers keep
+    /// them and retry), the status shows it. Cleared by the next write that
+    /// succeeds (a commit, the merger, or the sweeper's probe).
+    pub disk_error: Mutex<Option<String>>,
+    /// Signs every grant (leasetag.rs), so a result survives a restart.
+    pub lease_key: crate::leasetag::LeaseKey,
 }
 
 /// Results travel as the postcard encoding of `sweep_core::TaskResult`
@@ -168,6 +196,7 @@ impl Job {
         sched: Scheduler,
         store: Store,
         frames: BTreeMap<u32, FrameState>,
+        lease_key: crate::leasetag::LeaseKey,
     ) -> Job {
         let bundle_digest = codec::sha256(&bundle);
         let settings_json = serde_json::to_string(&settings).unwrap_or_default();
@@ -205,7 +234,62 @@ impl Job {
             metrics: Mutex::new(Metrics::default()),
             started: Instant::now(),
             finished: watch::channel(None).0,
+            disk_error: Mutex::new(None),
+            lease_key,
         }
+    }
+
+    /// A write into the job folder failed: pause commits (not the job's
+    /// state: nothing is lost, workers keep their results), say so once.
+    pub fn disk_trouble(&self, what: &str, e: &anyhow::Error) {
+        let msg = if crate::diskio::chain_is_disk_full(e) {
+            format!("disk full: {what}: {e:#}")
+        } else {
+            format!("cannot write the job folder: {what}: {e:#}")
+        };
+        let first = {
+            let mut d = lock(&self.disk_error);
+            let first = d.is_none();
+            *d = Some(msg.clone());
+            first
+        };
+        if first {
+            tracing::error!("{msg}; commits are paused until a write succeeds (workers keep their results and retry)");
+        }
+        self.changed();
+    }
+
+    /// A write succeeded: commits resume.
+    pub fn disk_ok(&self) {
+        if lock(&self.disk_error).take().is_some() {
+            tracing::info!("the job folder takes writes again: commits resume");
+            self.changed();
+        }
+    }
+
+    /// While writes fail, the sweeper tries a small one (so the job resumes
+    /// by itself once space is freed, even when no worker holds a result).
+    fn probe_disk(&self) {
+        if lock(&self.disk_error).is_none() {
+            return;
+        }
+        let disk = lock(&self.store).disk.clone();
+        let p = self.state_dir.join("probe");
+        if disk.write_file(&p, &[0u8; 64 << 10]).is_ok() {
+            let _ = std::fs::remove_file(&p);
+            self.disk_ok();
+        }
+    }
+
+    /// The tag of a grant (leasetag.rs).
+    pub fn lease_tag(&self, key: TaskKey, lease: sweep_job::LeaseId) -> Vec<u8> {
+        self.lease_key.tag(&self.job_digest, key, lease)
+    }
+
+    /// Whether a result's lease carries this job's valid tag for its key
+    /// (then an earlier run's lease counts, and a new worker id of the grantee).
+    pub fn verified_grant(&self, key: TaskKey, lease: sweep_job::LeaseId, tag: &[u8]) -> bool {
+        lease.epoch <= self.epoch && self.lease_key.verify(&self.job_digest, key, lease, tag)
     }
 
     /// The integrator's job-wide preparation (PMC-ER: its 16-spp preprocess
@@ -261,9 +345,17 @@ impl Job {
     }
 
     fn journal(&self, r: Record) {
-        if let Err(e) = lock(&self.store).append(&r) {
-            tracing::error!("journal: {e:#}");
-            self.finish(Outcome::Failed(format!("cannot write the journal: {e:#}")));
+        let res = lock(&self.store).append(&r);
+        match res {
+            Ok(()) => {}
+            // A full disk loses this bookkeeping record (a hold, a stop, the
+            // end): a restart re-derives each of them. Commits are never lost
+            // this way: theirs are acknowledged only once appended.
+            Err(e) if crate::diskio::chain_is_disk_full(&e) => self.disk_trouble("journal", &e),
+            Err(e) => {
+                tracing::error!("journal: {e:#}");
+                self.finish(Outcome::Failed(format!("cannot write the journal: {e:#}")));
+            }
         }
     }
 
@@ -280,6 +372,7 @@ impl Job {
 
     /// The sweeper: expire leases, notice the time budget. Runs every lease/4.
     pub fn sweep(&self) {
+        self.probe_disk();
         let now = self.now_ms();
         let (expired, held_now, stop) = {
             let mut s = lock(&self.sched);
@@ -329,13 +422,16 @@ impl Job {
         let workers: Vec<pb::WorkerStatus> = lock(&self.workers)
             .iter()
             .map(|(&id, w)| {
-                let leases: Vec<pb::TaskKey> = s.leases_of(id).into_iter().map(|(k, _)| k.into()).collect();
+                let all = s.leases_of(id);
+                let busy = !all.is_empty();
+                // Bounded per worker, so the status stays below the message limit.
+                let leases: Vec<pb::TaskKey> = all.into_iter().take(crate::limits::MAX_LISTED_LEASES).map(|(k, _)| k.into()).collect();
                 let ago = now.duration_since(w.last_seen).as_millis() as u64;
                 let state = if w.left {
                     "left"
                 } else if ago > self.cfg.lease_ms {
                     "lost"
-                } else if !leases.is_empty() {
+                } else if busy {
                     "busy"
                 } else {
                     "idle"
@@ -354,6 +450,11 @@ impl Job {
             .collect();
         drop(s);
         let finished = self.finished.borrow().clone();
+        let disk = lock(&self.disk_error).clone();
+        let hold = match (&disk, finished.is_none()) {
+            (Some(d), true) => d.clone(),
+            _ => hold,
+        };
         let state = match finished {
             Some(Outcome::Done) => "done",
             Some(Outcome::Cancelled) => "cancelled",
@@ -419,39 +520,9 @@ impl Job {
         }
     }
 
-    /// Every field of a decoded result, checked before it can touch a frame.
+    /// Every field of a decoded result, checked before it can touch a frame (validate.rs).
     pub fn validate(&self, key: TaskKey, r: &TaskResult) -> Result<(), ApiError> {
-        let s = &self.settings;
-        let (w, h) = (s.width, s.height);
-        if r.key.iteration != key.iteration || r.key.frame != key.frame {
-            return Err(ApiError::Invalid(format!("the payload is the result of ({}, {}), the header says {key}", r.key.iteration, r.key.frame)));
-        }
-        let bufs = std::iter::once((key.frame, &r.buffer)).chain(r.others.iter().map(|(f, b)| (*f, b)));
-        for (f, b) in bufs {
-            if (b.width, b.height) != (w, h) || b.px.len() != (w as usize) * (h as usize) {
-                return Err(ApiError::Invalid(format!(
-                    "frame {f} of the result of {key} is {}x{} ({} pixels), the job renders {w}x{h}",
-                    b.width,
-                    b.height,
-                    b.px.len()
-                )));
-            }
-            if let Some(i) = b.px.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-                return Err(ApiError::Invalid(format!(
-                    "non-finite value at pixel ({}, {}) of frame {f} in the result of {key}: refused",
-                    i % w as usize,
-                    i / w as usize
-                )));
-            }
-        }
-        let n = w as u64 * h as u64;
-        if let Some(rec) = r.records.iter().find(|rec| rec.pixel as u64 >= n || rec.rgb.iter().any(|v| !v.is_finite())) {
-            return Err(ApiError::Invalid(format!(
-                "off-center record (frame {}, pixel {}) of {key} is out of range or not finite: refused",
-                rec.frame, rec.pixel
-            )));
-        }
-        Ok(())
+        crate::validate::result(&self.settings, key, r)
     }
 
     /// Verify a complete upload and commit it (blocking: file I/O + fsync).
@@ -463,8 +534,16 @@ impl Job {
         self.validate(key, &result)?;
         let digest = codec::sha256(&data);
         let stats = result.stats.clone();
+        let granted = self.verified_grant(key, lease, &h.lease_tag);
         let mut store = lock(&self.store);
-        let verdict = lock(&self.sched).check_submit(h.worker_id, key, lease, self.now_ms());
+        if let Some(why) = store.broken() {
+            let m = format!("the journal cannot be appended to ({why}); stopping: run the same command to resume");
+            drop(store);
+            tracing::error!("{m}");
+            self.finish(Outcome::Failed(m.clone()));
+            return Err(ApiError::Unavailable(m));
+        }
+        let verdict = lock(&self.sched).check_submit_from(h.worker_id, key, lease, self.now_ms(), granted);
         match verdict {
             Err(r) => {
                 tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
@@ -475,8 +554,15 @@ impl Job {
             Ok(Submit::Duplicate) => return Ok(pb::SubmitResultResponse { committed: false, already_committed: true }),
             Ok(Submit::Accept) => {}
         }
-        store.write_result(key, &data).map_err(|e| ApiError::Internal(format!("{e:#}")))?;
-        store
+        // A write that fails (a full disk) commits nothing and acknowledges
+        // nothing: the worker is told to retry later and keeps its result.
+        let busy = ApiError::Busy { retry_after_ms: 1000 };
+        if let Err(e) = store.write_result(key, &data) {
+            drop(store);
+            self.disk_trouble("result file", &e);
+            return Err(busy);
+        }
+        let appended = store
             .append(&Record::Committed {
                 key,
                 lease,
@@ -486,10 +572,17 @@ impl Job {
                 rays: stats.rays,
                 non_finite: stats.non_finite,
                 seconds: stats.seconds,
-            })
-            .map_err(|e| ApiError::Internal(format!("{e:#}")))?;
+            });
+        if let Err(e) = appended {
+            // Not journaled, so not committed: the file goes too (space).
+            store.remove_result(key);
+            drop(store);
+            self.disk_trouble("journal", &e);
+            return Err(busy);
+        }
         let outcome = lock(&self.sched).commit(key, Some(lease), digest);
         drop(store);
+        self.disk_ok();
         if outcome == Submit::Duplicate {
             return Ok(pb::SubmitResultResponse { committed: false, already_committed: true });
         }
@@ -527,12 +620,33 @@ fn blob_stream(bytes: Arc<Vec<u8>>) -> BoxStream<pb::BlobChunk> {
     })))
 }
 
+/// The next message of a result stream, within `idle` and before `end`;
+/// past either the stream is closed as UNAVAILABLE (the worker keeps its
+/// result and retries).
+async fn next_part(stream: &mut Streaming<pb::ResultChunk>, idle: Duration, end: Instant) -> Result<Option<pb::ResultChunk>, Status> {
+    let left = end.saturating_duration_since(Instant::now());
+    match tokio::time::timeout(left.min(idle), stream.message()).await {
+        Ok(r) => r,
+        Err(_) => Err(ApiError::Unavailable(format!(
+            "the upload sent nothing for {} ms, or ran past its total deadline: closed; retry",
+            left.min(idle).as_millis()
+        ))
+        .into()),
+    }
+}
+
 #[tonic::async_trait]
 impl pb::coordinator_server::Coordinator for Svc {
     async fn register(&self, req: Request<pb::RegisterRequest>) -> Result<Response<pb::RegisterResponse>, Status> {
         let r = req.into_inner();
         if r.protocol_version != PROTOCOL_VERSION {
             return Err(ApiError::Version { got: r.protocol_version, want: PROTOCOL_VERSION }.into());
+        }
+        use crate::limits::{MAX_HOSTNAME, MAX_VERSION, bounded};
+        bounded("hostname", &r.hostname, MAX_HOSTNAME).map_err(ApiError::Invalid)?;
+        bounded("worker_version", &r.worker_version, MAX_VERSION).map_err(ApiError::Invalid)?;
+        if r.threads > 1 << 16 {
+            return Err(ApiError::Invalid(format!("threads {} is not a thread count", r.threads)).into());
         }
         let j = &self.job;
         // Hold a worker back (long-poll, then "retry") until the preprocess
@@ -545,7 +659,24 @@ impl pb::coordinator_server::Coordinator for Svc {
             }
         }
         let id = ((j.epoch as u64) << 32) | j.next_worker.fetch_add(1, Ordering::Relaxed);
-        lock(&j.workers).insert(
+        let mut ws = lock(&j.workers);
+        if ws.len() >= j.cfg.max_workers {
+            // Prune the departed: those that left, then those lost for three
+            // leases that hold nothing (their leases were requeued long ago).
+            let s = lock(&j.sched);
+            let gone = |w: &WorkerRec, id: u64| {
+                w.left || (w.last_seen.elapsed() > Duration::from_millis(3 * j.cfg.lease_ms) && s.leases_of(id).is_empty())
+            };
+            let before = ws.len();
+            ws.retain(|&id, w| !gone(w, id));
+            drop(s);
+            tracing::info!(pruned = before - ws.len(), "worker table full: departed workers pruned");
+            if ws.len() >= j.cfg.max_workers {
+                drop(ws);
+                return Err(ApiError::Busy { retry_after_ms: 5000 }.into());
+            }
+        }
+        ws.insert(
             id,
             WorkerRec {
                 hostname: r.hostname.clone(),
@@ -558,6 +689,7 @@ impl pb::coordinator_server::Coordinator for Svc {
                 task_seconds: 0.0,
             },
         );
+        drop(ws);
         tracing::info!(worker = id, host = %r.hostname, threads = r.threads, version = %r.worker_version, "worker joined");
         j.changed();
         Ok(Response::new(pb::RegisterResponse { worker_id: id, job: Some(j.job_info()) }))
@@ -595,6 +727,10 @@ impl pb::coordinator_server::Coordinator for Svc {
             if j.finished.borrow().is_some() {
                 return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Done(true)) }));
             }
+            // A full disk: no new work until writes succeed (the worker backs off, stays registered).
+            if let Some(d) = lock(&j.disk_error).clone() {
+                return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(d)) }));
+            }
             let g = lock(&j.sched).grant(r.worker_id, j.now_ms());
             let wait = match g {
                 Grant::Task(g) => {
@@ -609,6 +745,7 @@ impl pb::coordinator_server::Coordinator for Svc {
                             lease: Some(g.lease.into()),
                             job_digest: j.job_digest.to_vec(),
                             lease_ms: j.cfg.lease_ms as u32,
+                            lease_tag: j.lease_tag(g.key, g.lease),
                         })),
                     }));
                 }
@@ -640,11 +777,13 @@ impl pb::coordinator_server::Coordinator for Svc {
 
     async fn submit_result(&self, req: Request<Streaming<pb::ResultChunk>>) -> Result<Response<pb::SubmitResultResponse>, Status> {
         let j = self.job.clone();
-        let Ok(_permit) = j.uploads.try_acquire() else {
-            return Err(ApiError::Busy { retry_after_ms: 200 }.into());
-        };
         let mut stream = req.into_inner();
-        let first = stream.message().await?.ok_or_else(|| ApiError::Invalid("empty result stream".into()))?;
+        // Deadlines: the next message within upload_idle_ms, the whole
+        // stream within upload_total_ms; an upload slot only once a valid
+        // header is in (an idle stream holds nothing).
+        let idle = Duration::from_millis(j.cfg.upload_idle_ms.max(1));
+        let end = Instant::now() + Duration::from_millis(j.cfg.upload_total_ms.max(1));
+        let first = next_part(&mut stream, idle, end).await?.ok_or_else(|| ApiError::Invalid("empty result stream".into()))?;
         let Some(Part::Header(h)) = first.part else {
             return Err(ApiError::Invalid("a result stream must start with its header".into()).into());
         };
@@ -656,7 +795,8 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Err(ApiError::StaleLease("the result is for another job (scene or settings changed)".into()).into());
         }
         if h.codec != CODEC_TASK_RESULT {
-            return Err(ApiError::Invalid(format!("codec '{}' is not supported (expected {CODEC_TASK_RESULT})", h.codec)).into());
+            let c: String = h.codec.chars().take(crate::limits::MAX_CODEC).collect();
+            return Err(ApiError::Invalid(format!("codec '{c}' is not supported (expected {CODEC_TASK_RESULT})")).into());
         }
         if (h.width, h.height) != (s.width, s.height) {
             return Err(ApiError::Invalid(format!(
@@ -665,15 +805,19 @@ impl pb::coordinator_server::Coordinator for Svc {
             ))
             .into());
         }
-        if !s.frames().contains(&key.frame) || key.iteration >= s.iterations {
-            return Err(ApiError::Invalid(format!("{key} is outside the job (frames {:?})", s.frames())).into());
+        if !lock(&j.sched).in_job(key) {
+            return Err(ApiError::Invalid(format!("{key} is outside the job (frames {:?}, {} iterations)", s.frames(), s.iterations)).into());
         }
         let expect = h.total_bytes;
-        if expect == 0 || expect > MAX_RESULT_BYTES {
-            return Err(ApiError::Invalid(format!("total_bytes {expect} is outside (0, {MAX_RESULT_BYTES}]")).into());
+        let most = crate::validate::max_payload_bytes(s);
+        if expect == 0 || expect > most {
+            return Err(ApiError::Invalid(format!("total_bytes {expect} is outside (0, {most}], what a task of this job can produce")).into());
         }
+        // A lease of an earlier run counts only with this job's tag for it.
+        let granted = j.verified_grant(key, lease, &h.lease_tag);
+        let earlier = granted && lease.epoch < j.epoch;
         // Refuse a dead lease before receiving the data; acknowledge a duplicate at once.
-        match lock(&j.sched).check_submit(h.worker_id, key, lease, j.now_ms()) {
+        match lock(&j.sched).check_submit_from(h.worker_id, key, lease, j.now_ms(), granted) {
             Err(r) => {
                 tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
                 j.changed();
@@ -686,9 +830,15 @@ impl pb::coordinator_server::Coordinator for Svc {
             }
             Ok(Submit::Accept) => {}
         }
+        if earlier {
+            tracing::info!(worker = h.worker_id, %key, "a result leased before the restart: accepted (its lease tag verifies)");
+        }
+        let Ok(_permit) = j.uploads.try_acquire() else {
+            return Err(ApiError::Busy { retry_after_ms: 200 }.into());
+        };
         let mut data: Vec<u8> = Vec::with_capacity(expect.min(64 << 20) as usize);
         let mut trailer = None;
-        while let Some(m) = stream.message().await? {
+        while let Some(m) = next_part(&mut stream, idle, end).await? {
             match m.part {
                 Some(Part::Data(c)) => {
                     if trailer.is_some() {
@@ -736,11 +886,17 @@ impl pb::coordinator_server::Coordinator for Svc {
     }
 
     async fn report_failure(&self, req: Request<pb::ReportFailureRequest>) -> Result<Response<pb::ReportFailureResponse>, Status> {
-        let r = req.into_inner();
+        let mut r = req.into_inner();
         let j = &self.job;
         j.touch(r.worker_id)?;
         let key: TaskKey = sweep_proto::required(r.key, "key")?.into();
         let lease = sweep_proto::required(r.lease, "lease")?.into();
+        // A diagnostic: kept, but bounded (it goes into the hold reason and the status).
+        if r.error.len() > crate::limits::MAX_ERROR {
+            let cut = (0..=crate::limits::MAX_ERROR).rev().find(|&i| r.error.is_char_boundary(i)).unwrap_or(0);
+            r.error.truncate(cut);
+            r.error.push('…');
+        }
         tracing::warn!(worker = r.worker_id, %key, error = %r.error, "task failed on a worker");
         let held = {
             let mut s = lock(&j.sched);
@@ -811,9 +967,20 @@ impl pb::control_server::Control for Svc {
 
     async fn cancel(&self, req: Request<pb::CancelRequest>) -> Result<Response<pb::CancelResponse>, Status> {
         use pb::cancel_request::Action;
+        if !sweep_proto::meta::role_of(&req).may_operate() {
+            let why = if self.job.cfg.operator_token.is_some() {
+                "hold, release and cancel need the operator token (--operator-token or SWEEP_OPERATOR_TOKEN), not the worker token"
+            } else {
+                "hold, release and cancel need an operator token, and this coordinator was started without one (--operator-token or SWEEP_OPERATOR_TOKEN); stop it with SIGINT/SIGTERM"
+            };
+            return Err(ApiError::Forbidden(why.into()).into());
+        }
         let r = req.into_inner();
         let j = &self.job;
-        match Action::try_from(r.action).unwrap_or(Action::Cancel) {
+        crate::limits::bounded("reason", &r.reason, crate::limits::MAX_REASON).map_err(ApiError::Invalid)?;
+        let action = Action::try_from(r.action)
+            .map_err(|_| ApiError::Invalid(format!("action {} is not one of CANCEL (0), HOLD (1), RELEASE (2)", r.action)))?;
+        match action {
             Action::Cancel => {
                 lock(&j.sched).cancel();
                 j.journal(Record::Cancelled);
@@ -880,12 +1047,49 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
             totals,
         }
     };
-    // Sum every complete iteration; false on a fatal error.
+    let disk = lock(&job.store).disk.clone();
+    // Iterations whose frames and snapshot are on disk (≤ merged): what is
+    // summed in memory but not yet written waits there, with its result
+    // files kept, until a write succeeds (a full disk pauses, never loses).
+    let mut flushed = merged;
+    let flush = |merged: u32, flushed: &mut u32, acc: &BTreeMap<u32, FrameBuffer>, reports: &BTreeMap<u32, FrameReport>| -> anyhow::Result<()> {
+        if *flushed == merged {
+            return Ok(());
+        }
+        let n = merged as f64;
+        for (&f, buf) in acc.iter() {
+            crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n))?;
+        }
+        journal::write_snapshot(&disk, &state_dir, merged, acc, reports)?;
+        {
+            let store = lock(&job.store);
+            for it in *flushed..merged {
+                for &f in &frames {
+                    store.remove_result(TaskKey { iteration: it, frame: f });
+                }
+            }
+        }
+        *flushed = merged;
+        for f in lock(&job.frames).values_mut() {
+            f.merged = merged;
+        }
+        job.write_status_file();
+        if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, merged)) {
+            tracing::warn!("render.json: {e:#}");
+        }
+        Ok(())
+    };
+    // Sum every complete iteration (and write it); Err on a fatal error.
     let step = |merged: &mut u32,
+                    flushed: &mut u32,
                     acc: &mut BTreeMap<u32, FrameBuffer>,
                     reports: &mut BTreeMap<u32, FrameReport>,
                     committed: &mut BTreeMap<u32, BTreeMap<u32, Instant>>|
      -> anyhow::Result<()> {
+        if let Err(e) = flush(*merged, flushed, acc, reports) {
+            job.disk_trouble("frames and snapshot", &e);
+            return Ok(());
+        }
         while committed.get(merged).is_some_and(|c| c.len() >= frames.len()) {
             let it = *merged;
             let t0 = Instant::now();
@@ -903,23 +1107,7 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
                 }
             }
             *merged = it + 1;
-            let n = *merged as f64;
-            for (&f, buf) in acc.iter() {
-                crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n))?;
-            }
-            journal::write_snapshot(&state_dir, *merged, acc, reports)?;
-            {
-                let store = lock(&job.store);
-                for &f in &frames {
-                    store.remove_result(TaskKey { iteration: it, frame: f });
-                }
-            }
-            {
-                let mut fs = lock(&job.frames);
-                for f in fs.values_mut() {
-                    f.merged = *merged;
-                }
-            }
+            let written = flush(*merged, flushed, acc, reports);
             let now = Instant::now();
             let merge_ms = now.duration_since(t0).as_secs_f64() * 1e3;
             let mut m = lock(&job.metrics);
@@ -932,17 +1120,18 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
                 m.merge_ms_max = m.merge_ms_max.max(ms);
             }
             drop(m);
-            tracing::info!(iteration = it, merge_ms = format!("{merge_ms:.1}"), "iteration complete; frames updated");
-            job.write_status_file();
-            if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, *merged)) {
-                tracing::warn!("render.json: {e:#}");
+            if let Err(e) = written {
+                job.disk_trouble("frames and snapshot", &e);
+                return Ok(());
             }
+            job.disk_ok();
+            tracing::info!(iteration = it, merge_ms = format!("{merge_ms:.1}"), "iteration complete; frames updated");
         }
         Ok(())
     };
-    let check_done = |merged: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
+    let check_done = |merged: u32, flushed: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
         let fi = lock(&job.sched).final_iterations();
-        if merged >= fi {
+        if merged >= fi && flushed == merged {
             if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, merged)) {
                 job.finish(Outcome::Failed(format!("{e:#}")));
                 return true;
@@ -955,25 +1144,32 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
         }
         false
     };
-    if let Err(e) = step(&mut merged, &mut acc, &mut reports, &mut committed) {
+    if let Err(e) = step(&mut merged, &mut flushed, &mut acc, &mut reports, &mut committed) {
         job.finish(Outcome::Failed(format!("merge: {e:#}")));
         return;
     }
-    if check_done(merged, &reports) {
+    if check_done(merged, flushed, &reports) {
         return;
     }
     job.changed();
-    for msg in rx {
-        if let MergeMsg::Item(item) = msg {
-            committed.entry(item.key.iteration).or_default().insert(item.key.frame, item.received);
+    loop {
+        // A timeout retries a write that failed (a full disk).
+        match rx.recv_timeout(Duration::from_millis(500)) {
+            Ok(MergeMsg::Item(item)) => {
+                committed.entry(item.key.iteration).or_default().insert(item.key.frame, item.received);
+            }
+            Ok(MergeMsg::Check) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if flushed == merged => continue,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
         }
-        if let Err(e) = step(&mut merged, &mut acc, &mut reports, &mut committed) {
+        if let Err(e) = step(&mut merged, &mut flushed, &mut acc, &mut reports, &mut committed) {
             tracing::error!("merge: {e:#}");
             job.finish(Outcome::Failed(format!("merge: {e:#}")));
             return;
         }
         job.changed();
-        if check_done(merged, &reports) {
+        if check_done(merged, flushed, &reports) {
             return;
         }
     }

@@ -10,7 +10,10 @@
 //! ```
 //!
 //! Every file but the journal is written to a temporary name and renamed;
-//! the journal is appended and fsynced. A result file is renamed into place
+//! the journal is opened with O_APPEND, appended and fsynced, and an append
+//! that fails is cut back to the length before it (so a full disk never
+//! leaves a fragment in front of a later, acknowledged record). Writes go
+//! through [`Disk`] (diskio.rs), the fault-injection seam. A result file is renamed into place
 //! before its `Committed` record is appended, and a record's SHA-256 is
 //! checked against the file on resume, so a crash at any point loses at most
 //! the results in flight, never merges one twice.
@@ -26,6 +29,7 @@ use sweep_job::TaskKey;
 use sweep_job::journal::{self, Record};
 use sweep_core::{RenderSettings, TaskStats};
 
+use crate::diskio::Disk;
 use crate::embedded::FrameReport;
 
 pub const STATE_DIR: &str = ".sweep";
@@ -48,6 +52,11 @@ pub struct Store {
     dir: PathBuf,
     journal: File,
     pub journal_bytes: u64,
+    pub disk: Disk,
+    /// Set when a failed append could not be cut back: the journal's tail is
+    /// unknown, so nothing more is appended (or acknowledged) this run.
+    broken: Option<String>,
+    _lock: Option<crate::lock::JobLock>,
 }
 
 pub struct Replay {
@@ -65,6 +74,11 @@ impl Store {
     /// Open the state of `out`, creating it for a new job, or checking that
     /// it belongs to the same scene and settings for a resume.
     pub fn open(out: &Path, manifest: &Manifest) -> Result<(Store, Replay)> {
+        Store::open_with(out, manifest, Disk::default(), None)
+    }
+
+    /// [`Store::open`] writing through `disk`, holding `lock` for as long as the store lives.
+    pub fn open_with(out: &Path, manifest: &Manifest, disk: Disk, lock: Option<crate::lock::JobLock>) -> Result<(Store, Replay)> {
         let dir = out.join(STATE_DIR);
         let mpath = dir.join("manifest.json");
         let jpath = dir.join("journal.log");
@@ -110,11 +124,12 @@ impl Store {
         }
         let mut records = Vec::new();
         let mut torn_bytes = 0;
-        let mut journal = if jpath.exists() {
+        let journal = if jpath.exists() {
             let bytes = std::fs::read(&jpath).with_context(|| format!("{}: cannot read", jpath.display()))?;
             let d = journal::decode(&bytes).map_err(|e| Mismatch(format!("{}: {e}", jpath.display())))?;
             records = d.records;
-            let f = OpenOptions::new().write(true).open(&jpath).with_context(|| format!("{}: cannot open", jpath.display()))?;
+            // O_APPEND: every write lands at the end, whatever the file offset.
+            let f = OpenOptions::new().append(true).open(&jpath).with_context(|| format!("{}: cannot open", jpath.display()))?;
             if d.torn {
                 torn_bytes = (bytes.len() - d.valid_len) as u64;
                 tracing::warn!(bytes = torn_bytes, "journal has a torn tail (a crash mid-append): truncating it");
@@ -125,13 +140,13 @@ impl Store {
             let mut f = File::create(&jpath).with_context(|| format!("{}: cannot create", jpath.display()))?;
             f.write_all(journal::MAGIC)?;
             f.sync_all()?;
-            f
+            drop(f);
+            OpenOptions::new().append(true).open(&jpath).with_context(|| format!("{}: cannot open", jpath.display()))?
         };
-        use std::io::Seek;
-        let len = journal.seek(std::io::SeekFrom::End(0))?;
+        let len = journal.metadata()?.len();
         if !resumed {
             let text = serde_json::to_string_pretty(manifest)? + "\n";
-            sweep_film::io::write_bytes(&mpath, text.as_bytes())?;
+            disk.write_file(&mpath, text.as_bytes()).with_context(|| format!("{}: cannot write", mpath.display()))?;
         }
         let epoch = records
             .iter()
@@ -141,27 +156,47 @@ impl Store {
             })
             .max()
             .map_or(1, |e| e + 1);
-        Ok((Store { dir, journal, journal_bytes: len }, Replay { records, epoch, resumed, torn_bytes }))
+        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { records, epoch, resumed, torn_bytes }))
     }
 
     pub fn dir(&self) -> &Path {
         &self.dir
     }
 
-    /// Append a record and make it durable before returning.
+    /// Append a record and make it durable before returning. On failure
+    /// (a full disk, an I/O error) the journal is cut back to its length
+    /// before the call, so the record is wholly absent and later appends
+    /// follow the last good one; if even that fails, the store refuses every
+    /// later append (the job stops acknowledging commits).
     pub fn append(&mut self, r: &Record) -> Result<()> {
+        if let Some(why) = &self.broken {
+            anyhow::bail!("the journal cannot be appended to ({why}); restart the coordinator to resume");
+        }
         let b = journal::encode(r);
-        self.journal.write_all(&b).context("cannot append to the journal")?;
-        self.journal.sync_data().context("cannot sync the journal")?;
+        // The file's own length (not a counter): what to cut back to.
+        let before = self.journal.metadata().map_or(self.journal_bytes, |m| m.len());
+        let wrote = self.disk.write_all(&mut self.journal, &b).and_then(|_| self.journal.sync_data());
+        if let Err(e) = wrote {
+            if let Err(t) = self.journal.set_len(before).and_then(|_| self.journal.sync_data()) {
+                self.broken = Some(format!("{e}; cutting back the failed append failed too: {t}"));
+            }
+            return Err(anyhow::Error::new(e).context("cannot append to the journal"));
+        }
         self.journal_bytes += b.len() as u64;
         Ok(())
+    }
+
+    /// Whether the journal can still be appended to.
+    pub fn broken(&self) -> Option<&str> {
+        self.broken.as_deref()
     }
 
     fn result_path(&self, key: TaskKey) -> PathBuf {
         self.dir.join("results").join(format!("{}_{}.bin", key.iteration, key.frame))
     }
     pub fn write_result(&self, key: TaskKey, bytes: &[u8]) -> Result<()> {
-        sweep_film::io::write_bytes(&self.result_path(key), bytes)?;
+        let p = self.result_path(key);
+        self.disk.write_file(&p, bytes).with_context(|| format!("{}: cannot write", p.display()))?;
         Ok(())
     }
     pub fn read_result(&self, key: TaskKey) -> Option<Vec<u8>> {
@@ -192,6 +227,7 @@ pub fn snapshot_path(state_dir: &Path) -> PathBuf {
 /// magic, u32 merged, u32 frames, u32 width, u32 height, per frame (u32
 /// index, f64 LE RGB), u32 length + JSON reports, SHA-256 of all before.
 pub fn write_snapshot(
+    disk: &Disk,
     state_dir: &Path,
     merged: u32,
     acc: &BTreeMap<u32, FrameBuffer>,
@@ -222,7 +258,8 @@ pub fn write_snapshot(
     b.extend_from_slice(&j);
     let d = sweep_proto::codec::sha256(&b);
     b.extend_from_slice(&d);
-    sweep_film::io::write_bytes(&snapshot_path(state_dir), &b)?;
+    let p = snapshot_path(state_dir);
+    disk.write_file(&p, &b).with_context(|| format!("{}: cannot write", p.display()))?;
     Ok(())
 }
 
@@ -270,4 +307,76 @@ pub fn read_snapshot(state_dir: &Path, frames: std::ops::Range<u32>, width: u32,
         })
         .collect();
     Ok(Some((merged, acc, reports)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    fn manifest() -> Manifest {
+        Manifest { format: 1, scene: "s.gltf".into(), scene_sha256: "00".into(), settings: RenderSettings::default() }
+    }
+
+    fn committed(frame: u32) -> Record {
+        Record::Committed {
+            key: TaskKey { iteration: 0, frame },
+            lease: sweep_job::LeaseId { epoch: 1, seq: frame as u64 },
+            sha256: [frame as u8; 32],
+            worker: 1,
+            samples: 1,
+            rays: 1,
+            non_finite: 0,
+            seconds: 0.0,
+        }
+    }
+
+    /// A disk that fills up in the middle of an append (5 bytes of the
+    /// record written, then ENOSPC): the append fails, the fragment is cut
+    /// back, and a record acknowledged after the disk recovers is still
+    /// there on the next open, with no torn tail. (Before the cut-back, the
+    /// fragment sat in front of the later record, and a restart discarded
+    /// it as "a crash mid-append".)
+    #[test]
+    fn a_failed_append_is_cut_back_and_acknowledged_records_survive() {
+        let d = tempfile::tempdir().unwrap();
+        let m = manifest();
+        let mlen = (serde_json::to_string_pretty(&m).unwrap() + "\n").len() as u64;
+        let (r1, r2, r3, r4) = (committed(1), committed(2), committed(3), committed(4));
+        let budget = mlen + journal::encode(&r1).len() as u64 + journal::encode(&r2).len() as u64 + 5;
+        let disk = Disk::failing_after(budget, Duration::from_millis(50));
+        let (mut store, replay) = Store::open_with(d.path(), &m, disk, None).unwrap();
+        assert!(!replay.resumed);
+        store.append(&r1).unwrap();
+        store.append(&r2).unwrap();
+        let len = std::fs::metadata(d.path().join(".sweep/journal.log")).unwrap().len();
+        let e = store.append(&r3).unwrap_err();
+        assert!(crate::diskio::chain_is_disk_full(&e), "{e:#}");
+        assert_eq!(std::fs::metadata(d.path().join(".sweep/journal.log")).unwrap().len(), len, "the fragment is cut back");
+        // Still full: refused again, nothing written.
+        assert!(store.append(&r4).is_err());
+        std::thread::sleep(Duration::from_millis(70));
+        store.append(&r4).unwrap();
+        drop(store);
+        let (_, replay) = Store::open(d.path(), &m).unwrap();
+        assert_eq!(replay.torn_bytes, 0);
+        let kept: Vec<&Record> = replay.records.iter().collect();
+        assert_eq!(kept, vec![&r1, &r2, &r4]);
+    }
+
+    /// The journal is opened with O_APPEND: a write through another handle
+    /// at a stale offset cannot overwrite records (each lands at the end).
+    #[test]
+    fn appends_land_at_the_end() {
+        let d = tempfile::tempdir().unwrap();
+        let m = manifest();
+        let (mut a, _) = Store::open(d.path(), &m).unwrap();
+        a.append(&committed(1)).unwrap();
+        let mut other = OpenOptions::new().append(true).open(d.path().join(".sweep/journal.log")).unwrap();
+        other.write_all(&journal::encode(&committed(2))).unwrap();
+        a.append(&committed(3)).unwrap();
+        let bytes = std::fs::read(d.path().join(".sweep/journal.log")).unwrap();
+        let dec = journal::decode(&bytes).unwrap();
+        assert_eq!(dec.records, vec![committed(1), committed(2), committed(3)]);
+    }
 }

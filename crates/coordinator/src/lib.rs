@@ -10,13 +10,19 @@
 
 pub mod cli;
 pub mod cluster;
+pub mod conn;
+pub mod diskio;
 pub mod embedded;
 pub mod journal;
+pub mod leasetag;
+pub mod limits;
 pub mod local;
+pub mod lock;
 pub mod output;
 pub mod resolve;
 pub mod serve;
 pub mod status;
+pub mod validate;
 
 pub use embedded::{RenderReport, render};
 pub use resolve::{ResolveError, resolve_settings};

@@ -70,10 +70,28 @@ enum Failure {
 
 /// The scene and the settings in force (flags, then the scene's hints,
 /// then the defaults); the loader's warnings are logged once, here.
-fn load_job(path: &std::path::Path, flags: &sweep_coordinator::cli::RenderFlags) -> Result<(sweep_scene::Scene, sweep_core::RenderSettings), Failure> {
+///
+/// Before anything is written: the scene's files are checked by size (a
+/// buffer file far larger than its declared byteLength is refused before the
+/// loader reads it), and the job's memory estimate against the limit
+/// (limits.rs), with `local_workers` in-process workers.
+fn load_job(
+    path: &std::path::Path,
+    flags: &sweep_coordinator::cli::RenderFlags,
+    local_workers: u32,
+) -> Result<(sweep_scene::Scene, sweep_core::RenderSettings), Failure> {
+    use sweep_coordinator::limits;
+    let bad = |m: String| Failure::BadInput(anyhow::anyhow!(m));
+    let scene_bytes = limits::scene_files(path).map_err(bad)?;
+    // The limit's own syntax first: a typo in --max-memory is not a scene problem.
+    limits::memory_limit(flags.max_memory.as_deref()).map_err(bad)?;
     let scene = sweep_scene::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     let settings = sweep_coordinator::resolve_settings(&scene, flags).map_err(|e| Failure::BadInput(e.into()))?;
     for w in &scene.warnings {
+        tracing::warn!("{}: {w}", path.display());
+    }
+    limits::check_memory(&settings, local_workers, scene_bytes, flags.max_memory.as_deref()).map_err(bad)?;
+    if let Some(w) = sweep_coordinator::resolve::frames_past_the_end(&scene, &settings, flags) {
         tracing::warn!("{}: {w}", path.display());
     }
     Ok((scene, settings))
@@ -93,7 +111,7 @@ fn log_job(what: &str, path: &std::path::Path, settings: &sweep_core::RenderSett
 }
 
 fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
-    let (scene, settings) = load_job(&args.scene, &args.flags)?;
+    let (scene, settings) = load_job(&args.scene, &args.flags, args.workers.max(1))?;
     sweep_coordinator::output::prepare_out_dir(&args.out).map_err(Failure::BadInput)?;
     log_job("rendering", &args.scene, &settings);
     let bar = if std::io::stderr().is_terminal() {
@@ -171,13 +189,15 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
 fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
     use sweep_coordinator::cluster::ServeConfig;
     use sweep_coordinator::serve::{ServeOptions, serve};
-    let (scene, settings) = load_job(&args.scene, &args.flags)?;
+    let (scene, settings) = load_job(&args.scene, &args.flags, 0)?;
     let cfg = ServeConfig {
         heartbeat_ms: args.heartbeat_ms.max(1),
         lease_ms: args.lease_ms,
         backoff_base_ms: args.backoff_ms,
         backoff_cap_ms: (args.backoff_ms * 64).max(1000),
         token: args.token.clone().filter(|t| !t.is_empty()),
+        operator_token: args.operator_token.clone().filter(|t| !t.is_empty()),
+        max_connections: args.max_connections.max(1),
         linger_ms: args.linger_ms,
         ..ServeConfig::default()
     };

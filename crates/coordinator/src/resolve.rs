@@ -54,6 +54,29 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), ResolveError> {
     Ok((w, h))
 }
 
+/// The frames an animation covers at `fps` (one for a static scene), as
+/// the default `--frames` is computed.
+fn animation_frames(scene: &Scene, fps: f32) -> u32 {
+    scene.hints.frames.unwrap_or_else(|| (scene.animation_end * fps).floor() as u32 + 1).max(1)
+}
+
+/// One warning line when `--frames` asks for frames past the end of an
+/// animated scene (they all show its last pose); None otherwise.
+pub fn frames_past_the_end(scene: &Scene, s: &RenderSettings, f: &RenderFlags) -> Option<String> {
+    f.frames.as_ref()?;
+    if !(scene.animation_end > 0.0) && scene.hints.frames.is_none() {
+        return None;
+    }
+    let n = animation_frames(scene, s.fps);
+    (s.end_frame > n).then(|| {
+        let past = if s.first_frame >= n { "all of them are".to_string() } else { format!("frames {}..{} are", n.max(s.first_frame), s.end_frame) };
+        format!(
+            "--frames {}..{}: the animation has {n} frames (0..{n} at {} fps); {past} past its end and show its last pose",
+            s.first_frame, s.end_frame, s.fps
+        )
+    })
+}
+
 pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings, ResolveError> {
     let d = RenderSettings::default();
     let h = &scene.hints;
@@ -79,11 +102,18 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         }
     };
     // Default: every frame the animation covers, one for a static scene.
-    let default_frames = h.frames.unwrap_or_else(|| (scene.animation_end * fps).floor() as u32 + 1).max(1);
+    let default_frames = animation_frames(scene, fps);
     let (first_frame, end_frame) = match &f.frames {
         Some(s) => parse_frames(s)?,
         None => (0, default_frames),
     };
+    if end_frame - first_frame > crate::limits::MAX_FRAMES {
+        return Err(ResolveError::Value {
+            flag: "--frames",
+            value: format!("{first_frame}..{end_frame}"),
+            why: "a job renders at most 100000 frames (limits.rs: the status lists every frame and must stay below the 4 MiB message limit); split the range into several jobs",
+        });
+    }
     let spp = f.spp.unwrap_or(d.spp);
     if spp == 0 || spp > 1 << 20 {
         return Err(ResolveError::Value { flag: "--spp", value: spp.to_string(), why: "must be in [1, 1048576]" });

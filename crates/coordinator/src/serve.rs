@@ -41,7 +41,11 @@ pub enum ServeError {
 
 impl From<anyhow::Error> for ServeError {
     fn from(e: anyhow::Error) -> Self {
-        if e.downcast_ref::<Mismatch>().is_some() { ServeError::BadInput(e) } else { ServeError::Internal(e) }
+        if e.downcast_ref::<Mismatch>().is_some() || e.downcast_ref::<crate::lock::InUse>().is_some() {
+            ServeError::BadInput(e)
+        } else {
+            ServeError::Internal(e)
+        }
     }
 }
 
@@ -107,6 +111,32 @@ fn prepare(
     }
     crate::output::prepare_out_dir(out).map_err(ServeError::BadInput)?;
     let bundle = scene_bundle(scene_path).map_err(ServeError::BadInput)?;
+    let state_dir = out.join(crate::journal::STATE_DIR);
+    // A job folder this call creates is removed again if the job never starts.
+    let fresh = !state_dir.exists();
+    let r = prepare_locked(scene_path, scene, settings, out, cfg, bundle);
+    if r.is_err() && fresh {
+        let _ = std::fs::remove_dir_all(&state_dir);
+    }
+    r
+}
+
+fn prepare_locked(
+    scene_path: &Path,
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    out: &Path,
+    cfg: &ServeConfig,
+    bundle: Bundle,
+) -> Result<Prepared, ServeError> {
+    let state_dir = out.join(crate::journal::STATE_DIR);
+    let lock = crate::lock::lock_job(out, &state_dir)?;
+    // We hold the lock: any temporary file here is a killed run's debris.
+    let dirs = [out.to_path_buf(), state_dir.clone(), state_dir.join("results"), state_dir.join("accum")];
+    let removed = crate::diskio::remove_orphan_temps(&dirs);
+    if removed > 0 {
+        tracing::info!(files = removed, "removed temporary files left by an earlier run");
+    }
     let encoded = bundle.encode();
     let digest = codec::sha256(&encoded);
     let manifest = Manifest {
@@ -115,7 +145,8 @@ fn prepare(
         scene_sha256: hex(&digest),
         settings: settings.clone(),
     };
-    let (mut store, replay) = Store::open(out, &manifest)?;
+    let (mut store, replay) = Store::open_with(out, &manifest, crate::diskio::Disk::from_env(), Some(lock))?;
+    let lease_key = crate::leasetag::LeaseKey::load_or_create(store.dir(), &store.disk)?;
     let sched_cfg = Config {
         lease_ms: cfg.lease_ms,
         backoff_base_ms: cfg.backoff_base_ms,
@@ -195,12 +226,35 @@ fn prepare(
         sched,
         store,
         frames,
+        lease_key,
     ));
     Ok(Prepared { job, init: MergerInit { merged, acc, reports, pending }, resumed_commits })
 }
 
 fn is_loopback(addr: &SocketAddr) -> bool {
     addr.ip().is_loopback()
+}
+
+/// Tokens that guard a public address must not be guessable (limits.rs),
+/// and the two roles need two different tokens.
+fn check_tokens(addr: &SocketAddr, cfg: &ServeConfig) -> Result<()> {
+    if let (Some(w), Some(o)) = (&cfg.token, &cfg.operator_token) {
+        if sweep_proto::meta::ct_eq(w.as_bytes(), o.as_bytes()) {
+            bail!("--operator-token is the same as --token: a worker's credential could then hold or cancel the job; choose another");
+        }
+    }
+    if is_loopback(addr) {
+        return Ok(());
+    }
+    for (flag, t) in [("--token (SWEEP_TOKEN)", &cfg.token), ("--operator-token (SWEEP_OPERATOR_TOKEN)", &cfg.operator_token)] {
+        if let Some(why) = t.as_deref().and_then(crate::limits::weak_token) {
+            bail!(
+                "{flag} is too weak to guard {addr} ({why}): use a random one of at least {} characters, e.g. $(openssl rand -hex 16)",
+                crate::limits::MIN_TOKEN_CHARS
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Run `serve` to the end (blocking; builds its own tokio runtime).
@@ -220,6 +274,7 @@ pub fn serve(
             "--listen {addr} is not a loopback address: set a token (--token or SWEEP_TOKEN) so that only your workers can join"
         )));
     }
+    check_tokens(&addr, &opts.cfg).map_err(ServeError::BadInput)?;
     let tls = match &opts.tls {
         Some((c, k)) => Some((
             std::fs::read(c).with_context(|| format!("{}: cannot read the certificate", c.display())).map_err(ServeError::BadInput)?,
@@ -272,7 +327,7 @@ async fn run_server(
     on_listening: Option<Box<dyn FnOnce(SocketAddr) + Send>>,
 ) -> Result<()> {
     let svc = Svc { job: job.clone() };
-    let check = ServerCheck::new(cfg.token.clone());
+    let check = ServerCheck::with_roles(cfg.token.clone(), cfg.operator_token.clone());
     let coord = InterceptedService::new(
         CoordinatorServer::new(svc.clone())
             .max_decoding_message_size(MAX_MESSAGE_BYTES)
@@ -289,9 +344,10 @@ async fn run_server(
     let bound = listener.local_addr()?;
     sweep_film::io::write_bytes(&job.state_dir.join("addr"), format!("{bound}\n").as_bytes())?;
     tracing::info!(
-        "listening on {}://{bound} (token {}); join with: worker join --host {}://{bound}",
+        "listening on {}://{bound} (token {}, operator token {}); join with: worker join --host {}://{bound}",
         if tls.is_some() { "https" } else { "http" },
         if cfg.token.is_some() { "required" } else { "not required" },
+        if cfg.operator_token.is_some() { "set" } else if cfg.token.is_some() { "not set: hold/release/cancel refused" } else { "not required" },
         if tls.is_some() { "https" } else { "http" },
     );
     if let Some(f) = on_listening {
@@ -299,8 +355,7 @@ async fn run_server(
     }
     let mut builder = tonic::transport::Server::builder()
         .http2_keepalive_interval(Some(Duration::from_secs(30)))
-        .http2_keepalive_timeout(Some(Duration::from_secs(10)))
-        .tcp_nodelay(true);
+        .http2_keepalive_timeout(Some(Duration::from_secs(10)));
     if let Some((cert, key)) = tls {
         builder = builder
             .tls_config(tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key)))
@@ -339,6 +394,13 @@ async fn run_server(
             w.clear();
         }
     });
+    // Accepted sockets: bounded, TCP_NODELAY and keepalive, deadlines (conn.rs).
+    let limits = crate::conn::ConnLimits {
+        max: cfg.max_connections,
+        handshake: Duration::from_millis(cfg.handshake_ms.max(1)),
+        idle: Duration::from_millis(cfg.conn_idle_ms.max(1)),
+    };
+    let (incoming, _slots) = crate::conn::incoming(listener, limits);
     let mut fin = job.finished.subscribe();
     let lj = job.clone();
     let linger = Duration::from_millis(cfg.linger_ms);
@@ -363,7 +425,7 @@ async fn run_server(
         .add_service(health)
         .add_service(coord)
         .add_service(control)
-        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), shutdown);
+        .serve_with_incoming_shutdown(incoming, shutdown);
     let mut fin2 = job.finished.subscribe();
     tokio::pin!(server);
     // Bound the drain: open streams must not keep the process alive.

@@ -88,7 +88,9 @@ pub fn render_dashboard(s: &pb::JobStatus) -> String {
 pub fn run(args: StatusArgs) -> Result<i32> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     rt.block_on(async move {
-        let ch = sweep_worker::connect(&args.host, args.token.as_deref(), args.tls_ca.as_ref(), None).await?;
+        // The operator token when given (it can do everything), else the worker token.
+        let token = args.operator_token.as_deref().filter(|t| !t.is_empty()).or(args.token.as_deref());
+        let ch = sweep_worker::connect(&args.host, token, args.tls_ca.as_ref(), None).await?;
         let mut c = sweep_worker::control_client(ch);
         let st = |e: tonic::Status| anyhow!("{} ({:?})", e.message(), e.code());
         if let Some(a) = &args.action {

@@ -375,6 +375,7 @@ fn header(id: u64, g: &pb::TaskGrant, len: usize, w: u32, h: u32) -> pb::ResultH
         codec: sweep_worker::CODEC_TASK_RESULT.into(),
         total_bytes: len as u64,
         stats: Some(pb::TaskStats::default()),
+        lease_tag: g.lease_tag.clone(),
     }
 }
 

@@ -419,16 +419,18 @@ impl Scheduler {
         self.frames.contains(&key.frame) && key.iteration < self.final_iterations()
     }
 
-    /// [`Scheduler::check_submit`], and with `earlier_run` a result under a
-    /// lease of an earlier run of the coordinator (whose grant the caller has
-    /// verified: coordinator/src/leasetag.rs) is accepted while its key is
-    /// not committed: results are a function of (seed, key) alone, so the
-    /// first verified one is THE result, whichever run leased it.
-    pub fn check_submit_from(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64, earlier_run: bool) -> Result<Submit, Refusal> {
-        let r = if earlier_run && lease.epoch < self.epoch {
+    /// [`Scheduler::check_submit`] for a lease whose grant the caller has
+    /// verified (`granted`: coordinator/src/leasetag.rs, a MAC only the
+    /// grantee received). Then a lease of an earlier run of the coordinator
+    /// is accepted while its key is not committed (results are a function of
+    /// (seed, key) alone, so the first verified one is THE result, whichever
+    /// run leased it), and a live lease may come from the grantee under a new
+    /// worker id (it registered again after a transient error).
+    pub fn check_submit_from(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64, granted: bool) -> Result<Submit, Refusal> {
+        let r = if granted && lease.epoch < self.epoch {
             self.check_earlier_run(key, lease)
         } else {
-            self.check_inner(worker, key, lease, now)
+            self.check_inner(worker, key, lease, now, granted)
         };
         match &r {
             Ok(Submit::Duplicate) => self.counters.duplicates += 1,
@@ -449,7 +451,7 @@ impl Scheduler {
         }
     }
 
-    fn check_inner(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64) -> Result<Submit, Refusal> {
+    fn check_inner(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, now: u64, verified: bool) -> Result<Submit, Refusal> {
         if !self.in_job(key) {
             return Err(Refusal::NoSuchTask(key));
         }
@@ -472,7 +474,7 @@ impl Scheduler {
         if granted != key {
             return Err(Refusal::WrongKey { lease, granted, key });
         }
-        if w != worker {
+        if w != worker && !verified {
             return Err(Refusal::WrongWorker(lease));
         }
         if let TaskState::Leased { expires, .. } = t.state {
@@ -646,6 +648,10 @@ mod tests {
         assert_eq!(s.check_submit_from(5, key, old, 0, true), Ok(Submit::Accept));
         assert_eq!(s.commit(key, Some(old), [4; 32]), Submit::Accept);
         assert_eq!(s.check_submit_from(6, key, old, 0, true), Ok(Submit::Duplicate));
+        // A live lease of this run, from its grantee under a new worker id.
+        let live = lease_of(s.grant(7, 0));
+        assert_eq!(s.check_submit(8, live.key, live.lease, 1), Err(Refusal::WrongWorker(live.lease)));
+        assert_eq!(s.check_submit_from(8, live.key, live.lease, 1, true), Ok(Submit::Accept));
         let other = LeaseId { epoch: 1, seq: 18 };
         assert_eq!(s.check_submit_from(6, key, other, 0, true), Err(Refusal::StaleEpoch(other)));
         let outside = TaskKey { iteration: 10, frame: 0 };

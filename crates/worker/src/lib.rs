@@ -167,6 +167,8 @@ struct Outbox {
     key: pb::TaskKey,
     lease: pb::Lease,
     job_digest: Vec<u8>,
+    /// The grant's tag: lets the result count after a coordinator restart.
+    lease_tag: Vec<u8>,
     stats: pb::TaskStats,
     data: Arc<Vec<u8>>,
     width: u32,
@@ -499,6 +501,7 @@ impl Worker {
                         key,
                         lease,
                         job_digest: g.job_digest.clone(),
+                        lease_tag: g.lease_tag.clone(),
                         stats: pb::TaskStats { samples: r.stats.samples, rays: r.stats.rays, non_finite: r.stats.non_finite, seconds: r.stats.seconds },
                         data: Arc::new(postcard::to_stdvec(&r).context("cannot encode a result")?),
                         width: r.buffer.width,
@@ -534,6 +537,7 @@ impl Worker {
             codec: CODEC_TASK_RESULT.into(),
             total_bytes: ob.data.len() as u64,
             stats: Some(ob.stats),
+            lease_tag: ob.lease_tag.clone(),
         };
         let msgs = codec::result_messages(header, &ob.data, chunk);
         let r = if let Some(n) = self.fault.exit_after_chunks {

@@ -1,0 +1,238 @@
+//! Every field of a submitted result, checked against what its task can
+//! produce before it can touch a frame (docs/distributed.md, "Exactly-once
+//! commit", step 2). A result that fails any check is refused with
+//! INVALID_ARGUMENT naming the field; nothing is clamped or dropped silently.
+//!
+//! What a task of (iteration m, frame f) can produce:
+//! - `buffer`: the job's width × height, every value finite, ≥ 0 (radiance;
+//!   the integrators drop negative and non-finite samples and count them in
+//!   `non_finite`), and ≤ [`value_bound`];
+//! - `others` (pmcer-time only): frames of its window, f ± `pmcer.window`,
+//!   inside the job's frames, f itself excluded, ascending, each checked as
+//!   `buffer`;
+//! - `records` (pmcer-time only): deposits outside the window, in the job's
+//!   frames, at a pixel of the image, each value finite and ≥ 0, and per
+//!   channel their sum ≤ [`value_bound`];
+//! - `counters`: a bounded number of short names, finite values;
+//! - `stats.seconds` finite and ≥ 0.
+
+use sweep_film::FrameBuffer;
+use sweep_proto::ApiError;
+use sweep_job::TaskKey;
+use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskResult};
+
+/// Largest value one task may put into one pixel channel (through its
+/// buffers, and again through its records). A frame of iteration m sums, per
+/// pixel, at most one buffer value and one records sum from each of the
+/// job's F tasks of m, so ≤ 2·F·bound = f32::MAX; the written frame is the
+/// mean over iterations, so it is ≤ f32::MAX too and never becomes `inf`
+/// in the EXR.
+pub fn value_bound(s: &RenderSettings) -> f64 {
+    f32::MAX as f64 / (2.0 * s.frames().len().max(1) as f64)
+}
+
+/// Largest payload a task of this job can send: its buffers (limits.rs)
+/// plus framing and statistics for pt and pmcer; pmcer-time adds
+/// off-center records, bounded only by the protocol's cap.
+pub fn max_payload_bytes(s: &RenderSettings) -> u64 {
+    let cap = crate::cluster::MAX_RESULT_BYTES;
+    match s.integrator {
+        Integrator::PmcerTime => cap,
+        _ => crate::limits::result_bytes(s).saturating_add(1 << 20).min(cap),
+    }
+}
+
+/// Names in `counters` (per perturbation, radius, reject cause): at most
+/// this many, each at most [`MAX_COUNTER_NAME`] bytes (they go into render.json).
+const MAX_COUNTERS: usize = 1024;
+const MAX_COUNTER_NAME: usize = 128;
+
+fn invalid(m: String) -> ApiError {
+    ApiError::Invalid(m)
+}
+
+fn check_buffer(s: &RenderSettings, key: TaskKey, f: u32, b: &FrameBuffer, bound: f64) -> Result<(), ApiError> {
+    let (w, h) = (s.width, s.height);
+    if (b.width, b.height) != (w, h) || b.px.len() != (w as usize) * (h as usize) {
+        return Err(invalid(format!(
+            "frame {f} of the result of {key} is {}x{} ({} pixels), the job renders {w}x{h}",
+            b.width,
+            b.height,
+            b.px.len()
+        )));
+    }
+    if let Some(i) = b.px.iter().position(|p| p.iter().any(|v| !(v.is_finite() && *v >= 0.0 && *v <= bound))) {
+        let p = b.px[i];
+        let what = if p.iter().any(|v| !v.is_finite()) {
+            "non-finite".to_string()
+        } else if p.iter().any(|v| *v < 0.0) {
+            "negative".to_string()
+        } else {
+            format!("above the bound {bound:.3e}")
+        };
+        return Err(invalid(format!(
+            "{what} value {p:?} at pixel ({}, {}) of frame {f} in the result of {key}: refused",
+            i % w as usize,
+            i / w as usize
+        )));
+    }
+    Ok(())
+}
+
+/// The checks above, for a result whose header named `key`.
+pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), ApiError> {
+    if (r.key.iteration, r.key.frame) != (key.iteration, key.frame) {
+        return Err(invalid(format!("the payload is the result of ({}, {}), the header says {key}", r.key.iteration, r.key.frame)));
+    }
+    let bound = value_bound(s);
+    check_buffer(s, key, key.frame, &r.buffer, bound)?;
+    let windowed = s.integrator == Integrator::PmcerTime;
+    if !windowed && (!r.others.is_empty() || !r.records.is_empty()) {
+        return Err(invalid(format!(
+            "the result of {key} carries {} other frame(s) and {} off-center record(s), which {} never makes: refused",
+            r.others.len(),
+            r.records.len(),
+            s.integrator.name()
+        )));
+    }
+    let frames = s.frames();
+    let half = s.pmcer.window as i64;
+    let in_window = |f: u32| (f as i64 - key.frame as i64).abs() <= half;
+    let mut last: Option<u32> = None;
+    for (f, b) in &r.others {
+        let f = *f;
+        if !frames.contains(&f) || f == key.frame || !in_window(f) || last.is_some_and(|l| f <= l) {
+            return Err(invalid(format!(
+                "the result of {key} carries frame {f}, not a frame of its window ({}±{half} within {frames:?}, ascending, once each): refused",
+                key.frame
+            )));
+        }
+        last = Some(f);
+        check_buffer(s, key, f, b, bound)?;
+    }
+    let n = s.width as u64 * s.height as u64;
+    let mut sum = [0.0f64; 3];
+    for rec in &r.records {
+        if !frames.contains(&rec.frame) || in_window(rec.frame) || rec.pixel as u64 >= n {
+            return Err(invalid(format!(
+                "off-center record (frame {}, pixel {}) of {key} is not outside the window {}±{half} within {frames:?} at a pixel below {n}: refused",
+                rec.frame, rec.pixel, key.frame
+            )));
+        }
+        if rec.rgb.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(invalid(format!(
+                "off-center record (frame {}, pixel {}) of {key} has the value {:?} (not finite, or negative): refused",
+                rec.frame, rec.pixel, rec.rgb
+            )));
+        }
+        for c in 0..3 {
+            sum[c] += rec.rgb[c] as f64;
+        }
+    }
+    if sum.iter().any(|v| *v > bound) {
+        return Err(invalid(format!("the off-center records of {key} sum to {sum:?}, above the bound {bound:.3e}: refused")));
+    }
+    if !(r.stats.seconds.is_finite() && r.stats.seconds >= 0.0) {
+        return Err(invalid(format!("stats.seconds {} of {key} is not a duration: refused", r.stats.seconds)));
+    }
+    let c = &r.counters;
+    if c.len() > MAX_COUNTERS || c.keys().any(|k| k.len() > MAX_COUNTER_NAME) {
+        return Err(invalid(format!(
+            "the counters of {key} hold {} names (at most {MAX_COUNTERS} of at most {MAX_COUNTER_NAME} bytes are accepted): refused",
+            c.len()
+        )));
+    }
+    if let Some((k, v)) = c.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(invalid(format!("counter '{k}' of {key} is {v}, not a finite number: refused")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sweep_core::task::OffCenterRecord;
+
+    fn settings(integrator: Integrator) -> RenderSettings {
+        RenderSettings { width: 4, height: 2, first_frame: 0, end_frame: 30, integrator, ..RenderSettings::default() }
+    }
+
+    fn good(s: &RenderSettings, frame: u32) -> TaskResult {
+        let mut buffer = FrameBuffer::new(s.width, s.height);
+        buffer.px[3] = [0.5, 1.0, 2.0];
+        TaskResult { key: sweep_core::TaskKey { iteration: 0, frame }, buffer, stats: Default::default(), others: vec![], records: vec![], counters: Default::default() }
+    }
+
+    fn k(r: &TaskResult) -> TaskKey {
+        TaskKey { iteration: r.key.iteration, frame: r.key.frame }
+    }
+
+    fn err(s: &RenderSettings, r: &TaskResult) -> String {
+        result(s, k(r), r).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn values_must_be_finite_non_negative_and_bounded() {
+        let s = settings(Integrator::Pt);
+        assert!(result(&s, TaskKey { iteration: 0, frame: 5 }, &good(&s, 5)).is_ok());
+        for (v, word) in [(f64::NAN, "non-finite"), (f64::INFINITY, "non-finite"), (-1e-3, "negative"), (1e39, "above the bound")] {
+            let mut r = good(&s, 5);
+            r.buffer.px[1][2] = v;
+            let e = err(&s, &r);
+            assert!(e.contains(word) && e.contains("pixel (1, 0)"), "{e}");
+        }
+        // The bound keeps the worst frame a job can sum below f32::MAX.
+        assert!(2.0 * 30.0 * value_bound(&s) <= f32::MAX as f64 * (1.0 + 1e-12));
+    }
+
+    #[test]
+    fn others_and_records_only_where_the_integrator_makes_them() {
+        let pt = settings(Integrator::Pt);
+        let mut r = good(&pt, 5);
+        r.others.push((6, FrameBuffer::new(4, 2)));
+        assert!(err(&pt, &r).contains("pt never makes"));
+        let mut r = good(&pt, 5);
+        r.records.push(OffCenterRecord { frame: 29, pixel: 0, rgb: [1.0; 3] });
+        assert!(err(&pt, &r).contains("never makes"));
+
+        let mut t = settings(Integrator::PmcerTime);
+        t.pmcer.window = 2;
+        let mut r = good(&t, 5);
+        r.others = vec![(3, FrameBuffer::new(4, 2)), (7, FrameBuffer::new(4, 2))];
+        r.records = vec![OffCenterRecord { frame: 20, pixel: 7, rgb: [0.25; 3] }];
+        assert!(result(&t, k(&r), &r).is_ok());
+        // A frame outside the window, the centre itself, out of order, or outside the job.
+        for others in [vec![8], vec![5], vec![7, 6], vec![9999]] {
+            let mut r = good(&t, 5);
+            r.others = others.iter().map(|&f| (f, FrameBuffer::new(4, 2))).collect();
+            assert!(err(&t, &r).contains("not a frame of its window"), "{others:?}");
+        }
+        // Records: frame 9999 (outside the job), inside the window, a pixel past the image, negative.
+        for rec in [(9999, 0, 1.0), (6, 0, 1.0), (20, 8, 1.0), (20, 0, -1.0)] {
+            let mut r = good(&t, 5);
+            r.records = vec![OffCenterRecord { frame: rec.0, pixel: rec.1, rgb: [rec.2; 3] }];
+            let e = err(&t, &r);
+            assert!(e.contains("off-center record") && e.contains("refused"), "{rec:?}: {e}");
+        }
+        // Records that are each fine but sum past the bound.
+        let mut r = good(&t, 5);
+        r.records = (0..3).map(|_| OffCenterRecord { frame: 20, pixel: 0, rgb: [f32::MAX / 30.0; 3] }).collect();
+        assert!(err(&t, &r).contains("sum to"));
+    }
+
+    #[test]
+    fn the_key_and_stats_must_match() {
+        let s = settings(Integrator::Pt);
+        let r = good(&s, 5);
+        assert!(result(&s, TaskKey { iteration: 1, frame: 5 }, &r).unwrap_err().to_string().contains("header says"));
+        let mut r = good(&s, 5);
+        r.stats.seconds = f64::NAN;
+        assert!(err(&s, &r).contains("seconds"));
+        let mut r = good(&s, 5);
+        r.counters.insert("proposed".into(), f64::NAN);
+        assert!(err(&s, &r).contains("not a finite number"));
+        let mut r = good(&s, 5);
+        r.counters = (0..2000).map(|i| (format!("k{i}"), 1.0)).collect();
+        assert!(err(&s, &r).contains("names"));
+    }
+}
