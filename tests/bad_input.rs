@@ -318,3 +318,88 @@ fn unparseable_flag_value() {
     assert!(lines[0].starts_with("error: ") && lines[0].contains("--spp") && lines[0].contains("lots"), "{lines:#?}");
     c.assert_out_untouched();
 }
+
+#[test]
+fn negative_fps_parses_and_is_refused() {
+    // `--fps -30` used to be taken for a flag ("unexpected argument"); it
+    // must reach the settings check and be refused as a value.
+    let c = Case::new();
+    let o = c.render(&c.scene(), &c.out(), &["--fps", "-30"]);
+    assert_one_line_error(&o, &["--fps", "-30", "(0, 10000]"]);
+    c.assert_out_untouched();
+}
+
+#[test]
+fn impossible_sizes_are_refused_before_anything_is_written() {
+    // Each used to abort with an out-of-memory backtrace (rc 134) and leave
+    // a `.sweep` job folder that locked --out to those settings. Now: exit
+    // 2, one line naming the limit and how to raise it, nothing written.
+    let c = Case::new();
+    let cases: [(&[&str], &[&str]); 4] = [
+        (&["--resolution", "16384x16384", "--max-memory", "16G"], &["memory", "16.0 GiB", "--max-memory"]),
+        (&["--resolution", "8192x8192", "--frames", "0..60", "--max-memory", "16G"], &["60 frame accumulators", "--max-memory"]),
+        (&["--frames", "0..1000000"], &["--frames", "0..1000000", "100000"]),
+        (&["--frames", "0..4294967295"], &["--frames", "100000"]),
+    ];
+    for (extra, needles) in cases {
+        let o = c.render(&c.scene(), &c.out(), extra);
+        assert_one_line_error(&o, needles);
+        c.assert_out_untouched();
+        // Into a folder that does not exist yet: it is not even created.
+        let fresh = c.path("fresh");
+        let o = c.render(&c.scene(), &fresh, extra);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(!fresh.exists(), "{extra:?} left {}", fresh.display());
+    }
+    // A malformed limit is its own error.
+    let o = c.render(&c.scene(), &c.out(), &["--max-memory", "lots"]);
+    assert_one_line_error(&o, &["--max-memory", "lots"]);
+}
+
+#[test]
+fn a_buffer_file_far_larger_than_its_byte_length_is_refused_unread() {
+    // A 2 GiB sparse .bin behind a few-kB scene: it was read whole (and
+    // shipped to every worker). It is refused from its size alone.
+    let c = Case::new();
+    let f = std::fs::OpenOptions::new().write(true).open(c.path("scene.bin")).unwrap();
+    f.set_len(2 << 30).unwrap();
+    let o = c.render(&c.scene(), &c.out(), &[]);
+    assert_one_line_error(&o, &["scene.gltf", "buffer 0", "scene.bin", "byteLength"]);
+    c.assert_out_untouched();
+}
+
+#[test]
+fn frames_past_the_end_of_an_animation_warn_once() {
+    let c = Case::new();
+    let animated = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell-camera/cornell-camera.gltf");
+    let out = c.path("animated");
+    let o = c.render(&animated, &out, &["--frames", "100000..100002", "--resolution", "4x4", "--spp", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let w = warnings_with(&o, "past its end");
+    assert_eq!(w.len(), 1, "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(w[0].contains("--frames 100000..100002") && w[0].contains("the animation has"), "{}", w[0]);
+    // The control: frames inside the animation, and a static scene, say nothing.
+    let o = c.render(&animated, &c.path("inside"), &["--frames", "0..2", "--resolution", "4x4", "--spp", "1"]);
+    assert!(warnings_with(&o, "past its end").is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = c.render(&c.scene(), &c.out(), &["--frames", "5..7"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(warnings_with(&o, "past its end").is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn weak_tokens_are_refused_on_a_public_address() {
+    // "change-me" (the compose file's old default) on 0.0.0.0 over plain
+    // HTTP was accepted without a word. Refused before anything listens.
+    let c = Case::new();
+    let (scene, out) = (c.scene(), c.out());
+    for (token, why) in [("change-me", "placeholder"), ("short-token", "fewer than 16"), ("aaaaaaaaaaaaaaaaaaaaaaaa", "distinct")] {
+        let words = ["serve", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--listen", "0.0.0.0:0", "--token", token];
+        let args: Vec<&OsStr> = words.iter().map(OsStr::new).collect();
+        let o = run(&args);
+        let lines: Vec<String> = stderr_lines(&o).iter().map(|l| plain(l)).collect();
+        assert_eq!(o.status.code(), Some(2), "{lines:#?}");
+        let last = lines.last().unwrap();
+        assert!(last.starts_with("error: ") && last.contains("too weak") && last.contains(why), "{lines:#?}");
+        c.assert_out_untouched();
+    }
+}

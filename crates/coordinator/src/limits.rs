@@ -171,7 +171,8 @@ pub fn check_memory(s: &RenderSettings, local_workers: u32, bundle_bytes: u64, f
     let e = estimate(s, local_workers, bundle_bytes);
     let need = e.total();
     if need > limit {
-        let (what, b) = e.parts.iter().max_by_key(|(_, b)| *b).cloned().unwrap_or_default();
+        // The biggest part (the first of equals: the accumulators before their snapshot copy).
+        let (what, b) = e.parts.iter().rev().max_by_key(|(_, b)| *b).cloned().unwrap_or_default();
         return Err(format!(
             "the job needs about {} of memory ({what}: {}), more than the limit of {} ({source}): lower --resolution or --frames, or raise the limit with --max-memory SIZE (or SWEEP_MAX_MEMORY)",
             human(need),
