@@ -132,7 +132,10 @@ pub fn remove_orphan_temps(dirs: &[PathBuf]) -> usize {
         let Ok(rd) = std::fs::read_dir(d) else { continue };
         for e in rd.flatten() {
             let name = e.file_name();
-            if is_temp_name(&name.to_string_lossy()) && e.file_type().is_ok_and(|t| t.is_file()) && std::fs::remove_file(e.path()).is_ok() {
+            if is_temp_name(&name.to_string_lossy())
+                && e.file_type().is_ok_and(|t| t.is_file())
+                && std::fs::remove_file(e.path()).is_ok()
+            {
                 n += 1;
             }
         }
@@ -152,7 +155,10 @@ mod tests {
         disk.write_file(&p, b"0123456789").unwrap();
         let e = disk.write_file(&d.path().join("b.bin"), b"more bytes").unwrap_err();
         assert!(is_disk_full(&e), "{e}");
-        let names: Vec<String> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let names: Vec<String> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         assert_eq!(names, vec!["a.bin".to_string()]);
         std::thread::sleep(Duration::from_millis(120));
         disk.write_file(&d.path().join("b.bin"), b"more bytes").unwrap();

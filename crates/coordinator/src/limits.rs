@@ -53,8 +53,19 @@ pub fn bounded(field: &str, value: &str, max: usize) -> Result<(), String> {
 /// Why a token must not guard a public address, if it must not.
 pub fn weak_token(t: &str) -> Option<String> {
     const PLACEHOLDERS: &[&str] = &[
-        "change-me", "changeme", "change_me", "secret", "password", "token", "sweep", "test", "admin", "default",
-        "example", "placeholder", "compose-test",
+        "change-me",
+        "changeme",
+        "change_me",
+        "secret",
+        "password",
+        "token",
+        "sweep",
+        "test",
+        "admin",
+        "default",
+        "example",
+        "placeholder",
+        "compose-test",
     ];
     let low = t.to_ascii_lowercase();
     if PLACEHOLDERS.iter().any(|p| low == *p || low.trim_end_matches(|c: char| c.is_ascii_digit()) == *p) {
@@ -159,14 +170,22 @@ pub fn estimate(s: &RenderSettings, local_workers: u32, bundle_bytes: u64) -> Me
         ("the scene".to_string(), bundle_bytes.saturating_mul(3)),
     ];
     if local_workers > 0 {
-        parts.push((format!("{local_workers} local worker(s)"), (local_workers as u64).saturating_mul(r.saturating_mul(3).saturating_add(bundle_bytes))));
+        parts.push((
+            format!("{local_workers} local worker(s)"),
+            (local_workers as u64).saturating_mul(r.saturating_mul(3).saturating_add(bundle_bytes)),
+        ));
     }
     MemoryEstimate { parts }
 }
 
 /// Refuse a job whose estimate exceeds the limit: one line, naming the
 /// biggest part, the limit and how to raise it.
-pub fn check_memory(s: &RenderSettings, local_workers: u32, bundle_bytes: u64, flag: Option<&str>) -> Result<MemoryEstimate, String> {
+pub fn check_memory(
+    s: &RenderSettings,
+    local_workers: u32,
+    bundle_bytes: u64,
+    flag: Option<&str>,
+) -> Result<MemoryEstimate, String> {
     let (limit, source) = memory_limit(flag)?;
     let e = estimate(s, local_workers, bundle_bytes);
     let need = e.total();
@@ -250,7 +269,14 @@ mod tests {
     }
 
     fn settings(w: u32, h: u32, frames: u32, integrator: Integrator) -> RenderSettings {
-        RenderSettings { width: w, height: h, first_frame: 0, end_frame: frames, integrator, ..RenderSettings::default() }
+        RenderSettings {
+            width: w,
+            height: h,
+            first_frame: 0,
+            end_frame: frames,
+            integrator,
+            ..RenderSettings::default()
+        }
     }
 
     #[test]

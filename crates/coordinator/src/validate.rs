@@ -16,10 +16,10 @@
 //! - `counters`: a bounded number of short names, finite values;
 //! - `stats.seconds` finite and ≥ 0.
 
-use sweep_film::FrameBuffer;
-use sweep_proto::ApiError;
-use sweep_job::TaskKey;
 use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskResult};
+use sweep_film::FrameBuffer;
+use sweep_job::TaskKey;
+use sweep_proto::ApiError;
 
 /// Largest value one task may put into one pixel channel (through its
 /// buffers, and again through its records). A frame of iteration m sums, per
@@ -82,7 +82,10 @@ fn check_buffer(s: &RenderSettings, key: TaskKey, f: u32, b: &FrameBuffer, bound
 /// The checks above, for a result whose header named `key`.
 pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), ApiError> {
     if (r.key.iteration, r.key.frame) != (key.iteration, key.frame) {
-        return Err(invalid(format!("the payload is the result of ({}, {}), the header says {key}", r.key.iteration, r.key.frame)));
+        return Err(invalid(format!(
+            "the payload is the result of ({}, {}), the header says {key}",
+            r.key.iteration, r.key.frame
+        )));
     }
     let bound = value_bound(s);
     check_buffer(s, key, key.frame, &r.buffer, bound)?;
@@ -130,7 +133,9 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
         }
     }
     if sum.iter().any(|v| *v > bound) {
-        return Err(invalid(format!("the off-center records of {key} sum to {sum:?}, above the bound {bound:.3e}: refused")));
+        return Err(invalid(format!(
+            "the off-center records of {key} sum to {sum:?}, above the bound {bound:.3e}: refused"
+        )));
     }
     if !(r.stats.seconds.is_finite() && r.stats.seconds >= 0.0) {
         return Err(invalid(format!("stats.seconds {} of {key} is not a duration: refused", r.stats.seconds)));
@@ -160,7 +165,14 @@ mod tests {
     fn good(s: &RenderSettings, frame: u32) -> TaskResult {
         let mut buffer = FrameBuffer::new(s.width, s.height);
         buffer.px[3] = [0.5, 1.0, 2.0];
-        TaskResult { key: sweep_core::TaskKey { iteration: 0, frame }, buffer, stats: Default::default(), others: vec![], records: vec![], counters: Default::default() }
+        TaskResult {
+            key: sweep_core::TaskKey { iteration: 0, frame },
+            buffer,
+            stats: Default::default(),
+            others: vec![],
+            records: vec![],
+            counters: Default::default(),
+        }
     }
 
     fn k(r: &TaskResult) -> TaskKey {
@@ -175,7 +187,9 @@ mod tests {
     fn values_must_be_finite_non_negative_and_bounded() {
         let s = settings(Integrator::Pt);
         assert!(result(&s, TaskKey { iteration: 0, frame: 5 }, &good(&s, 5)).is_ok());
-        for (v, word) in [(f64::NAN, "non-finite"), (f64::INFINITY, "non-finite"), (-1e-3, "negative"), (1e39, "above the bound")] {
+        for (v, word) in
+            [(f64::NAN, "non-finite"), (f64::INFINITY, "non-finite"), (-1e-3, "negative"), (1e39, "above the bound")]
+        {
             let mut r = good(&s, 5);
             r.buffer.px[1][2] = v;
             let e = err(&s, &r);

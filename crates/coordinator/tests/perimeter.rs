@@ -74,7 +74,15 @@ impl Drop for Proc {
 
 fn reference(dir: &Path, f: &[String]) -> PathBuf {
     let out = dir.join("reference");
-    let s = Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&out).args(f).stderr(Stdio::null()).status().unwrap();
+    let s = Command::new(BIN)
+        .arg("render")
+        .arg(scene())
+        .arg("--out")
+        .arg(&out)
+        .args(f)
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
     assert!(s.success());
     out
 }
@@ -114,7 +122,12 @@ fn worker(dir: &Path, url: &str, name: &str, fault: &str) -> Proc {
 }
 
 fn status(url: &str) -> Option<Value> {
-    let o = Command::new(BIN).args(["status", "--host", url, "--once"]).stderr(Stdio::null()).env_remove("SWEEP_TOKEN").output().ok()?;
+    let o = Command::new(BIN)
+        .args(["status", "--host", url, "--once"])
+        .stderr(Stdio::null())
+        .env_remove("SWEEP_TOKEN")
+        .output()
+        .ok()?;
     if !o.status.success() {
         return None;
     }
@@ -162,11 +175,22 @@ fn a_second_coordinator_on_the_same_folder_is_refused() {
     let out = d.path().join("out");
     let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
     for cmd in ["serve", "render"] {
-        let o = Command::new(BIN).arg(cmd).arg(scene()).arg("--out").arg(&out).args(&f).args(if cmd == "serve" { &["--listen", "127.0.0.1:0"][..] } else { &[] }).output().unwrap();
+        let o = Command::new(BIN)
+            .arg(cmd)
+            .arg(scene())
+            .arg("--out")
+            .arg(&out)
+            .args(&f)
+            .args(if cmd == "serve" { &["--listen", "127.0.0.1:0"][..] } else { &[] })
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
         let last = err.lines().last().unwrap_or("");
-        assert!(last.starts_with("error: ") && last.contains("another coordinator (pid") && last.contains("--out"), "{cmd}: {err}");
+        assert!(
+            last.starts_with("error: ") && last.contains("another coordinator (pid") && last.contains("--out"),
+            "{cmd}: {err}"
+        );
     }
     let mut w = worker(d.path(), &url, "W", "");
     assert!(s.wait(Duration::from_secs(60)).success(), "{}", s.log());
@@ -233,7 +257,11 @@ fn a_result_in_flight_survives_a_coordinator_restart() {
     wait_until(
         "W to hold a lease",
         Duration::from_secs(30),
-        || status(&url).is_some_and(|s| s["workers"].as_array().into_iter().flatten().any(|w| !w["leases"].as_array().unwrap().is_empty())),
+        || {
+            status(&url).is_some_and(|s| {
+                s["workers"].as_array().into_iter().flatten().any(|w| !w["leases"].as_array().unwrap().is_empty())
+            })
+        },
         &[&s1, &w],
     );
     s1.kill9();
@@ -277,7 +305,12 @@ fn local(cfg: ServeConfig, frames: u32, iterations: u32) -> Local {
     let settings = sweep_coordinator::resolve_settings(&sc, &fl).unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     let out = dir.path().join("out");
-    let opts = ServeOptions { listen: "127.0.0.1:0".into(), cfg, tls: None, on_listening: Some(Box::new(move |a| tx.send(a).unwrap())) };
+    let opts = ServeOptions {
+        listen: "127.0.0.1:0".into(),
+        cfg,
+        tls: None,
+        on_listening: Some(Box::new(move |a| tx.send(a).unwrap())),
+    };
     let thread = std::thread::spawn(move || sweep_coordinator::serve::serve(&scene(), sc, settings, &out, opts));
     let addr = rx.recv_timeout(Duration::from_secs(30)).expect("listening");
     Local { thread: Some(thread), url: format!("http://{addr}"), addr, _dir: dir }
@@ -315,7 +348,12 @@ async fn control(url: &str, token: &str) -> sweep_worker::ControlClient {
 }
 
 fn reg(host: &str) -> pb::RegisterRequest {
-    pb::RegisterRequest { protocol_version: PROTOCOL_VERSION, worker_version: "test".into(), hostname: host.into(), threads: 1 }
+    pb::RegisterRequest {
+        protocol_version: PROTOCOL_VERSION,
+        worker_version: "test".into(),
+        hostname: host.into(),
+        threads: 1,
+    }
 }
 
 /// One honest in-process worker (the real loop) to the end of the job.
@@ -355,8 +393,19 @@ fn idle_sockets_and_idle_streams_cannot_freeze_the_job() {
             let (tx, rx) = tokio::sync::mpsc::channel::<pb::ResultChunk>(1);
             senders.push(tx);
             let mut c = c.clone();
-            idle.push(tokio::spawn(async move { c.submit_result(tokio_stream::wrappers::ReceiverStream::new(rx)).await.map(|_| ()) }));
+            idle.push(tokio::spawn(async move {
+                c.submit_result(tokio_stream::wrappers::ReceiverStream::new(rx)).await.map(|_| ())
+            }));
         }
+        // A figure, not a check (speed targets live in benchmarks): Register
+        // round trips on an accepted socket with TCP_NODELAY set (issue 13
+        // measured 44-48 ms without it, from Nagle + delayed ACK).
+        let mut rc = client(&url, WORKER_TOKEN).await;
+        let t0 = Instant::now();
+        for i in 0..5 {
+            rc.register(reg(&format!("probe{i}"))).await.unwrap();
+        }
+        eprintln!("Register round trip: {:.2} ms mean over 5", t0.elapsed().as_secs_f64() * 1e3 / 5.0);
         let report = honest_worker(url.clone(), "honest").await;
         let mut codes = Vec::new();
         for h in idle {
@@ -446,14 +495,21 @@ fn hostile_fields_roles_and_impossible_results_are_refused() {
         assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
         let e = oc.cancel(pb::CancelRequest { action: 1, reason: "r".repeat(5000) }).await.unwrap_err();
         assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
-        assert_eq!(oc.cancel(pb::CancelRequest { action: 1, reason: "lunch".into() }).await.unwrap().into_inner().state, "held");
-        assert_eq!(oc.cancel(pb::CancelRequest { action: 2, reason: String::new() }).await.unwrap().into_inner().state, "running");
+        assert_eq!(
+            oc.cancel(pb::CancelRequest { action: 1, reason: "lunch".into() }).await.unwrap().into_inner().state,
+            "held"
+        );
+        assert_eq!(
+            oc.cancel(pb::CancelRequest { action: 2, reason: String::new() }).await.unwrap().into_inner().state,
+            "running"
+        );
         // Results no task can produce.
         let g = grant(c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner());
         let key = g.key.unwrap();
         let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
         let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings);
-        let good = sweep_integrators::run_task(&world, sweep_core::TaskKey { iteration: key.iteration, frame: key.frame });
+        let good =
+            sweep_integrators::run_task(&world, sweep_core::TaskKey { iteration: key.iteration, frame: key.frame });
         let submit = |res: &sweep_core::TaskResult| {
             let b = postcard::to_stdvec(res).unwrap();
             let h = pb::ResultHeader {
