@@ -400,12 +400,21 @@ fn idle_sockets_and_idle_streams_cannot_freeze_the_job() {
         // A figure, not a check (speed targets live in benchmarks): Register
         // round trips on an accepted socket with TCP_NODELAY set (issue 13
         // measured 44-48 ms without it, from Nagle + delayed ACK).
-        let mut rc = client(&url, WORKER_TOKEN).await;
+        // One channel for both, warmed up first: while the idle sockets hold
+        // every slot, a new connection waits in the backlog (≤ 400 ms here).
+        let ch = sweep_worker::connect(&url, Some(WORKER_TOKEN), None, None).await.unwrap();
+        let (mut rc, mut sc) = (sweep_worker::coordinator_client(ch.clone()), sweep_worker::control_client(ch));
+        sc.get_status(pb::GetStatusRequest {}).await.unwrap();
         let t0 = Instant::now();
         for i in 0..5 {
             rc.register(reg(&format!("probe{i}"))).await.unwrap();
         }
-        eprintln!("Register round trip: {:.2} ms mean over 5", t0.elapsed().as_secs_f64() * 1e3 / 5.0);
+        let reg_ms = t0.elapsed().as_secs_f64() * 1e3 / 5.0;
+        let t0 = Instant::now();
+        for _ in 0..5 {
+            sc.get_status(pb::GetStatusRequest {}).await.unwrap();
+        }
+        eprintln!("round trips: Register {reg_ms:.2} ms, GetStatus {:.2} ms (mean of 5)", t0.elapsed().as_secs_f64() * 1e3 / 5.0);
         let report = honest_worker(url.clone(), "honest").await;
         let mut codes = Vec::new();
         for h in idle {
