@@ -148,4 +148,9 @@ pub struct RenderFlags {
     /// memory). The estimate is checked before anything is written (docs/distributed.md, "Limits").
     #[arg(long, env = "SWEEP_MAX_MEMORY")]
     pub max_memory: Option<String>,
+    /// PMC-ER direct-lighting seeds ([E,L], [E,D,L]): chains (energy
+    /// redistribution like every seed) or separate (their path-traced
+    /// estimate deposited at their pixel, no chains; algorithm.md §15.2).
+    #[arg(long)]
+    pub direct: Option<String>,
 }

@@ -17,6 +17,8 @@ pub enum ResolveError {
     Resolution(String),
     #[error("--alpha '{0}': expected adaptive or uniform")]
     Alpha(String),
+    #[error("--direct '{0}': expected chains or separate")]
+    Direct(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -150,6 +152,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         Some("uniform") => sweep_core::AlphaMode::Uniform,
         Some(other) => return Err(ResolveError::Alpha(other.to_string())),
     };
+    pmcer.direct = match f.direct.as_deref() {
+        None => pmcer.direct,
+        Some("chains") => sweep_core::DirectMode::Chains,
+        Some("separate") => sweep_core::DirectMode::Separate,
+        Some(other) => return Err(ResolveError::Direct(other.to_string())),
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -231,5 +239,15 @@ mod tests {
         assert_eq!(get(Some("adaptive")).unwrap().pmcer.alpha, sweep_core::AlphaMode::Adaptive);
         assert_eq!(get(Some("uniform")).unwrap().pmcer.alpha, sweep_core::AlphaMode::Uniform);
         assert!(get(Some("Uniform")).unwrap_err().to_string().contains("--alpha"));
+    }
+
+    #[test]
+    fn direct_flag() {
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { direct: v.map(str::to_string), ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.direct, sweep_core::PmcerSettings::default().direct);
+        assert_eq!(get(Some("chains")).unwrap().pmcer.direct, sweep_core::DirectMode::Chains);
+        assert_eq!(get(Some("separate")).unwrap().pmcer.direct, sweep_core::DirectMode::Separate);
+        assert!(get(Some("nee")).unwrap_err().to_string().contains("--direct"));
     }
 }

@@ -99,6 +99,33 @@ pub struct PmcerSettings {
     /// Mixture weights α of the perturbations (algorithm.md §5–§6).
     #[serde(default)]
     pub alpha: AlphaMode,
+    /// What becomes of direct-lighting seeds, [Eye, Light] and
+    /// [Eye, Diffuse, Light] (algorithm.md §15.2).
+    #[serde(default)]
+    pub direct: DirectMode,
+}
+
+/// Direct-lighting seeds — paths [Eye, Light] and [Eye, Diffuse, Light],
+/// no specular vertex — run chains like every other seed, or deposit their
+/// own path-traced estimate R·E·c at their pixel and frame (algorithm.md
+/// §15.2: the estimator split by path class; every perturbation keeps a
+/// path's vertex configuration, so the class is closed under the chains
+/// and both parts stay unbiased).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DirectMode {
+    #[default]
+    Chains,
+    Separate,
+}
+
+impl DirectMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            DirectMode::Chains => "chains",
+            DirectMode::Separate => "separate",
+        }
+    }
 }
 
 /// How a chain picks among the perturbations that apply to its state.
@@ -140,6 +167,7 @@ impl Default for PmcerSettings {
             window: 20,
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
+            direct: DirectMode::Chains,
         }
     }
 }

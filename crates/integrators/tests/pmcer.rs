@@ -4,132 +4,17 @@
 
 mod common;
 
+use common::agree::*;
 use common::close;
 use std::sync::Arc;
 use sweep_math::{Rgb, Vec3};
 use sweep_core::path::Path;
 use sweep_integrators::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
 use sweep_integrators::pmcer::{self, alpha::AlphaTable};
-use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskKey, TaskResult, World};
+use sweep_core::{IntegratorKind as Integrator, TaskKey, World};
 use sweep_core::task::PathCounters;
 use sweep_sampling::Stream;
 use sweep_scene::{Material, Scene, SceneBuilder, shapes};
-
-fn settings(integrator: Integrator, w: u32, seed: u64) -> RenderSettings {
-    RenderSettings { integrator, width: w, height: w, seed, spp: 16, ..RenderSettings::default() }
-}
-
-/// Luminance block means (b×b blocks) of one frame.
-fn block_means(world: &World, integrator: &dyn sweep_core::Integrator, key: TaskKey, b: u32) -> Vec<f64> {
-    let r = integrator.run_task(world, key);
-    assert_eq!(r.buffer.non_finite_count(), 0);
-    assert_eq!(r.stats.non_finite, 0);
-    let w = r.buffer.width;
-    let nb = w / b;
-    let mut m = vec![0.0; (nb * nb) as usize];
-    for y in 0..nb * b {
-        for x in 0..nb * b {
-            let p = r.buffer.px[(y * w + x) as usize];
-            let l = Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64;
-            m[((y / b) * nb + x / b) as usize] += l / (b * b) as f64;
-        }
-    }
-    m
-}
-
-/// One PMC-ER task with a fresh preprocess of `world`, and its chain statistics.
-fn task_with_stats(world: &World, key: TaskKey) -> (TaskResult, pmcer::ChainStats) {
-    let pre = pmcer::preprocess::run(world);
-    pmcer::run_task_with_stats(world, &pre, key)
-}
-
-/// Mean and standard error over replicas, per block.
-fn mean_se(reps: &[Vec<f64>]) -> Vec<(f64, f64)> {
-    let n = reps.len() as f64;
-    (0..reps[0].len())
-        .map(|i| {
-            let m = reps.iter().map(|r| r[i]).sum::<f64>() / n;
-            let v = reps.iter().map(|r| (r[i] - m).powi(2)).sum::<f64>() / (n - 1.0);
-            (m, (v / n).sqrt())
-        })
-        .collect()
-}
-
-/// Welch z of every block.
-fn z_values(a: &[(f64, f64)], b: &[(f64, f64)]) -> Vec<f64> {
-    a.iter().zip(b).map(|(x, y)| (x.0 - y.0) / (x.1 * x.1 + y.1 * y.1).sqrt().max(1e-12)).collect()
-}
-
-/// Welch z-test of every block; `crit` is chosen from the number of tests
-/// (Bonferroni at a family-wise 1e-3 for a t with ≥ 15 dof ⇒ about 4.6 for
-/// 5 tests) — not tuned to the data.
-fn assert_agree(name: &str, a: &[(f64, f64)], b: &[(f64, f64)], crit: f64) {
-    let lit = b.iter().filter(|x| x.0 > 0.0).count();
-    assert!(lit * 2 > b.len(), "{name}: reference mostly black ({lit} of {} blocks lit): the test would be vacuous", b.len());
-    let mut bad = Vec::new();
-    for (i, (x, y)) in a.iter().zip(b).enumerate() {
-        let se = (x.1 * x.1 + y.1 * y.1).sqrt();
-        let z = (x.0 - y.0) / se.max(1e-12);
-        if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
-            eprintln!("{name} block {i}: {:.5} ± {:.5} vs {:.5} ± {:.5} z={z:.2}", x.0, x.1, y.0, y.1);
-        }
-        if z.abs() >= crit {
-            bad.push(format!("block {i}: {:.5} ± {:.5} vs {:.5} ± {:.5} (z = {z:.2})", x.0, x.1, y.0, y.1));
-        }
-    }
-    assert!(bad.is_empty(), "{name}: {} of {} blocks disagree beyond |z| = {crit}: {}", bad.len(), a.len(), bad.join("; "));
-}
-
-fn replicas(scene: &Arc<Scene>, integ: Integrator, w: u32, n: u64, b: u32, tweak: impl Fn(&mut RenderSettings)) -> Vec<(f64, f64)> {
-    replicas_with(scene, integ, w, n, b, tweak, |w| sweep_integrators::for_settings(&w.settings))
-}
-
-/// `replicas`, with the integrator of each world made by `make` (e.g. with
-/// a hand-made preprocess).
-fn replicas_with(
-    scene: &Arc<Scene>,
-    integ: Integrator,
-    w: u32,
-    n: u64,
-    b: u32,
-    tweak: impl Fn(&mut RenderSettings),
-    make: impl Fn(&World) -> Arc<dyn sweep_core::Integrator>,
-) -> Vec<(f64, f64)> {
-    let reps: Vec<Vec<f64>> = (0..n)
-        .map(|seed| {
-            let mut s = settings(integ, w, 1000 + seed);
-            tweak(&mut s);
-            let world = World::new(scene.clone(), s);
-            let integrator = make(&world);
-            let mut m = block_means(&world, &*integrator, TaskKey { iteration: 0, frame: 0 }, b);
-            // Whole image as a last "block".
-            m.push(m.iter().sum::<f64>() / m.len() as f64);
-            m
-        })
-        .collect();
-    mean_se(&reps)
-}
-
-fn diffuse_box() -> Scene {
-    let mut b = SceneBuilder::new();
-    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
-    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
-    let light = b.material(Material::emitter("light", Rgb::splat(12.0)));
-    let id = sweep_math::AnimatedTransform::identity;
-    for (name, m) in [
-        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
-        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
-        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
-        ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
-        ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
-        ("light", shapes::quad("light", Vec3::new(-0.3, 1.98, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light)),
-    ] {
-        let mesh = b.mesh(m);
-        b.instance(name, mesh, id());
-    }
-    b.camera_look_at(Vec3::new(0.0, 1.0, 3.5), Vec3::new(0.0, 1.0, 0.0), Vec3::Y, 0.7);
-    b.build()
-}
 
 #[test]
 fn pmcer_is_unbiased_on_a_diffuse_box() {

@@ -34,6 +34,7 @@
 //! no expectation, and the bytes never depend on the thread count.
 
 pub mod alpha;
+pub mod direct;
 pub mod population;
 pub mod preprocess;
 pub mod report;
@@ -129,6 +130,14 @@ pub struct ChainStats {
     /// counted in `seeds`).
     #[serde(default)]
     pub caustic_pool_seeds: u64,
+    /// Direct-lighting seeds deposited without chains (`pmcer.direct =
+    /// separate`, algorithm.md §15.2; also counted in `seeds`).
+    #[serde(default)]
+    pub direct_seeds: u64,
+    /// Σ R·E of those seeds, deposited at their own pixel (part of
+    /// `seed_energy`, not of `deposited`).
+    #[serde(default)]
+    pub direct_energy: f64,
 }
 
 impl ChainStats {
@@ -153,6 +162,8 @@ impl ChainStats {
         self.seed_energy += o.seed_energy;
         self.caustic_pool_positions += o.caustic_pool_positions;
         self.caustic_pool_seeds += o.caustic_pool_seeds;
+        self.direct_seeds += o.direct_seeds;
+        self.direct_energy += o.direct_energy;
     }
 }
 
@@ -430,6 +441,10 @@ fn run_block(
     let mut next = 0usize;
     let mut pending: Vec<Member<ChainSeed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
+    let separate = p.direct == sweep_core::DirectMode::Separate;
+    // Direct seeds' own estimates (time, pixel, R·w f/p), deposited after
+    // the population (the sink is the chains' while it runs).
+    let mut direct_deposits: Vec<(f32, usize, Rgb)> = Vec::new();
     // Draw members from the pool (one position may yield several seed paths).
     let mut draw = || -> Option<Member<ChainSeed>> {
         while pending.is_empty() {
@@ -488,6 +503,15 @@ fn run_block(
                     seed_stats.caustic_pool_seeds += 1;
                 }
                 seed_stats.seed_energy += r * e;
+                if separate && direct::is_direct(&sd.path) {
+                    // I_direct: the path tracer's estimate, no chains (§15.2).
+                    if let Some(pi) = sd.path.pixel_index(s.width, s.height) {
+                        seed_stats.direct_seeds += 1;
+                        seed_stats.direct_energy += r * e;
+                        direct_deposits.push((sd.path.time, pi, sd.contrib * r as f32));
+                    }
+                    continue;
+                }
                 let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
                 let mut ck = keys.to_vec();
                 ck.push(TAG_CHAIN);
@@ -508,6 +532,17 @@ fn run_block(
         ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
+    for (time, i, rgb) in direct_deposits {
+        let c = [rgb.r as f64, rgb.g as f64, rgb.b as f64];
+        match &mut buf {
+            Sink::Frame(b) => b.add_f64(i, c),
+            Sink::Sweep(list) => {
+                if let Some(k) = ctx.sv.frame_at(time) {
+                    list.push((k, i as u32, [rgb.r, rgb.g, rgb.b]));
+                }
+            }
+        }
+    }
     ts.rays += counters.rays.rays;
     counters.into_stats(&ctx.names, &mut st);
     st.add(&seed_stats);

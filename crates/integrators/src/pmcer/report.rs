@@ -31,6 +31,8 @@ impl ChainStats {
         c.insert("seed_energy".into(), self.seed_energy);
         c.insert("caustic_pool_positions".into(), self.caustic_pool_positions as f64);
         c.insert("caustic_pool_seeds".into(), self.caustic_pool_seeds as f64);
+        c.insert("direct_seeds".into(), self.direct_seeds as f64);
+        c.insert("direct_energy".into(), self.direct_energy);
         for (k, v) in &self.proposed {
             c.insert(format!("{PROPOSED}{k}"), *v as f64);
         }
@@ -59,6 +61,8 @@ impl ChainStats {
         s.seed_energy = get("seed_energy");
         s.caustic_pool_positions = get("caustic_pool_positions") as u64;
         s.caustic_pool_seeds = get("caustic_pool_seeds") as u64;
+        s.direct_seeds = get("direct_seeds") as u64;
+        s.direct_energy = get("direct_energy");
         for (k, v) in c {
             if let Some(n) = k.strip_prefix(PROPOSED) {
                 s.proposed.insert(n.to_owned(), *v as u64);
@@ -126,7 +130,12 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             p.s_caustics
         )
     };
+    let direct = match p.direct {
+        sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
+        sweep_core::DirectMode::Separate => "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains (algorithm.md §15.2)".to_string(),
+    };
     json!({
+        "direct": direct,
         "caustic_pool": caustic_pool,
         "time_perturbation": time_branch,
         "window_frames_each_side": world.settings.pmcer.window,
@@ -166,6 +175,8 @@ mod tests {
             seed_energy: 1.25,
             caustic_pool_positions: 9,
             caustic_pool_seeds: 1,
+            direct_seeds: 5,
+            direct_energy: 0.5,
         };
         assert_eq!(ChainStats::from_counters(&s.to_counters()), s);
         let mut twice = s.to_counters();

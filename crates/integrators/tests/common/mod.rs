@@ -1,6 +1,8 @@
 //! What the perturbation tests share: path-traced seed paths to perturb,
 //! and comparing two paths vertex by vertex.
 
+pub mod agree;
+
 use sweep_core::World;
 use sweep_core::path::Path;
 use sweep_integrators::pmcer::seeds::SeedRecorder;

@@ -1,0 +1,79 @@
+//! Direct-lighting seeds deposited without chains (algorithm.md §15.2,
+//! `pmcer.direct = separate`).
+//!
+//! The split is by path class, fixed before any sample is drawn: a seed is
+//! *direct* when its vertex configuration is [Eye, Light] (an emitter seen
+//! from the camera) or [Eye, Diffuse, Light] (NEE or the MIS-weighted
+//! emission hit at the first, non-specular, vertex). Every other
+//! configuration is *rest*. Then I = I_direct + I_rest, the two integrals
+//! over disjoint path classes. I_direct is estimated by the path tracer's
+//! own seeds: each deposits R·E·c = R·w f/p at its pixel and frame, which is
+//! the plain (unbiased) Monte Carlo estimate of that class. I_rest keeps
+//! energy redistribution, with seeds of the rest class only.
+//!
+//! That the chains of rest seeds stay unbiased needs the rest class to be
+//! closed under every perturbation (the chains' stationary density is then
+//! f restricted to the class, which is what the seeds of that class are
+//! distributed by). Checked in the code of each kernel:
+//! - lens (perturb/lens.rs, `perturb_to`): the eye's specular run is
+//!   re-traced with the same instances and lobes (`chain::retrace` rejects
+//!   any other hit with `ConfigChange`), the new first connectable vertex
+//!   must again be non-specular (and emissive where it was a light vertex),
+//!   and the vertices after it are kept: length and kinds are unchanged;
+//! - caustic (perturb/caustic.rs): applies to E D S+ X only (never to a
+//!   direct path) and re-traces with the same lobes, rejecting a specular
+//!   landing point with `ConfigChange`: kinds unchanged;
+//! - time (perturb/time.rs, `perturb_to`): every vertex keeps its kind
+//!   (`Vertex::on_surface(xi.kind, …)`), re-traced specular runs must hit a
+//!   vertex of the same kind or are rejected with `ConfigChange`; a static
+//!   scene clones the vertices.
+//!
+//! So no chain moves a path between the two classes, and the direct class
+//! needs no chains at all: a chain started there would only redistribute
+//! energy that next-event estimation already places well.
+
+use sweep_core::path::{Path, VertexKind};
+
+/// [Eye, Light] or [Eye, Diffuse, Light].
+pub fn is_direct(p: &Path) -> bool {
+    match p.v.as_slice() {
+        [e, l] => e.kind == VertexKind::Eye && l.kind == VertexKind::Light,
+        [e, d, l] => {
+            e.kind == VertexKind::Eye
+                && d.kind == VertexKind::Diffuse
+                && l.kind == VertexKind::Light
+        }
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sweep_core::path::Vertex;
+    use sweep_math::Vec3A;
+
+    fn path(kinds: &[VertexKind]) -> Path {
+        let v = kinds
+            .iter()
+            .map(|&k| Vertex {
+                kind: k,
+                ..Vertex::eye(Vec3A::ZERO)
+            })
+            .collect();
+        Path {
+            v,
+            pixel: [0.0; 2],
+            time: 0.0,
+        }
+    }
+
+    #[test]
+    fn only_eye_light_and_eye_diffuse_light_are_direct() {
+        use VertexKind::*;
+        assert!(is_direct(&path(&[Eye, Light])));
+        assert!(is_direct(&path(&[Eye, Diffuse, Light])));
+        assert!(!is_direct(&path(&[Eye, Diffuse, Diffuse, Light])));
+        assert!(!is_direct(&path(&[Eye, Diffuse])));
+    }
+}

@@ -1,0 +1,98 @@
+//! The levers of algorithm.md §15 that make the chains pay, each against an
+//! independent estimate (the path tracer) with the z-test helpers and
+//! critical values of tests/pmcer.rs, plus their energy bookkeeping.
+
+#[allow(dead_code)] // the perturbation helpers are not used here
+mod common;
+
+use common::agree::*;
+use std::sync::Arc;
+use sweep_core::{DirectMode, IntegratorKind as Integrator, TaskKey, World};
+use sweep_integrators::pmcer;
+use sweep_math::Rgb;
+
+/// §15.2 on a scene where direct lighting is most of the image: the same
+/// 17 tests (16 blocks + the whole image) and Bonferroni critical value as
+/// `pmcer_is_unbiased_on_a_diffuse_box`.
+#[test]
+fn direct_separate_is_unbiased_on_a_diffuse_box() {
+    let scene = Arc::new(diffuse_box());
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.direct = DirectMode::Separate;
+    });
+    assert_agree("diffuse box, direct separate", &pm, &pt, 5.0);
+}
+
+/// §15.2 with glass and caustics: the rest class (through glass, caustics,
+/// indirect) keeps its chains; as `pmcer_is_unbiased_with_glass_and_caustics`.
+#[test]
+fn direct_separate_is_unbiased_with_glass_and_caustics() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 32);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.direct = DirectMode::Separate;
+    });
+    assert_agree("glass box, direct separate", &pm, &pt, 5.0);
+}
+
+/// With `separate`, the image holds the chains' deposits plus the direct
+/// seeds' own estimates, and together they equal Σ R·E over all seeds:
+/// within 4 standard errors of the fractional-remainder chains (each seed
+/// resolves at most two Bernoulli chains of energy R·Ẽ, variance ≤ (R·Ẽ)²/4,
+/// R ≤ 1/N_uniform; direct seeds have none). Direct seeds run no chains:
+/// the task runs fewer chains than with `chains`, and `chains` has no
+/// direct seeds.
+#[test]
+fn direct_separate_keeps_the_energy_bookkeeping() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let key = TaskKey {
+        iteration: 0,
+        frame: 0,
+    };
+    let mut s = settings(Integrator::Pmcer, 16, 3);
+    let (_, st_chains) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    s.pmcer.direct = DirectMode::Separate;
+    let world = World::new(scene, s);
+    let (r, st) = task_with_stats(&world, key);
+    assert_eq!(st_chains.direct_seeds, 0);
+    assert_eq!(
+        st.seeds, st_chains.seeds,
+        "the same positions give the same seeds"
+    );
+    assert!(
+        st.direct_seeds > 100 && st.direct_energy > 0.1 * st.seed_energy,
+        "{st:?}"
+    );
+    assert!(
+        st.chains < st_chains.chains && st.chains > 100,
+        "{} chains, {} with chains",
+        st.chains,
+        st_chains.chains
+    );
+    let e_t = pmcer::preprocess::run(&world).e_tilde;
+    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
+    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
+    let total = st.deposited + st.direct_energy;
+    assert!(
+        (total - st.seed_energy).abs() < 4.0 * se,
+        "deposited {} + direct {} vs seed energy {} (se {se})",
+        st.deposited,
+        st.direct_energy,
+        st.seed_energy
+    );
+    // Every deposit landed in the frame: Σ lum(pixel) = deposited + direct
+    // (each deposit is e·c with lum c = 1; f64 accumulation).
+    let image: f64 = r
+        .buffer
+        .px
+        .iter()
+        .map(|p| Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64)
+        .sum();
+    assert!(
+        (image - total).abs() < 1e-4 * total,
+        "image {image} vs deposits {total}"
+    );
+}
