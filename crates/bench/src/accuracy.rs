@@ -39,6 +39,8 @@ pub struct AccuracyOptions {
     pub pmcer_preprocess_spp: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (None: the scene's/default 0).
     pub pmcer_s_caustics: Option<f32>,
+    /// PMC-ER direct-lighting seeds: chains or separate (None: the default).
+    pub pmcer_direct: Option<sweep_core::DirectMode>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -106,6 +108,33 @@ pub struct Row {
     pub non_finite: u64,
     /// Mean LDR-FLIP over frames (only in builds with the `flip` feature).
     pub flip: Option<f64>,
+    /// Rays traced per path-traced sample (PMC-ER: per seed position,
+    /// with the chains' rays).
+    pub rays_per_sample: f64,
+    /// PMC-ER: share of chain steps on seeds no perturbation applies to
+    /// (`render.json` pmcer.totals).
+    pub frozen_share: Option<f64>,
+    /// PMC-ER: share of the seed energy deposited without chains
+    /// (`--pmcer-direct separate`).
+    pub direct_share: Option<f64>,
+}
+
+/// (frozen steps / steps, direct energy / seed energy) from a run's
+/// `render.json`, for PMC-ER runs.
+fn chain_shares(dir: &Path) -> (Option<f64>, Option<f64>) {
+    let Ok(text) = std::fs::read_to_string(dir.join("render.json")) else { return (None, None) };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { return (None, None) };
+    let t = &v["pmcer"]["totals"];
+    let f = |k: &str| t[k].as_f64();
+    let frozen = match (f("frozen_steps"), f("steps")) {
+        (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+        _ => None,
+    };
+    let direct = match (f("direct_energy"), f("seed_energy")) {
+        (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+        _ => None,
+    };
+    (frozen, direct)
 }
 
 pub struct Report {
@@ -142,6 +171,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(c) = o.pmcer_s_caustics {
         s.pmcer.s_caustics = c.max(0.0);
+    }
+    if let Some(d) = o.pmcer_direct {
+        s.pmcer.direct = d;
     }
     s
 }
@@ -198,13 +230,15 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
             let px = (base.width * base.height) as f64 * base.frames().len() as f64;
             let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
             row.flip = flip_mean(&test, &reference.mean);
+            row.rays_per_sample = rep.totals.rays as f64 / rep.totals.samples.max(1) as f64;
+            (row.frozen_share, row.direct_share) = chain_shares(&dir);
             if let Some(r) = o.region {
                 let (t, m) = (crop(&test, r), crop(&reference.mean, r));
                 row.relmse_region =
                     Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
             }
             eprintln!(
-                "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}",
+                "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
                 i.name(),
                 b,
                 wall,
@@ -213,7 +247,10 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
                 sci(row.relmse_trimmed),
                 sci(row.tvi_err),
                 sci(row.tfe),
-                row.flicker_index
+                row.flicker_index,
+                row.rays_per_sample,
+                row.frozen_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x)),
+                row.direct_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x))
             );
             rows.push(row);
         }
@@ -272,6 +309,9 @@ fn make_row(
         bias_ref_noise_share: b.ref_noise_share.unwrap_or(0.0),
         non_finite,
         flip: None,
+        rays_per_sample: 0.0,
+        frozen_share: None,
+        direct_share: None,
     }
 }
 
@@ -314,7 +354,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -323,6 +363,7 @@ fn write_markdown(
         o.pt_spp,
         o.pmcer_uniform,
         o.pmcer_s_caustics.unwrap_or(base.pmcer.s_caustics),
+        o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.seed
     )?;
     writeln!(

@@ -132,6 +132,9 @@ struct AccuracyArgs {
     /// PMC-ER caustic regeneration pool S_caustics (default: the scene's hint, else 0).
     #[arg(long)]
     pmcer_s_caustics: Option<f32>,
+    /// PMC-ER direct-lighting seeds: chains | separate (default: the settings' default).
+    #[arg(long)]
+    pmcer_direct: Option<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Block side in pixels of the bias check.
@@ -228,6 +231,12 @@ fn run(cli: Cli) -> Result<()> {
                 pmcer_uniform: a.pmcer_uniform,
                 pmcer_preprocess_spp: a.pmcer_preprocess_spp,
                 pmcer_s_caustics: a.pmcer_s_caustics,
+                pmcer_direct: match a.pmcer_direct.as_deref() {
+                    None => None,
+                    Some("chains") => Some(sweep_core::DirectMode::Chains),
+                    Some("separate") => Some(sweep_core::DirectMode::Separate),
+                    Some(other) => anyhow::bail!("--pmcer-direct '{other}': expected chains or separate"),
+                },
                 seed: a.seed,
                 reference: ref_options(&a.r, spp),
                 block: a.block,
