@@ -41,6 +41,8 @@ pub struct AccuracyOptions {
     pub pmcer_s_caustics: Option<f32>,
     /// PMC-ER direct-lighting seeds: chains or separate (None: the default).
     pub pmcer_direct: Option<sweep_core::DirectMode>,
+    /// PMC-ER chain cap C (None: the default; 0 = none).
+    pub pmcer_max_chains: Option<u32>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -174,6 +176,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(d) = o.pmcer_direct {
         s.pmcer.direct = d;
+    }
+    if let Some(c) = o.pmcer_max_chains {
+        s.pmcer.max_chains = c;
     }
     s
 }
@@ -354,7 +359,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -364,6 +369,7 @@ fn write_markdown(
         o.pmcer_uniform,
         o.pmcer_s_caustics.unwrap_or(base.pmcer.s_caustics),
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
+        o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
         o.seed
     )?;
     writeln!(

@@ -135,6 +135,9 @@ struct AccuracyArgs {
     /// PMC-ER direct-lighting seeds: chains | separate (default: the settings' default).
     #[arg(long)]
     pmcer_direct: Option<String>,
+    /// PMC-ER chain cap C per seed (0 = none; default: the settings' default).
+    #[arg(long)]
+    pmcer_max_chains: Option<u32>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Block side in pixels of the bias check.
@@ -237,6 +240,7 @@ fn run(cli: Cli) -> Result<()> {
                     Some("separate") => Some(sweep_core::DirectMode::Separate),
                     Some(other) => anyhow::bail!("--pmcer-direct '{other}': expected chains or separate"),
                 },
+                pmcer_max_chains: a.pmcer_max_chains,
                 seed: a.seed,
                 reference: ref_options(&a.r, spp),
                 block: a.block,

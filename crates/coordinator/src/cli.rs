@@ -153,4 +153,8 @@ pub struct RenderFlags {
     /// estimate deposited at their pixel, no chains; algorithm.md §15.2).
     #[arg(long)]
     pub direct: Option<String>,
+    /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C
+    /// chains with a raised deposit (algorithm.md §15.3).
+    #[arg(long)]
+    pub max_chains: Option<u32>,
 }

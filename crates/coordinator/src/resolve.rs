@@ -158,6 +158,9 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         Some("separate") => sweep_core::DirectMode::Separate,
         Some(other) => return Err(ResolveError::Direct(other.to_string())),
     };
+    if let Some(c) = f.max_chains {
+        pmcer.max_chains = c;
+    }
     let settings = RenderSettings {
         integrator,
         width,
@@ -249,5 +252,13 @@ mod tests {
         assert_eq!(get(Some("chains")).unwrap().pmcer.direct, sweep_core::DirectMode::Chains);
         assert_eq!(get(Some("separate")).unwrap().pmcer.direct, sweep_core::DirectMode::Separate);
         assert!(get(Some("nee")).unwrap_err().to_string().contains("--direct"));
+    }
+
+    #[test]
+    fn max_chains_flag() {
+        let sc = scene();
+        let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { max_chains: v, ..Default::default() }).unwrap().pmcer.max_chains;
+        assert_eq!(get(None), sweep_core::PmcerSettings::default().max_chains);
+        assert_eq!(get(Some(32)), 32);
     }
 }

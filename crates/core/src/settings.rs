@@ -103,6 +103,16 @@ pub struct PmcerSettings {
     /// [Eye, Diffuse, Light] (algorithm.md §15.2).
     #[serde(default)]
     pub direct: DirectMode,
+    /// Most chains a seed may run, C (algorithm.md §15.3; 0 = no cap): a
+    /// seed with E > C·Ẽ runs C chains, each depositing E/(C·N_equal) per
+    /// step, so its expected total stays E and its cost is at most
+    /// C·N_equal steps.
+    #[serde(default = "default_max_chains")]
+    pub max_chains: u32,
+}
+
+fn default_max_chains() -> u32 {
+    PmcerSettings::default().max_chains
 }
 
 /// Direct-lighting seeds — paths [Eye, Light] and [Eye, Diffuse, Light],
@@ -168,6 +178,7 @@ impl Default for PmcerSettings {
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
             direct: DirectMode::Chains,
+            max_chains: 0,
         }
     }
 }

@@ -96,3 +96,40 @@ fn direct_separate_keeps_the_energy_bookkeeping() {
         "image {image} vs deposits {total}"
     );
 }
+
+/// §15.3 where seeds have E ≫ Ẽ: the diffuse box lit by a light of 1/9
+/// the area and 9× the radiance, seen by the camera at a grazing angle (at
+/// 16² it covers about 0.4 of a pixel: the [Eye, Light] seeds that land on
+/// it carry E of hundreds of Ẽ). With C = 8 the estimate agrees with the path tracer (the same 17
+/// tests and critical value as `pmcer_is_unbiased_on_a_diffuse_box`), and
+/// no seed runs more than C chains, so none more than C·N_equal steps.
+#[test]
+fn capped_chains_are_unbiased_with_a_tiny_bright_light() {
+    let scene = Arc::new(box_with_light(0.1, 12.0 * 9.0));
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.max_chains = 8;
+    });
+    assert_agree("tiny bright light, C = 8", &pm, &pt, 5.0);
+
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 5);
+    // 16 positions per pixel, so that several land on the light.
+    s.pmcer.n_uniform = 16;
+    let (_, free) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    s.pmcer.max_chains = 8;
+    let world = World::new(scene, s);
+    let (_, st) = task_with_stats(&world, key);
+    assert!(st.capped_seeds > 0, "no seed above C·Ẽ: the test would be vacuous ({st:?})");
+    assert_eq!(st.chains_over_cap, 0, "a seed ran more than C = 8 chains");
+    assert!(st.steps <= st.chains * world.settings.pmcer.n_equal as u64);
+    assert!(st.chains < free.chains, "capped {} chains, uncapped {}", st.chains, free.chains);
+    assert_eq!(free.capped_seeds, 0);
+    // The capped seeds' energy is still spent in full (within the
+    // fractional-remainder SE of `direct_separate_keeps_the_energy_bookkeeping`).
+    let e_t = pmcer::preprocess::run(&world).e_tilde;
+    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
+    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
+    assert!((st.deposited - st.seed_energy).abs() < 4.0 * se, "deposited {} vs seed energy {} (se {se})", st.deposited, st.seed_energy);
+}

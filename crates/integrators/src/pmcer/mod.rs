@@ -138,6 +138,13 @@ pub struct ChainStats {
     /// `seed_energy`, not of `deposited`).
     #[serde(default)]
     pub direct_energy: f64,
+    /// Seeds with E > C·Ẽ that ran C chains with the raised deposit
+    /// (`pmcer.max_chains` = C > 0, algorithm.md §15.3).
+    #[serde(default)]
+    pub capped_seeds: u64,
+    /// Chains a seed ran beyond its C-th (0 unless the cap is broken).
+    #[serde(default)]
+    pub chains_over_cap: u64,
 }
 
 impl ChainStats {
@@ -164,6 +171,8 @@ impl ChainStats {
         self.caustic_pool_seeds += o.caustic_pool_seeds;
         self.direct_seeds += o.direct_seeds;
         self.direct_energy += o.direct_energy;
+        self.capped_seeds += o.capped_seeds;
+        self.chains_over_cap += o.chains_over_cap;
     }
 }
 
@@ -175,6 +184,10 @@ struct ChainSeed {
     r: f64,
     /// The perturbations that apply to the seed's class (preserved by all).
     kernels: Vec<usize>,
+    /// Deposit factor: 1, or E/(C·Ẽ) for a capped seed (§15.3).
+    scale: f64,
+    /// Chains run so far (to count chains beyond the cap).
+    runs: std::cell::Cell<u32>,
 }
 
 /// Hot-loop counters by kernel index and rejection cause, folded into the
@@ -189,6 +202,7 @@ struct StepCounters {
     steps: u64,
     frozen_steps: u64,
     deposited: f64,
+    chains_over_cap: u64,
     /// Rays the perturbations traced.
     rays: PathCounters,
 }
@@ -215,6 +229,7 @@ impl StepCounters {
         st.steps += self.steps;
         st.frozen_steps += self.frozen_steps;
         st.deposited += self.deposited;
+        st.chains_over_cap += self.chains_over_cap;
     }
 }
 
@@ -226,6 +241,8 @@ struct Ctx<'a> {
     e_tilde: f64,
     e_d: f64,
     n_equal: u32,
+    /// Chain cap C (0: none).
+    max_chains: u32,
     /// The frozen mixture weights (uniform when empty).
     alpha: &'a alpha::AlphaTable,
 }
@@ -239,6 +256,11 @@ impl Ctx<'_> {
         let mut y = m.path.clone();
         let mut c = m.color;
         st.chains += 1;
+        m.runs.set(m.runs.get() + 1);
+        if self.max_chains > 0 && m.runs.get() > self.max_chains {
+            st.chains_over_cap += 1;
+        }
+        let e = m.r * self.e_d * m.scale;
         for _ in 0..self.n_equal {
             st.steps += 1;
             if m.kernels.is_empty() {
@@ -274,7 +296,6 @@ impl Ctx<'_> {
                 }
             }
             if let Some(i) = y.pixel_index(w, h) {
-                let e = m.r * self.e_d;
                 let rgb = [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e];
                 match buf {
                     Sink::Frame(b) => b.add_f64(i, rgb),
@@ -343,6 +364,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         e_tilde: pre.e_tilde,
         e_d: pre.e_tilde / s.pmcer.n_equal.max(1) as f64,
         n_equal: s.pmcer.n_equal.max(1),
+        max_chains: s.pmcer.max_chains,
     };
     let mut buffer = FrameBuffer::new(s.width, s.height);
     let mut stats = TaskStats::default();
@@ -513,12 +535,25 @@ fn run_block(
                     continue;
                 }
                 let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
+                // Bounded energy (§15.3): E > C·Ẽ runs exactly C chains
+                // (remain = C·Ẽ) each depositing E/(C·N_equal) per step.
+                // The population spends C·Ẽ as it spends any energy (in
+                // expectation remain/Ẽ chains), so the seed's expected
+                // total is C·Ẽ·E/(C·Ẽ) = E, and every chain still starts
+                // at the seed: the estimator of §3.2 is unchanged.
+                let cap = p.max_chains as f64 * ctx.e_tilde;
+                let (remain, scale) = if p.max_chains > 0 && e > cap {
+                    seed_stats.capped_seeds += 1;
+                    (cap, e / cap)
+                } else {
+                    (e, 1.0)
+                };
                 let mut ck = keys.to_vec();
                 ck.push(TAG_CHAIN);
                 ck.push(si as u64);
                 pending.push(Member {
-                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels },
-                    remain: e,
+                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels, scale, runs: Default::default() },
+                    remain,
                     rng: Stream::from_keys(&ck),
                 });
             }

@@ -33,6 +33,8 @@ impl ChainStats {
         c.insert("caustic_pool_seeds".into(), self.caustic_pool_seeds as f64);
         c.insert("direct_seeds".into(), self.direct_seeds as f64);
         c.insert("direct_energy".into(), self.direct_energy);
+        c.insert("capped_seeds".into(), self.capped_seeds as f64);
+        c.insert("chains_over_cap".into(), self.chains_over_cap as f64);
         for (k, v) in &self.proposed {
             c.insert(format!("{PROPOSED}{k}"), *v as f64);
         }
@@ -63,6 +65,8 @@ impl ChainStats {
         s.caustic_pool_seeds = get("caustic_pool_seeds") as u64;
         s.direct_seeds = get("direct_seeds") as u64;
         s.direct_energy = get("direct_energy");
+        s.capped_seeds = get("capped_seeds") as u64;
+        s.chains_over_cap = get("chains_over_cap") as u64;
         for (k, v) in c {
             if let Some(n) = k.strip_prefix(PROPOSED) {
                 s.proposed.insert(n.to_owned(), *v as u64);
@@ -134,8 +138,14 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
         sweep_core::DirectMode::Separate => "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains (algorithm.md §15.2)".to_string(),
     };
+    let max_chains = if p.max_chains == 0 {
+        "no cap: a seed runs E/Ẽ chains in expectation".to_string()
+    } else {
+        format!("C = {}: a seed with E > C·Ẽ runs C chains depositing E/(C·N_equal) per step (algorithm.md §15.3)", p.max_chains)
+    };
     json!({
         "direct": direct,
+        "max_chains": max_chains,
         "caustic_pool": caustic_pool,
         "time_perturbation": time_branch,
         "window_frames_each_side": world.settings.pmcer.window,
@@ -177,6 +187,8 @@ mod tests {
             caustic_pool_seeds: 1,
             direct_seeds: 5,
             direct_energy: 0.5,
+            capped_seeds: 2,
+            chains_over_cap: 0,
         };
         assert_eq!(ChainStats::from_counters(&s.to_counters()), s);
         let mut twice = s.to_counters();
