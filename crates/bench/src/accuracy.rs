@@ -43,6 +43,8 @@ pub struct AccuracyOptions {
     pub pmcer_direct: Option<sweep_core::DirectMode>,
     /// PMC-ER chain cap C (None: the default; 0 = none).
     pub pmcer_max_chains: Option<u32>,
+    /// PMC-ER radii unit (None: the default).
+    pub pmcer_radii: Option<sweep_core::RadiiUnit>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -179,6 +181,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(c) = o.pmcer_max_chains {
         s.pmcer.max_chains = c;
+    }
+    if let Some(r) = o.pmcer_radii {
+        s.pmcer.radii_unit = r;
     }
     s
 }
@@ -359,7 +364,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -370,6 +375,7 @@ fn write_markdown(
         o.pmcer_s_caustics.unwrap_or(base.pmcer.s_caustics),
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
+        o.pmcer_radii.unwrap_or(base.pmcer.radii_unit).name(),
         o.seed
     )?;
     writeln!(

@@ -138,6 +138,9 @@ struct AccuracyArgs {
     /// PMC-ER chain cap C per seed (0 = none; default: the settings' default).
     #[arg(long)]
     pmcer_max_chains: Option<u32>,
+    /// PMC-ER radii: pixels | diagonal (default: the settings' default).
+    #[arg(long)]
+    pmcer_radii: Option<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Block side in pixels of the bias check.
@@ -241,6 +244,12 @@ fn run(cli: Cli) -> Result<()> {
                     Some(other) => anyhow::bail!("--pmcer-direct '{other}': expected chains or separate"),
                 },
                 pmcer_max_chains: a.pmcer_max_chains,
+                pmcer_radii: match a.pmcer_radii.as_deref() {
+                    None => None,
+                    Some("pixels") => Some(sweep_core::RadiiUnit::Pixels),
+                    Some("diagonal") => Some(sweep_core::RadiiUnit::Diagonal),
+                    Some(other) => anyhow::bail!("--pmcer-radii '{other}': expected pixels or diagonal"),
+                },
                 seed: a.seed,
                 reference: ref_options(&a.r, spp),
                 block: a.block,

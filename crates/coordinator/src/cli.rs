@@ -157,4 +157,8 @@ pub struct RenderFlags {
     /// chains with a raised deposit (algorithm.md §15.3).
     #[arg(long)]
     pub max_chains: Option<u32>,
+    /// PMC-ER lens/caustic radii: pixels (5, 10, 50 px at any resolution)
+    /// or diagonal (0.625%, 1.25%, 6.25% of the image diagonal; algorithm.md §15.4).
+    #[arg(long)]
+    pub radii: Option<String>,
 }

@@ -19,6 +19,8 @@ pub enum ResolveError {
     Alpha(String),
     #[error("--direct '{0}': expected chains or separate")]
     Direct(String),
+    #[error("--radii '{0}': expected pixels or diagonal")]
+    Radii(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -161,6 +163,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     if let Some(c) = f.max_chains {
         pmcer.max_chains = c;
     }
+    pmcer.radii_unit = match f.radii.as_deref() {
+        None => pmcer.radii_unit,
+        Some("pixels") => sweep_core::RadiiUnit::Pixels,
+        Some("diagonal") => sweep_core::RadiiUnit::Diagonal,
+        Some(other) => return Err(ResolveError::Radii(other.to_string())),
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -260,5 +268,14 @@ mod tests {
         let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { max_chains: v, ..Default::default() }).unwrap().pmcer.max_chains;
         assert_eq!(get(None), sweep_core::PmcerSettings::default().max_chains);
         assert_eq!(get(Some(32)), 32);
+    }
+
+    #[test]
+    fn radii_flag() {
+        let sc = scene();
+        let get = |v: &str| resolve_settings(&sc, &RenderFlags { radii: Some(v.into()), ..Default::default() });
+        assert_eq!(get("diagonal").unwrap().pmcer.radii_unit, sweep_core::RadiiUnit::Diagonal);
+        assert_eq!(get("pixels").unwrap().pmcer.radii_unit, sweep_core::RadiiUnit::Pixels);
+        assert!(get("px").unwrap_err().to_string().contains("--radii"));
     }
 }

@@ -109,6 +109,52 @@ pub struct PmcerSettings {
     /// C·N_equal steps.
     #[serde(default = "default_max_chains")]
     pub max_chains: u32,
+    /// Whether the lens and caustic radii are `radii_px` (absolute pixels)
+    /// or `radii_diagonal` × the image diagonal (algorithm.md §15.4).
+    #[serde(default)]
+    pub radii_unit: RadiiUnit,
+    /// Lens and caustic radii as fractions of the image diagonal: the
+    /// paper's 5/10/50 px at 640×480 (diagonal 800 px).
+    #[serde(default = "default_radii_diagonal")]
+    pub radii_diagonal: Vec<f32>,
+}
+
+fn default_radii_diagonal() -> Vec<f32> {
+    PmcerSettings::default().radii_diagonal
+}
+
+/// The unit of the image-plane perturbation radii.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RadiiUnit {
+    /// `radii_px`, whatever the resolution (the paper's reading).
+    #[default]
+    Pixels,
+    /// `radii_diagonal` × √(w² + h²): a scene's chains behave the same at
+    /// every `--resolution`.
+    Diagonal,
+}
+
+impl RadiiUnit {
+    pub fn name(self) -> &'static str {
+        match self {
+            RadiiUnit::Pixels => "pixels",
+            RadiiUnit::Diagonal => "diagonal",
+        }
+    }
+}
+
+impl PmcerSettings {
+    /// The lens and caustic radii in pixels for a `width`×`height` image.
+    pub fn radii_in_pixels(&self, width: u32, height: u32) -> Vec<f32> {
+        match self.radii_unit {
+            RadiiUnit::Pixels => self.radii_px.clone(),
+            RadiiUnit::Diagonal => {
+                let d = ((width as f64).powi(2) + (height as f64).powi(2)).sqrt();
+                self.radii_diagonal.iter().map(|&f| (f as f64 * d) as f32).collect()
+            }
+        }
+    }
 }
 
 fn default_max_chains() -> u32 {
@@ -179,6 +225,8 @@ impl Default for PmcerSettings {
             alpha: AlphaMode::Adaptive,
             direct: DirectMode::Chains,
             max_chains: 0,
+            radii_unit: RadiiUnit::Pixels,
+            radii_diagonal: vec![0.00625, 0.0125, 0.0625],
         }
     }
 }

@@ -7,7 +7,7 @@ mod common;
 
 use common::agree::*;
 use std::sync::Arc;
-use sweep_core::{DirectMode, IntegratorKind as Integrator, TaskKey, World};
+use sweep_core::{DirectMode, IntegratorKind as Integrator, RadiiUnit, RenderSettings, TaskKey, World};
 use sweep_integrators::pmcer;
 use sweep_math::Rgb;
 
@@ -132,4 +132,30 @@ fn capped_chains_are_unbiased_with_a_tiny_bright_light() {
     let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
     let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
     assert!((st.deposited - st.seed_energy).abs() < 4.0 * se, "deposited {} vs seed energy {} (se {se})", st.deposited, st.seed_energy);
+}
+
+/// §15.4: radii as fractions of the diagonal are the paper's 5/10/50 px at
+/// 640×480, and at 16² (0.14, 0.28, 1.4 px) the chains still converge to
+/// the path tracer (the same 17 tests and critical value as
+/// `pmcer_is_unbiased_with_glass_and_caustics`, lens and caustic kernels).
+#[test]
+fn diagonal_radii_are_unbiased_with_glass_and_caustics() {
+    let mut p = sweep_core::PmcerSettings { radii_unit: RadiiUnit::Diagonal, ..Default::default() };
+    let at_paper = p.radii_in_pixels(640, 480);
+    assert!(at_paper.iter().zip([5.0f32, 10.0, 50.0]).all(|(a, b)| (a - b).abs() < 1e-4), "{at_paper:?}");
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let world = World::new(scene.clone(), RenderSettings { pmcer: p.clone(), ..settings(Integrator::Pmcer, 16, 1) });
+    let names: Vec<String> = pmcer::kernels(&world).iter().map(|k| k.name()).collect();
+    let lens: Vec<f32> = names.iter().filter_map(|n| n.strip_prefix("lens_")?.strip_suffix("px")?.parse().ok()).collect();
+    let want = [0.00625f32, 0.0125, 0.0625].map(|f| f * 512f32.sqrt());
+    assert!(names.iter().filter(|n| n.starts_with("caustic_")).count() == 3, "{names:?}");
+    assert!(lens.len() == 3 && lens.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-4), "{names:?}");
+    p.radii_unit = RadiiUnit::Pixels;
+    assert_eq!(p.radii_in_pixels(16, 16), vec![5.0, 10.0, 50.0], "the pixel unit keeps the old radii");
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 32);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.radii_unit = RadiiUnit::Diagonal;
+    });
+    assert_agree("glass box, diagonal radii", &pm, &pt, 5.0);
 }

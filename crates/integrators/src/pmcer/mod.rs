@@ -76,13 +76,15 @@ pub const BLOCKS: u32 = 16;
 pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
     let p = &world.settings.pmcer;
     let mut k: Vec<Box<dyn Perturbation>> = Vec::new();
+    // Pixels, or fractions of the diagonal (§15.4).
+    let radii = p.radii_in_pixels(world.settings.width, world.settings.height);
     if p.lens {
-        for &r in &p.radii_px {
+        for &r in &radii {
             k.push(Box::new(Lens::new(r)));
         }
     }
     if p.caustic && world.effects.specular.enabled {
-        for &r in &p.radii_px {
+        for &r in &radii {
             k.push(Box::new(Caustic::new(r)));
         }
     }

@@ -143,7 +143,16 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
     } else {
         format!("C = {}: a seed with E > C·Ẽ runs C chains depositing E/(C·N_equal) per step (algorithm.md §15.3)", p.max_chains)
     };
+    let radii = format!(
+        "{} px ({})",
+        p.radii_in_pixels(world.settings.width, world.settings.height).iter().map(|r| format!("{r}")).collect::<Vec<_>>().join(", "),
+        match p.radii_unit {
+            sweep_core::RadiiUnit::Pixels => "absolute pixels, radii_px".to_string(),
+            sweep_core::RadiiUnit::Diagonal => format!("fractions {:?} of the image diagonal, algorithm.md §15.4", p.radii_diagonal),
+        }
+    );
     json!({
+        "radii": radii,
         "direct": direct,
         "max_chains": max_chains,
         "caustic_pool": caustic_pool,
