@@ -136,6 +136,7 @@ pub enum RadiiUnit {
 }
 
 impl RadiiUnit {
+    /// The name the command line and `render.json` use.
     pub fn name(self) -> &'static str {
         match self {
             RadiiUnit::Pixels => "pixels",
@@ -170,12 +171,15 @@ fn default_max_chains() -> u32 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DirectMode {
+    /// Direct seeds run chains like every other seed.
     #[default]
     Chains,
+    /// Direct seeds deposit their own estimate at their pixel, no chains.
     Separate,
 }
 
 impl DirectMode {
+    /// The name the command line and `render.json` use.
     pub fn name(self) -> &'static str {
         match self {
             DirectMode::Chains => "chains",

@@ -65,6 +65,7 @@ mod tests {
             v,
             pixel: [0.0; 2],
             time: 0.0,
+            frame: Some(0),
         }
     }
 

@@ -468,7 +468,7 @@ fn run_block(
     let separate = p.direct == sweep_core::DirectMode::Separate;
     // Direct seeds' own estimates (time, pixel, R·w f/p), deposited after
     // the population (the sink is the chains' while it runs).
-    let mut direct_deposits: Vec<(f32, usize, Rgb)> = Vec::new();
+    let mut direct_deposits: Vec<(Option<u32>, usize, Rgb)> = Vec::new();
     // Draw members from the pool (one position may yield several seed paths).
     let mut draw = || -> Option<Member<ChainSeed>> {
         while pending.is_empty() {
@@ -532,7 +532,7 @@ fn run_block(
                     if let Some(pi) = sd.path.pixel_index(s.width, s.height) {
                         seed_stats.direct_seeds += 1;
                         seed_stats.direct_energy += r * e;
-                        direct_deposits.push((sd.path.time, pi, sd.contrib * r as f32));
+                        direct_deposits.push((sd.path.frame, pi, sd.contrib * r as f32));
                     }
                     continue;
                 }
@@ -569,12 +569,12 @@ fn run_block(
         ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
-    for (time, i, rgb) in direct_deposits {
+    for (frame, i, rgb) in direct_deposits {
         let c = [rgb.r as f64, rgb.g as f64, rgb.b as f64];
         match &mut buf {
             Sink::Frame(b) => b.add_f64(i, c),
             Sink::Sweep(list) => {
-                if let Some(k) = ctx.sv.frame_at(time) {
+                if let Some(k) = frame {
                     list.push((k, i as u32, [rgb.r, rgb.g, rgb.b]));
                 }
             }
