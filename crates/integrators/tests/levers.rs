@@ -159,3 +159,29 @@ fn diagonal_radii_are_unbiased_with_glass_and_caustics() {
     });
     assert_agree("glass box, diagonal radii", &pm, &pt, 5.0);
 }
+
+/// `separate` in the image sweep (pmcer-time, 3 frames of the still diffuse
+/// box): the direct deposits go to the seed's own frame, every deposit of
+/// the task lands in its centre frame, the window or the records, and
+/// chains + direct still spend the seed energy (the SE of
+/// `direct_separate_keeps_the_energy_bookkeeping`).
+#[test]
+fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
+    let scene = Arc::new(diffuse_box());
+    let mut s = settings(Integrator::PmcerTime, 16, 2);
+    s.end_frame = 3;
+    s.pmcer.direct = DirectMode::Separate;
+    let world = World::new(scene, s);
+    let (r, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 1 });
+    assert!(st.direct_seeds > 100 && st.chains > 10, "{st:?}");
+    let lum = |p: &[f64; 3]| Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64;
+    let mut image: f64 = r.buffer.px.iter().map(lum).sum();
+    image += r.others.iter().flat_map(|(_, b)| b.px.iter()).map(lum).sum::<f64>();
+    image += r.records.iter().map(|o| lum(&o.rgb.map(|v| v as f64))).sum::<f64>();
+    let total = st.deposited + st.direct_energy;
+    assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposits {total}");
+    let e_t = pmcer::preprocess::run(&world).e_tilde;
+    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
+    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
+    assert!((total - st.seed_energy).abs() < 4.0 * se, "deposited {} + direct {} vs seed energy {} (se {se})", st.deposited, st.direct_energy, st.seed_energy);
+}
