@@ -74,7 +74,7 @@ pub fn scene_bundle(path: &Path) -> Result<Bundle> {
             if uri.starts_with("data:") {
                 continue;
             }
-            let rel = sweep_scene::load::percent_decode(uri);
+            let rel = sweep_scene::gltf::percent_decode(uri);
             if sweep_proto::bundle::safe_relative(&rel).is_none() {
                 bail!("{}: references '{uri}', outside the scene's folder: workers could not fetch it", path.display());
             }

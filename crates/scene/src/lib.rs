@@ -4,12 +4,12 @@
 pub mod builder;
 pub mod effects;
 pub mod error;
-pub mod load;
+pub mod gltf;
 pub mod model;
 pub mod shapes;
 
 pub use builder::SceneBuilder;
 pub use effects::{Decision, Effects};
 pub use error::SceneError;
-pub use load::load;
+pub use crate::gltf::load;
 pub use model::*;
