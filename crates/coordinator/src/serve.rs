@@ -50,41 +50,18 @@ impl From<anyhow::Error> for ServeError {
 }
 
 /// The scene file and every file it references (buffers, images), so that
-/// workers need no shared file system.
+/// workers need no shared file system. The list is the loader's own
+/// ([`sweep_scene::scene_files`]), so the bundle holds what workers will read.
 pub fn scene_bundle(path: &Path) -> Result<Bundle> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).ok_or_else(|| anyhow!("{}: not a file", path.display()))?;
-    let json_bytes: &[u8] = if bytes.starts_with(b"glTF") {
-        // GLB: 12-byte header, then the JSON chunk (length, type "JSON", data).
-        if bytes.len() < 20 || &bytes[16..20] != b"JSON" {
-            bail!("{}: malformed GLB header", path.display());
+    let deps = sweep_scene::scene_files(path)?;
+    let mut files: Vec<(String, Vec<u8>)> = Vec::with_capacity(deps.len());
+    for (i, dep) in deps.iter().enumerate() {
+        if i > 0 && sweep_proto::bundle::safe_relative(&dep.name).is_none() {
+            let uri = dep.uri.as_deref().unwrap_or(&dep.name);
+            bail!("{}: references '{uri}', outside the scene's folder: workers could not fetch it", path.display());
         }
-        let n = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-        bytes.get(20..20 + n).ok_or_else(|| anyhow!("{}: truncated GLB", path.display()))?
-    } else {
-        &bytes
-    };
-    let json: serde_json::Value =
-        serde_json::from_slice(json_bytes).with_context(|| format!("{}: not glTF JSON", path.display()))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut files = vec![(name, bytes.clone())];
-    for list in ["buffers", "images"] {
-        for item in json.get(list).and_then(|v| v.as_array()).into_iter().flatten() {
-            let Some(uri) = item.get("uri").and_then(|u| u.as_str()) else { continue };
-            if uri.starts_with("data:") {
-                continue;
-            }
-            let rel = sweep_scene::gltf::percent_decode(uri);
-            if sweep_proto::bundle::safe_relative(&rel).is_none() {
-                bail!("{}: references '{uri}', outside the scene's folder: workers could not fetch it", path.display());
-            }
-            if files.iter().any(|(n, _)| *n == rel) {
-                continue;
-            }
-            let p = dir.join(&rel);
-            let data = std::fs::read(&p).with_context(|| format!("{}: cannot read {}", path.display(), p.display()))?;
-            files.push((rel, data));
-        }
+        let data = std::fs::read(&dep.path).with_context(|| format!("{}: cannot read {}", path.display(), dep.path.display()))?;
+        files.push((dep.name.clone(), data));
     }
     Ok(Bundle { files })
 }

@@ -11,5 +11,5 @@ pub mod shapes;
 pub use builder::SceneBuilder;
 pub use effects::{Decision, Effects};
 pub use error::SceneError;
-pub use crate::gltf::load;
+pub use crate::gltf::{SceneFile, load, scene_files};
 pub use model::*;

@@ -129,12 +129,9 @@ pub(super) fn load_buffers<'b>(
             }
             Some(uri) => {
                 let location = format!("('{uri}')");
-                let file = if let Some(rest) = uri.strip_prefix("file://").or_else(|| uri.strip_prefix("file:")) {
-                    PathBuf::from(percent_decode(rest))
-                } else if uri.contains(':') {
-                    return Err(err(&location, "uses a URI scheme that is not supported (only relative paths, file: and data:)".into()));
-                } else {
-                    base.join(percent_decode(uri))
+                let file = match resolve_uri(base, uri) {
+                    Ok((file, _)) => file,
+                    Err(problem) => return Err(err(&location, problem.into())),
                 };
                 match std::fs::read(&file) {
                     Ok(d) => (location, Cow::Owned(d)),
@@ -147,6 +144,75 @@ pub(super) fn load_buffers<'b>(
             return Err(err(&location, format!("is {} bytes long, but its byteLength is {need}", data.len())));
         }
         out.push(data);
+    }
+    Ok(out)
+}
+
+/// Where the file of a non-`data:` URI lives: `file:` URIs as they say,
+/// anything else relative to the scene's folder `base`, percent-decoded;
+/// also the decoded name (relative to `base` unless `file:`).
+fn resolve_uri(base: &Path, uri: &str) -> Result<(PathBuf, String), &'static str> {
+    if let Some(rest) = uri.strip_prefix("file://").or_else(|| uri.strip_prefix("file:")) {
+        let decoded = percent_decode(rest);
+        Ok((PathBuf::from(&decoded), decoded))
+    } else if uri.contains(':') {
+        Err("uses a URI scheme that is not supported (only relative paths, file: and data:)")
+    } else {
+        let decoded = percent_decode(uri);
+        Ok((base.join(&decoded), decoded))
+    }
+}
+
+/// One file a scene is read from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SceneFile {
+    /// The name the scene gives it, percent-decoded: relative to the scene's
+    /// folder (an absolute path for a `file:` URI); the scene file's own name
+    /// for the scene file.
+    pub name: String,
+    /// Where the loader reads it.
+    pub path: PathBuf,
+    /// The URI as written in the file (`None` for the scene file itself).
+    pub uri: Option<String>,
+}
+
+/// The files a scene depends on: the `.gltf`/`.glb` itself first, then
+/// every external buffer and image in the order the file lists them (each
+/// name once; `data:` URIs and the GLB BIN chunk live inside the scene
+/// file). Names are resolved exactly as [`super::load`] resolves them, so
+/// whoever ships a scene (the coordinator's scene bundle) ships what the
+/// loader will read. Only the JSON is parsed, not validated.
+pub fn scene_files(path: &Path) -> Result<Vec<SceneFile>, SceneError> {
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })?;
+    let malformed = |message: String| SceneError::Malformed { path: path.to_path_buf(), message };
+    let json_bytes = if bytes.starts_with(b"glTF") {
+        split_glb(&bytes).map_err(|m| malformed(format!("GLB container: {m}")))?.0
+    } else {
+        &bytes[..]
+    };
+    let raw: serde_json::Value = serde_json::from_slice(trim_json(json_bytes)).map_err(|e| malformed(e.to_string()))?;
+    let base = path.parent().unwrap_or_else(|| Path::new(""));
+    let own = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let mut out = vec![SceneFile { name: own, path: path.to_path_buf(), uri: None }];
+    for list in ["buffers", "images"] {
+        let items = raw.get(list).and_then(serde_json::Value::as_array).map_or(&[][..], Vec::as_slice);
+        for (index, item) in items.iter().enumerate() {
+            let Some(uri) = item.get("uri").and_then(serde_json::Value::as_str) else { continue };
+            if uri.starts_with("data:") {
+                continue;
+            }
+            let (file, name) = resolve_uri(base, uri).map_err(|problem| {
+                let location = format!("('{uri}')");
+                if list == "buffers" {
+                    SceneError::Buffer { path: path.to_path_buf(), index, location, problem: problem.into() }
+                } else {
+                    malformed(format!("image {index} {location} {problem}"))
+                }
+            })?;
+            if out.iter().all(|f| f.name != name) {
+                out.push(SceneFile { name, path: file, uri: Some(uri.to_string()) });
+            }
+        }
     }
     Ok(out)
 }

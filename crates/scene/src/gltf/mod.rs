@@ -85,7 +85,7 @@ use sweep_math::{NodeMotion, Rgb};
 use crate::error::SceneError;
 use crate::model::{Camera, Instance, Material, Mesh, Scene};
 
-pub use container::percent_decode;
+pub use container::{SceneFile, percent_decode, scene_files};
 use animation::{ChannelRef, Prop};
 use container::{load_buffers, split_glb, trim_json, validate};
 
