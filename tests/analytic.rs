@@ -202,3 +202,118 @@ fn rectangle_light_direct_only_max_depth_one() {
     let w = l.world(Vec3::new(2.0, 0.1, 0.3), Vec3::new(2.0, 0.0, 0.3), 0.8, 16, 6, 1);
     l.check("max depth 1", &w, 4);
 }
+
+// ------------------------------------------------- punctual (delta) lights
+
+/// A diffuse floor (albedo ρ, y = 0, 100 m) lit only by one punctual light:
+/// its radiance is ρ/π·E with E = I(θ)·cosθ/d² below a point or spot light
+/// at height h (cosθ = h/d) and E = lux/683·cosθ under a sun. Only direct
+/// light exists (nothing else to bounce from), and a delta light is reached
+/// by next-event estimation alone, so this is exact for any max depth.
+fn delta_lit_floor(light: sweep_scene::PunctualLight, eye: Vec3, target: Vec3, seed: u64) -> World {
+    let mut b = SceneBuilder::new();
+    let fl = b.material(Material::diffuse("floor", Rgb::splat(0.8)));
+    add(&mut b, floor("floor", 100.0, fl));
+    b.light(light);
+    b.camera_look_at(eye, target, -Vec3::Z, 0.9);
+    world(b.build(), settings(32, 32, 8, seed))
+}
+
+fn check_delta_floor(what: &str, w: &World, l: impl Fn(f64, f64) -> f64 + Sync) {
+    let runs: Runs = render_runs(w, 0, 4);
+    runs.assert_clean(what);
+    let expected = floor_pixel_expectation(w, 8, 0.0, l);
+    let lit = expected.iter().filter(|&&e| e > 0.0).count();
+    assert!(lit * 2 > expected.len(), "{what}: the view must lie mostly on the lit floor ({lit} lit pixels)");
+    let level = expected.iter().sum::<f64>() / expected.len() as f64;
+    // The only noise is where in its pixel a sample lands (one light, no
+    // bounce): where the radiance is constant (the sun) there is none, and
+    // the residual must vanish up to f32 rounding (1e-5 relative), which
+    // also bounds the 8×8 midpoint rule of the expectation.
+    let rounding = 1e-5 * level;
+    let crit = z_crit(3);
+    for c in 0..3 {
+        let (mean, se, z) = residual_z(&runs, &expected, |p| p[c], |_| true);
+        eprintln!("{what}, channel {c}: mean residual {mean:e}, SE {se:e} (level {level:e}), z {z:.2}");
+        assert!(
+            z < crit || mean.abs() < rounding,
+            "{what}, channel {c}: mean residual {mean:e} (level {level:e}) is {z:.2} SE (SE {se:e}, limit {crit:.2})"
+        );
+    }
+    // No position-dependent bias either: 16 blocks of 8×8 pixels, each with
+    // the per-pixel variances measured (grey light and floor: luminance is
+    // the channel value).
+    let pv = runs.pixel_mean_var(sweep_tests::lum);
+    let crit_b = z_crit(16);
+    for by in 0..4 {
+        for bx in 0..4 {
+            let idx: Vec<usize> = (0..64).map(|k| ((by * 8 + k / 8) * 32 + bx * 8 + k % 8) as usize).collect();
+            let m = idx.iter().map(|&i| pv[i].0 - expected[i]).sum::<f64>() / 64.0;
+            let se = (idx.iter().map(|&i| pv[i].1).sum::<f64>() / (64.0 * 64.0)).sqrt();
+            let z = m.abs() / se;
+            assert!(z < crit_b || m.abs() < rounding, "{what}: block ({bx}, {by}) residual {m:e} (level {level:e}): z {z:.2}");
+        }
+    }
+}
+
+#[test]
+fn point_light_on_a_diffuse_floor_matches_inverse_square() {
+    // 683·2 cd (2 W/sr in Blender units) at 1.5 m, seen from above at an angle.
+    let h = 1.5;
+    let l = sweep_scene::PunctualLight {
+        name: "bulb".into(),
+        kind: sweep_scene::LightKind::Point,
+        intensity: Rgb::splat(683.0 * 2.0),
+        range: None,
+        transform: sweep_math::AnimatedTransform::new(vec![sweep_scene::builder::trs(Vec3::new(0.3, h, -0.2), sweep_math::Quat::IDENTITY, Vec3::ONE)]),
+    };
+    let w = delta_lit_floor(l, Vec3::new(0.0, 2.5, 1.0), Vec3::new(0.2, 0.0, -0.3), 21);
+    check_delta_floor("point light", &w, |x, z| {
+        let (dx, dz) = (x - 0.3, z + 0.2);
+        let d2 = dx * dx + dz * dz + (h * h) as f64;
+        0.8 / std::f64::consts::PI * 2.0 * (h as f64 / d2.sqrt()) / d2
+    });
+}
+
+#[test]
+fn spot_light_on_a_diffuse_floor_matches_the_cone_falloff() {
+    // A downward spot (node −Z turned to −Y), cones 0.35 / 0.6 rad at 1 m:
+    // the view covers the full, ramp and dark zones.
+    let (inner, outer, h) = (0.35f32, 0.6f32, 1.0f32);
+    let l = sweep_scene::PunctualLight {
+        name: "spot".into(),
+        kind: sweep_scene::LightKind::Spot { inner, outer },
+        intensity: Rgb::splat(683.0 * 3.0),
+        range: None,
+        transform: sweep_math::AnimatedTransform::new(vec![sweep_scene::builder::trs(
+            Vec3::new(0.0, h, 0.0),
+            sweep_math::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+            Vec3::ONE,
+        )]),
+    };
+    let w = delta_lit_floor(l, Vec3::new(0.0, 2.0, 0.01), Vec3::ZERO, 22);
+    let (ci, co) = (inner.cos() as f64, outer.cos() as f64);
+    check_delta_floor("spot light", &w, |x, z| {
+        let d2 = x * x + z * z + (h * h) as f64;
+        let cos = h as f64 / d2.sqrt();
+        let a = ((cos - co) / (ci - co).max(0.001)).clamp(0.0, 1.0).powi(2);
+        0.8 / std::f64::consts::PI * 3.0 * a * cos / d2
+    });
+}
+
+#[test]
+fn directional_light_on_a_diffuse_floor_is_lux_over_683_times_cosine() {
+    // 1000 lx from 40° off the zenith: L = ρ/π · 1000/683 · cos 40° everywhere.
+    let tilt = 40f32.to_radians();
+    let rot = sweep_math::Quat::from_rotation_z(tilt) * sweep_math::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let l = sweep_scene::PunctualLight {
+        name: "sun".into(),
+        kind: sweep_scene::LightKind::Directional,
+        intensity: Rgb::splat(1000.0),
+        range: None,
+        transform: sweep_math::AnimatedTransform::new(vec![sweep_scene::builder::trs(Vec3::new(0.0, 10.0, 0.0), rot, Vec3::ONE)]),
+    };
+    let w = delta_lit_floor(l, Vec3::new(0.0, 2.0, 0.5), Vec3::ZERO, 23);
+    let e = 1000.0 / 683.0 * (tilt as f64).cos();
+    check_delta_floor("directional light", &w, |_, _| 0.8 / std::f64::consts::PI * e);
+}

@@ -403,3 +403,63 @@ fn weak_tokens_are_refused_on_a_public_address() {
         c.assert_out_untouched();
     }
 }
+
+/// Make the scene's emissive material black (the file then has no emitter).
+fn darken(c: &Case) -> Value {
+    let mut v = c.json();
+    for m in v["materials"].as_array_mut().unwrap() {
+        if let Some(o) = m.as_object_mut() {
+            o.remove("emissiveFactor");
+            o.remove("extensions");
+        }
+    }
+    v
+}
+
+#[test]
+fn scene_with_no_emitter_is_refused_not_rendered_black() {
+    // issue 13 item 1: no emissive material on any rendered mesh and no
+    // punctual light ⇒ exit 2 naming the file, never a silent black frame.
+    let c = Case::new();
+    c.set_json(&darken(&c));
+    let o = c.render(&c.scene(), &c.out(), &[]);
+    assert_bad_input(&o, &["scene.gltf", "nothing emits light"]);
+    c.assert_out_untouched();
+    // A black punctual light is no emitter either.
+    let mut v = darken(&c);
+    v["extensionsUsed"] = serde_json::json!(["KHR_lights_punctual"]);
+    v["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 0.0}]}});
+    v["nodes"].as_array_mut().unwrap().push(serde_json::json!({"translation": [0.0, 1.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    let n = v["nodes"].as_array().unwrap().len() - 1;
+    v["scenes"][0]["nodes"].as_array_mut().unwrap().push(n.into());
+    c.set_json(&v);
+    let o = c.render(&c.scene(), &c.out(), &[]);
+    assert_bad_input(&o, &["scene.gltf", "nothing emits light"]);
+    c.assert_out_untouched();
+}
+
+#[test]
+fn scene_lit_only_by_a_required_punctual_light_renders() {
+    // What Blender writes: KHR_lights_punctual used and required. It used
+    // to be refused ("not supported"); now the lamp lights the frame.
+    let c = Case::new();
+    let mut v = darken(&c);
+    v["extensionsUsed"] = serde_json::json!(["KHR_lights_punctual"]);
+    v["extensionsRequired"] = serde_json::json!(["KHR_lights_punctual"]);
+    v["extensions"] = serde_json::json!({"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 2000.0}]}});
+    v["nodes"].as_array_mut().unwrap().push(serde_json::json!({"translation": [0.0, 1.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}}));
+    let n = v["nodes"].as_array().unwrap().len() - 1;
+    v["scenes"][0]["nodes"].as_array_mut().unwrap().push(n.into());
+    c.set_json(&v);
+    let o = c.render(&c.scene(), &c.out(), &["--light-units", "literal"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("not supported"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_frame_finite(&c.out().join("frame_0000.exr"), true);
+    let rj: Value = serde_json::from_slice(&std::fs::read(c.out().join("render.json")).unwrap()).unwrap();
+    assert_eq!(rj["settings"]["light_units"], "literal", "{rj}");
+    assert_eq!(rj["scene"]["light_units"]["in_force"], "literal");
+    assert_eq!(rj["scene"]["punctual_lights"][0]["type"], "point");
+    // A bad value of the flag is bad input.
+    let o = c.render(&c.scene(), &c.path("out2"), &["--light-units", "lumens"]);
+    assert_one_line_error(&o, &["--light-units", "lumens"]);
+}

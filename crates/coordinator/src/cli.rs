@@ -161,4 +161,9 @@ pub struct RenderFlags {
     /// or diagonal (0.625%, 1.25%, 6.25% of the image diagonal; algorithm.md §15.4).
     #[arg(long)]
     pub radii: Option<String>,
+    /// Units of KHR_lights_punctual lights: blender (W/sr = cd/683, W/m² = lx/683,
+    /// as Blender's exporter and Cycles mean them; the default unless the scene's
+    /// `light_units` hint says otherwise) or literal (1 cd renders as 1 W/sr).
+    #[arg(long)]
+    pub light_units: Option<String>,
 }

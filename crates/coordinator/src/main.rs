@@ -86,6 +86,13 @@ fn load_job(
     // The limit's own syntax first: a typo in --max-memory is not a scene problem.
     limits::memory_limit(flags.max_memory.as_deref()).map_err(bad)?;
     let scene = sweep_scene::load(path).map_err(|e| Failure::BadInput(e.into()))?;
+    if !scene.has_emitter() {
+        // conventions.md: never a silent black render.
+        return Err(Failure::BadInput(anyhow::anyhow!(
+            "{}: nothing emits light: no rendered mesh has an emissive material and there is no KHR_lights_punctual light (the frames would be black)",
+            path.display()
+        )));
+    }
     let settings = sweep_coordinator::resolve_settings(&scene, flags).map_err(|e| Failure::BadInput(e.into()))?;
     for w in &scene.warnings {
         tracing::warn!("{}: {w}", path.display());

@@ -51,6 +51,23 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
             "triangles": scene.triangle_count(),
             "instances": scene.instances.len(),
             "emissive_triangles": world.lights.len(),
+            "punctual_lights": scene.lights.iter().map(|l| json!({
+                "name": l.name,
+                "type": match l.kind {
+                    sweep_scene::LightKind::Point => "point",
+                    sweep_scene::LightKind::Spot { .. } => "spot",
+                    sweep_scene::LightKind::Directional => "directional",
+                },
+                "range": l.range,
+            })).collect::<Vec<_>>(),
+            "light_units": {
+                "in_force": s.light_units.name(),
+                "scale": s.light_units.scale(),
+                "meaning": match s.light_units {
+                    sweep_scene::LightUnits::Blender => "W/sr = cd/683 and W/m² = lx/683 (Blender's exporter writes cd = 683·P/(4π) and lx = 683·S; Cycles renders I = P/(4π) W/sr, E = S W/m²)",
+                    sweep_scene::LightUnits::Literal => "W/sr = cd and W/m² = lx (the numbers taken as they are)",
+                },
+            },
             "animation_end_seconds": scene.animation_end,
             "warnings": scene.warnings,
         },

@@ -21,6 +21,8 @@ pub enum ResolveError {
     Direct(String),
     #[error("--radii '{0}': expected pixels or diagonal")]
     Radii(String),
+    #[error("--light-units '{0}': expected blender or literal")]
+    LightUnits(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -101,7 +103,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     let (width, height) = match &f.resolution {
         Some(r) => parse_resolution(r)?,
         None => {
-            let (w, h) = (h.width.unwrap_or(d.width), h.height.unwrap_or(d.height));
+            let (w, h) = hinted_size(h.width, h.height, scene.aspect_ratio, (d.width, d.height));
             parse_resolution(&format!("{w}x{h}"))?
         }
     };
@@ -169,6 +171,10 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         Some("diagonal") => sweep_core::RadiiUnit::Diagonal,
         Some(other) => return Err(ResolveError::Radii(other.to_string())),
     };
+    let light_units = match f.light_units.as_deref() {
+        None => scene.light_units,
+        Some(s) => sweep_scene::LightUnits::parse(s).ok_or_else(|| ResolveError::LightUnits(s.to_string()))?,
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -185,10 +191,31 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         max_depth,
         rr_depth: d.rr_depth,
         pmcer,
+        light_units,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
     settings.timeline().check()?;
     Ok(settings)
+}
+
+/// Image size without `--resolution` (conventions.md, "Render hints"): the
+/// file's width and height hints where both are given; otherwise the
+/// camera's `aspectRatio` (width / height) shapes the image around the
+/// side that is given, or around the default width: height =
+/// round(width / aspect), or width = round(height · aspect) when only the
+/// height is hinted (each at least 1). Without an aspect ratio, the hints
+/// or the defaults as they are.
+fn hinted_size(w: Option<u32>, h: Option<u32>, aspect: Option<f32>, default: (u32, u32)) -> (u32, u32) {
+    let side = |x: f64| x.round().clamp(1.0, u32::MAX as f64) as u32;
+    match (w, h, aspect) {
+        (Some(w), Some(h), _) => (w, h),
+        (None, Some(h), Some(a)) => (side(h as f64 * a as f64), h),
+        (w, None, Some(a)) => {
+            let w = w.unwrap_or(default.0);
+            (w, side(w as f64 / a as f64))
+        }
+        (w, h, None) => (w.unwrap_or(default.0), h.unwrap_or(default.1)),
+    }
 }
 
 #[cfg(test)]
@@ -202,6 +229,46 @@ mod tests {
         assert!(parse_frames("5..5").is_err());
         assert!(parse_frames("a..b").is_err());
         assert!(parse_frames("-1").is_err());
+    }
+
+    #[test]
+    fn aspect_ratio_shapes_the_default_image() {
+        let d = (256, 256);
+        // A 4:3 camera at the default width: 256 × 192.
+        assert_eq!(hinted_size(None, None, Some(4.0 / 3.0), d), (256, 192));
+        // Blender's 16:9 at a hinted width of 1920: 1080.
+        assert_eq!(hinted_size(Some(1920), None, Some(16.0 / 9.0), d), (1920, 1080));
+        // Only the height hinted: the width follows (rounded: 100·1.5 = 150).
+        assert_eq!(hinted_size(None, Some(100), Some(1.5), d), (150, 100));
+        // Both hinted: the hints win; no aspect: hints or defaults as they are.
+        assert_eq!(hinted_size(Some(64), Some(64), Some(2.0), d), (64, 64));
+        assert_eq!(hinted_size(None, None, None, d), (256, 256));
+        assert_eq!(hinted_size(Some(300), None, None, d), (300, 256));
+        // An extreme aspect never gives a zero side.
+        assert_eq!(hinted_size(Some(10), None, Some(1000.0), d), (10, 1));
+        // Through resolve_settings, and --resolution still wins.
+        let mut sc = scene();
+        sc.aspect_ratio = Some(2.0);
+        let s = resolve_settings(&sc, &RenderFlags::default()).unwrap();
+        assert_eq!((s.width, s.height), (256, 128));
+        let s = resolve_settings(&sc, &RenderFlags { resolution: Some("40x30".into()), ..Default::default() }).unwrap();
+        assert_eq!((s.width, s.height), (40, 30));
+    }
+
+    #[test]
+    fn light_units_flag() {
+        use sweep_scene::LightUnits;
+        let mut sc = scene();
+        let get = |sc: &Scene, v: Option<&str>| {
+            resolve_settings(sc, &RenderFlags { light_units: v.map(str::to_string), ..Default::default() })
+        };
+        assert_eq!(get(&sc, None).unwrap().light_units, LightUnits::Blender);
+        assert_eq!(get(&sc, Some("literal")).unwrap().light_units, LightUnits::Literal);
+        // The file's hint is the default; the flag wins over it.
+        sc.light_units = LightUnits::Literal;
+        assert_eq!(get(&sc, None).unwrap().light_units, LightUnits::Literal);
+        assert_eq!(get(&sc, Some("blender")).unwrap().light_units, LightUnits::Blender);
+        assert!(get(&sc, Some("photometric")).unwrap_err().to_string().contains("--light-units"));
     }
 
     #[test]

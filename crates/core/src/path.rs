@@ -30,6 +30,11 @@ pub enum VertexKind {
     Specular(Lobe),
     /// The emitting end of the path: "L".
     Light,
+    /// The end of a path on a delta light (`Scene::lights[prim]`), reached
+    /// only by next-event estimation: its position is fixed given the time
+    /// (a point or spot light's, or for a directional light a stand-in far
+    /// along the light's direction), no area measure, no normal ("L").
+    DeltaLight,
 }
 
 /// One vertex of a path: its world position at the path time and its object-space identity.
@@ -82,6 +87,20 @@ impl Vertex {
             prim: sp.prim,
             b1: sp.b1,
             b2: sp.b2,
+        }
+    }
+    /// The vertex of delta light `light` at `p`.
+    pub fn delta_light(light: u32, p: Vec3A) -> Self {
+        Vertex {
+            kind: VertexKind::DeltaLight,
+            p,
+            p_err: Vec3A::ZERO,
+            ng: Vec3A::ZERO,
+            ns: Vec3A::ZERO,
+            instance: u32::MAX,
+            prim: light,
+            b1: 0.0,
+            b2: 0.0,
         }
     }
     /// Whether the vertex is an ideal specular one.
@@ -153,22 +172,36 @@ impl Path {
                 VertexKind::Diffuse => 'D',
                 VertexKind::Specular(Lobe::Transmit) => 'T',
                 VertexKind::Specular(_) => 'S',
-                VertexKind::Light => 'L',
+                VertexKind::Light | VertexKind::DeltaLight => 'L',
             })
             .collect()
     }
 
     /// The colour product of f (everything but scalar geometry): emitted
-    /// radiance ⊙ albedos ⊙ specular lobe weights ρ.
+    /// radiance ⊙ albedos ⊙ specular lobe weights ρ. For a delta light the
+    /// emitted factor is its intensity toward the previous vertex, I(ω) with
+    /// the spot falloff and the range (W/sr; E in W/m² for a directional
+    /// light): the 1/r² is geometry, and there is no cosine at the light.
     pub fn color(&self, scene: &Scene) -> Rgb {
         let n = self.v.len();
-        if n < 2 || self.v[n - 1].kind != VertexKind::Light {
+        if n < 2 {
             return Rgb::BLACK;
         }
         let last = &self.v[n - 1];
-        let mat = scene.material_of(last.instance);
-        let w_out = (self.v[n - 2].p - last.p).normalize_or_zero();
-        let mut c = sweep_shading::lights::emitted(mat.emission, mat.double_sided, last.ng, w_out);
+        let mut c = match last.kind {
+            VertexKind::Light => {
+                let mat = scene.material_of(last.instance);
+                let w_out = (self.v[n - 2].p - last.p).normalize_or_zero();
+                sweep_shading::lights::emitted(mat.emission, mat.double_sided, last.ng, w_out)
+            }
+            VertexKind::DeltaLight => {
+                if last.prim as usize >= scene.lights.len() {
+                    return Rgb::BLACK;
+                }
+                sweep_shading::lights::punctual_toward(scene, last.prim, self.time, self.v[n - 2].p).0
+            }
+            _ => return Rgb::BLACK,
+        };
         for i in 1..n - 1 {
             let (to_eye, to_light) = self.dirs(i);
             c *= vertex_color(scene, &self.v[i], to_eye, to_light);

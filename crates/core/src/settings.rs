@@ -60,6 +60,11 @@ pub struct RenderSettings {
     /// PMC-ER-E parameters (the paper's Table 1 values by default).
     #[serde(default)]
     pub pmcer: PmcerSettings,
+    /// How `KHR_lights_punctual` candela and lux become W/sr and W/m²
+    /// (conventions.md, "Materials and lights"): ÷683 as Blender does by
+    /// default, or literally. Applied to the scene by [`crate::World::new`].
+    #[serde(default)]
+    pub light_units: sweep_scene::LightUnits,
 }
 
 /// Parameters of PMC-ER-E (seed Fig. 2, Table 1; algorithm.md §4, §8).
@@ -281,6 +286,7 @@ impl Default for RenderSettings {
             max_depth: 64,
             rr_depth: 4,
             pmcer: PmcerSettings::default(),
+            light_units: sweep_scene::LightUnits::Blender,
         }
     }
 }

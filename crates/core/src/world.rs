@@ -37,6 +37,12 @@ pub struct WindowView<'w> {
 impl World {
     /// The world of `scene` under `settings` (analyses effects, builds lights and, for a static scene, the one shared acceleration structure).
     pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> World {
+        // The light units in force are the settings' (a render is a
+        // function of scene and settings); the scene's are only its default.
+        let mut scene = scene;
+        if scene.light_units != settings.light_units {
+            Arc::make_mut(&mut scene).light_units = settings.light_units;
+        }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
         let lights = LightSet::new(&scene, window.0);

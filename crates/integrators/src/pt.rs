@@ -1,6 +1,7 @@
 //! Unidirectional path tracing with next-event estimation on area lights,
 //! combined with BSDF sampling by the power heuristic (Veach 1997 §9.2),
-//! and Russian roulette after `rr_depth` bounces.
+//! and on delta lights (weight 1: BSDF sampling cannot hit them), and
+//! Russian roulette after `rr_depth` bounces.
 //!
 //! Also the seed sampler of PMC-ER: `radiance` is the estimate L(X) whose
 //! luminance is the seed energy E(X) (algorithm.md §2).
@@ -10,7 +11,7 @@ use std::time::Instant;
 use sweep_film::FrameBuffer;
 use sweep_math::{Ray, Rgb};
 use sweep_sampling::{Stream, mis::power_heuristic};
-use sweep_shading::{Bsdf, bsdf::Mode, lights::emitted};
+use sweep_shading::{Bsdf, Sampled, bsdf::Mode, lights::emitted};
 
 use sweep_core::path::{Vertex, VertexKind};
 use sweep_core::task::{TaskKey, TaskResult, TaskStats};
@@ -90,7 +91,28 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
         }
         let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
         if !bsdf.is_delta() {
-            if let Some(ls) = world.lights.sample(rng.next_f32(), rng.next_2d(), ray.time) {
+            let picked = world.lights.sample(scene, rng.next_f32(), rng.next_2d(), ray.time, sp.p);
+            if let Some(Sampled::Delta(ds)) = &picked {
+                // A delta light: no MIS partner (no BSDF ray hits it), so
+                // weight 1; f·cos·I/d² (E for a directional light) / pmf.
+                let f = bsdf.eval_cos(wo, ds.wi);
+                if !ds.li.is_black() && !f.is_black() && ds.pmf > 0.0 {
+                    let o = sp.spawn_origin(ds.wi);
+                    c.rays += 1;
+                    let shadow = if ds.dist.is_finite() {
+                        Ray::segment(o, ds.p - o, 1.0 - SHADOW_EPS, ray.time)
+                    } else {
+                        Ray::new(o, ds.wi, ray.time)
+                    };
+                    if !view.occluded(&shadow) {
+                        let contrib = beta * f * ds.li / ds.pmf;
+                        l += contrib;
+                        let lv = Vertex::delta_light(ds.light, ds.p);
+                        rec.nee(&Vertex::on_surface(VertexKind::Diffuse, &sp), &lv, contrib);
+                    }
+                }
+            }
+            if let Some(Sampled::Area(ls)) = picked {
                 let to = ls.p - sp.p;
                 let d2 = to.length_squared();
                 if d2 > 0.0 {

@@ -516,3 +516,119 @@ fn task_rays_include_perturbation_rays() {
     assert!(proposed > 1000);
     assert!(r1.stats.rays >= r0.stats.rays + proposed - off, "rays {} vs {} + {proposed} − {off}", r1.stats.rays, r0.stats.rays);
 }
+
+// ------------------------------------------------------------ delta lights
+
+fn punctual(kind: sweep_scene::LightKind, watts_per_sr: f32, at: Vec3, rotation: sweep_math::Quat) -> sweep_scene::PunctualLight {
+    sweep_scene::PunctualLight {
+        name: "lamp".into(),
+        kind,
+        // Blender's units: 683 cd per W/sr.
+        intensity: Rgb::splat(683.0 * watts_per_sr),
+        range: None,
+        transform: sweep_math::AnimatedTransform::new(vec![sweep_scene::builder::trs(at, rotation, Vec3::ONE)]),
+    }
+}
+
+/// The diffuse box lit by a point light under the ceiling and a spot aimed
+/// at the box from the front left (no area light): every seed path ends on
+/// a delta light, so the lens perturbation runs with Φ = lum·|n_s·ω|/r².
+fn point_lit_box() -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
+    let id = sweep_math::AnimatedTransform::identity;
+    for (name, m) in [
+        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
+        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
+        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
+        ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
+        ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
+    ] {
+        let mesh = b.mesh(m);
+        b.instance(name, mesh, id());
+    }
+    b.light(punctual(sweep_scene::LightKind::Point, 1.5, Vec3::new(0.1, 1.7, 0.2), sweep_math::Quat::IDENTITY));
+    let aim = sweep_scene::builder::look_at_rotation(Vec3::new(-0.7, 1.2, 0.8), Vec3::new(0.1, 0.3, -0.1), Vec3::Y);
+    b.light(punctual(sweep_scene::LightKind::Spot { inner: 0.25, outer: 0.45 }, 3.0, Vec3::new(-0.7, 1.2, 0.8), aim));
+    b.camera_look_at(Vec3::new(0.0, 1.0, 3.5), Vec3::new(0.0, 1.0, 0.0), Vec3::Y, 0.7);
+    b.build()
+}
+
+#[test]
+fn pmcer_is_unbiased_with_point_and_spot_lights() {
+    let scene = Arc::new(point_lit_box());
+    // As for the diffuse box: 200-step chains, 17 tests ⇒ |z| < 5.0.
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200);
+    assert_agree("point-lit box", &pm, &pt, 5.0);
+}
+
+#[test]
+fn lens_perturbation_is_balanced_on_delta_light_paths() {
+    let world = World::new(Arc::new(point_lit_box()), settings(Integrator::Pmcer, 64, 0));
+    let view = world.view((0.0, 0.0));
+    let lens = Lens::new(10.0);
+    let mut rng = Stream::from_keys(&[6]);
+    let (mut tried, mut moved) = (0, 0);
+    for x in seed_paths(&world, 3000).iter().filter(|p| lens.applies(p)) {
+        assert_eq!(x.v.last().unwrap().kind, sweep_render::path::VertexKind::DeltaLight);
+        tried += 1;
+        let d = [rng.next_f32() * 6.0 - 3.0, rng.next_f32() * 6.0 - 3.0];
+        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]]) else { continue };
+        moved += 1;
+        assert_eq!(y.signature(), x.signature());
+        // The light vertex does not move.
+        assert_eq!(y.v.last().unwrap().p, x.v.last().unwrap().p);
+        let back = lens.perturb_to(&view, &y, x.pixel).expect("the reverse move must exist");
+        assert!(close(&back, x, 1e-4));
+        let c = x.first_connectable().unwrap();
+        let (px, py) = (Lens::phi(&view, x, c), Lens::phi(&view, &y, c));
+        // Φ is the path tracer's integrand in the image-plane measure:
+        // lum(ρ/π ⊙ I(ω)) · |n·ω| / r² for a one-bounce path.
+        if c == 1 && x.len() == 3 {
+            let (a, l) = (&x.v[1], &x.v[2]);
+            let w = (l.p - a.p).normalize();
+            let i_w = sweep_shading::lights::punctual_toward(&world.scene, l.prim, x.time, a.p).0;
+            let albedo = match &world.scene.material_of(a.instance).kind {
+                sweep_scene::MaterialKind::Diffuse { albedo } => *albedo,
+                _ => unreachable!(),
+            };
+            let want = (albedo * i_w).luminance() * a.ns.dot(w).abs() / (l.p - a.p).length_squared();
+            assert!((px - want).abs() <= 1e-4 * want.max(1e-30), "{px} vs {want}");
+        }
+        if px > 0.0 && py > 0.0 {
+            let a_xy = acceptance(px, py).unwrap() as f64;
+            let a_yx = acceptance(py, Lens::phi(&view, &back, c)).unwrap() as f64;
+            let (l, r) = (px as f64 * a_xy, py as f64 * a_yx);
+            assert!((l - r).abs() <= 1e-3 * l.max(r), "{l} vs {r}");
+        }
+    }
+    assert!(tried > 500 && moved > tried / 2, "tried {tried} moved {moved}");
+}
+
+/// An open floor with a block under a sun: every seed path ends on the
+/// directional light, which the lens perturbation rejects (the chains stay
+/// at their seeds): still unbiased, and the rejections are counted.
+#[test]
+fn pmcer_is_unbiased_under_a_directional_light_by_rejection() {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
+    let id = sweep_math::AnimatedTransform::identity;
+    let f = b.mesh(shapes::quad("floor", Vec3::new(-3.0, 0.0, 3.0), Vec3::new(6.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -6.0), white));
+    b.instance("floor", f, id());
+    let c = b.mesh(shapes::cuboid("block", Vec3::new(-0.4, 0.0, -0.4), Vec3::new(0.4, 0.7, 0.4), red));
+    b.instance("block", c, id());
+    let sun = sweep_math::Quat::from_rotation_z(0.5) * sweep_math::Quat::from_rotation_x(-1.2);
+    b.light(punctual(sweep_scene::LightKind::Directional, 2.0, Vec3::new(0.0, 5.0, 0.0), sun));
+    b.camera_look_at(Vec3::new(0.0, 2.0, 3.0), Vec3::new(0.0, 0.3, 0.0), Vec3::Y, 0.8);
+    let scene = Arc::new(b.build());
+    let world = World::new(scene.clone(), settings(Integrator::Pmcer, 16, 1));
+    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    let rejected = st.rejected.get(&sweep_render::perturb::Reject::DirectionalLight).copied().unwrap_or(0);
+    assert!(rejected > 0 && st.accepted.values().sum::<u64>() == 0, "{st:?}");
+    let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 50);
+    assert_agree("sunlit block", &pm, &pt, 5.0);
+}

@@ -332,3 +332,115 @@ fn motion_blur_pmcer_time_matches_path_tracing() {
         }
     }
 }
+
+// ------------------------------------------------------------ delta lights
+
+/// A still room lit only by a point light that moves across it and a spot
+/// that turns: nothing but the lights moves, so the time perturbation must
+/// re-evaluate f through the lights alone.
+fn lamp_lit_room() -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
+    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
+    let id = AnimatedTransform::identity;
+    for (name, m) in [
+        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
+        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
+        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
+        ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
+    ] {
+        let mesh = b.mesh(m);
+        b.instance(name, mesh, id());
+    }
+    let lamp = |kind, motion| sweep_scene::PunctualLight {
+        name: "lamp".into(),
+        kind,
+        intensity: Rgb::splat(683.0 * 2.0),
+        range: None,
+        transform: AnimatedTransform::new(motion),
+    };
+    b.light(lamp(
+        sweep_scene::LightKind::Point,
+        vec![translate_keys(&[0.0, 0.2], &[Vec3::new(-0.6, 1.6, 0.3), Vec3::new(0.7, 1.3, 0.5)], Interpolation::Linear)],
+    ));
+    b.light(lamp(
+        sweep_scene::LightKind::Spot { inner: 0.2, outer: 0.5 },
+        vec![
+            translate_keys(&[0.0], &[Vec3::new(0.6, 1.8, 0.9)], Interpolation::Linear),
+            rotate_keys(
+                &[0.0, 0.2],
+                &[Quat::from_rotation_x(-1.0) * Quat::from_rotation_y(0.3), Quat::from_rotation_x(-0.8) * Quat::from_rotation_y(-0.4)],
+                Interpolation::Linear,
+            ),
+        ],
+    ));
+    b.camera_look_at(Vec3::new(0.0, 1.0, 3.4), Vec3::new(0.0, 0.8, 0.0), Vec3::Y, 0.75);
+    b.build()
+}
+
+#[test]
+fn time_perturbation_carries_delta_lights_with_their_nodes() {
+    let world = World::new(Arc::new(lamp_lit_room()), settings(Integrator::PmcerTime, 32, 6, 0));
+    assert!(world.effects.light_motion.enabled && !world.effects.object_motion.enabled, "{:?}", world.effects);
+    let sv = SweepView::new(&world);
+    let ts = TimeShift::new(0.1);
+    let t0 = world.settings.frame_time(2);
+    let mut moved = 0;
+    for x in seeds_at(&world, 2, 1500) {
+        let l = *x.v.last().unwrap();
+        assert_eq!(l.kind, sweep_render::path::VertexKind::DeltaLight);
+        let t1 = world.settings.frame_time(4);
+        let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1) else { continue };
+        assert_eq!(jac, 1.0);
+        // The light vertex is where its node is at t1.
+        let want = world.scene.lights[l.prim as usize].frame(t1).0;
+        assert!((y.v.last().unwrap().p - want).length() < 1e-5);
+        let (back, _) = ts.perturb_to(&sv, &y, t0).expect("the reverse move must exist");
+        assert!(close(&back, &x, 2e-4));
+        let (px, py, pb) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &y), TimeShift::phi(&sv, &back));
+        assert!((pb - px).abs() <= 1e-3 * px.max(1e-30));
+        if px > 0.0 && py > 0.0 {
+            let (l, r) = (px as f64 * (py / px).min(1.0) as f64, py as f64 * (pb / py).min(1.0) as f64);
+            assert!((l - r).abs() <= 2e-3 * l.max(r));
+        }
+        moved += 1;
+    }
+    assert!(moved > 300, "moved {moved}");
+}
+
+#[test]
+fn pmcer_time_is_unbiased_with_a_moving_point_light_and_a_turning_spot() {
+    let scene = Arc::new(lamp_lit_room());
+    let frames = 3;
+    let reps = 16;
+    let mut pt_r: Vec<Vec<Vec<f64>>> = Vec::new();
+    let mut pm_r: Vec<Vec<Vec<f64>>> = Vec::new();
+    for rep in 0..reps {
+        let w = World::new(scene.clone(), settings(Integrator::Pt, 16, frames, 300 + rep));
+        pt_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
+        let mut s = settings(Integrator::PmcerTime, 16, frames, 600 + rep);
+        s.pmcer.n_equal = 100;
+        s.pmcer.window = 2;
+        let w = World::new(scene.clone(), s);
+        pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
+    }
+    // 3 frames × 5 blocks = 15 tests ⇒ |z| < 5.0 (family-wise 1e-3).
+    let mut bad = Vec::new();
+    for k in 0..frames as usize {
+        for blk in 0..5 {
+            let ms = |r: &Vec<Vec<Vec<f64>>>| {
+                let v: Vec<f64> = r.iter().map(|x| x[k][blk]).collect();
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+                (m, (var / v.len() as f64).sqrt())
+            };
+            let (a, b) = (ms(&pm_r), ms(&pt_r));
+            let z = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
+            if z.abs() >= 5.0 {
+                bad.push(format!("frame {k} block {blk}: {:.4}±{:.4} vs {:.4}±{:.4} z={z:.2}", a.0, a.1, b.0, b.1));
+            }
+            assert!(b.0 > 0.0);
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("; "));
+}

@@ -18,6 +18,7 @@
 //! ```
 
 use crate::model::{Camera, Instance, Material, Mesh, RenderHints, Scene};
+use crate::punctual::PunctualLight;
 use std::path::PathBuf;
 use sweep_math::{Affine3A, AnimatedTransform, Interpolation, Mat3A, NodeMotion, Quat, Track, Trs, Vec3};
 
@@ -38,11 +39,18 @@ pub struct SceneBuilder {
     instances: Vec<Instance>,
     camera: Option<Camera>,
     hints: RenderHints,
+    lights: Vec<PunctualLight>,
 }
 
 impl SceneBuilder {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Add a punctual light; returns its index in `Scene::lights`.
+    pub fn light(&mut self, l: PunctualLight) -> u32 {
+        self.lights.push(l);
+        self.lights.len() as u32 - 1
     }
 
     /// Add a material; returns its index for [`Mesh::material`].
@@ -112,6 +120,7 @@ impl SceneBuilder {
             .iter()
             .map(|i| &i.transform)
             .chain(std::iter::once(&camera.transform))
+            .chain(self.lights.iter().map(|l| &l.transform))
             .flat_map(|t| t.chain.iter())
             .map(last_key)
             .fold(0.0f32, f32::max);
@@ -122,6 +131,9 @@ impl SceneBuilder {
             instances: self.instances,
             camera,
             hints: self.hints,
+            aspect_ratio: None,
+            lights: self.lights,
+            light_units: Default::default(),
             animation_end,
             warnings: Vec::new(),
         }

@@ -28,6 +28,9 @@ pub struct Effects {
     pub object_motion: Decision,
     /// The camera moves inside the rendered time window.
     pub camera_motion: Decision,
+    /// A punctual light moves (or turns) inside the rendered time window:
+    /// paths that end on it change with time even if nothing else moves.
+    pub light_motion: Decision,
     /// Motion blur: shutter > 0 and something (object or camera) moves.
     pub motion_blur: Decision,
     /// Mirror or glass anywhere: specular chains, caustics.
@@ -57,7 +60,14 @@ pub fn analyze(scene: &Scene, window: (f32, f32), shutter: f32) -> Effects {
     } else {
         Decision::no("the camera does not move in the window")
     };
-    let any_motion = object_motion.enabled || camera_motion.enabled;
+    let moving_lights: Vec<&str> =
+        scene.lights.iter().filter(|l| l.transform.varies_in(t0, t1)).map(|l| l.name.as_str()).collect();
+    let light_motion = if moving_lights.is_empty() {
+        Decision::no(format!("no punctual light moves in [{t0}, {t1}] s"))
+    } else {
+        Decision::yes(format!("{} light(s) move in [{t0}, {t1}] s: {}", moving_lights.len(), list(&moving_lights)))
+    };
+    let any_motion = object_motion.enabled || camera_motion.enabled || light_motion.enabled;
     let motion_blur = match (shutter > 0.0, any_motion) {
         (true, true) => Decision::yes(format!("shutter {shutter} s and motion in the window")),
         (true, false) => Decision::no(format!("shutter {shutter} s but nothing moves: blur would be invisible")),
@@ -94,7 +104,7 @@ pub fn analyze(scene: &Scene, window: (f32, f32), shutter: f32) -> Effects {
     } else {
         Decision::yes(format!("animated scale on: {}", list(&scaling)))
     };
-    Effects { object_motion, camera_motion, motion_blur, specular, transmission, nonrigid_scale }
+    Effects { object_motion, camera_motion, light_motion, motion_blur, specular, transmission, nonrigid_scale }
 }
 
 fn list(names: &[&str]) -> String {

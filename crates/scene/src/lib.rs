@@ -6,6 +6,7 @@ pub mod effects;
 pub mod error;
 pub mod gltf;
 pub mod model;
+pub mod punctual;
 pub mod shapes;
 
 pub use builder::SceneBuilder;
@@ -13,3 +14,4 @@ pub use effects::{Decision, Effects};
 pub use error::SceneError;
 pub use crate::gltf::{SceneFile, load, scene_files};
 pub use model::*;
+pub use punctual::{LightKind, LightUnits, PunctualLight};

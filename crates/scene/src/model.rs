@@ -2,11 +2,14 @@
 //!
 //! Meshes are stored once in object space; instances place them in the world
 //! through an [`AnimatedTransform`] that is exact at any time (conventions.md,
-//! "Animation"). Lights are not a separate list: an emissive material makes
-//! every triangle of every instance that uses it an area light.
+//! "Animation"). Area lights are not a separate list: an emissive material
+//! makes every triangle of every instance that uses it an area light. Delta
+//! lights (`KHR_lights_punctual`) are [`crate::PunctualLight`]s on nodes.
 
 use std::path::PathBuf;
 use sweep_math::{AnimatedTransform, Rgb, Vec3};
+
+use crate::punctual::{LightUnits, PunctualLight};
 
 /// What a surface does to light. The four kinds of conventions.md,
 /// "Materials" (emission is orthogonal and lives on [`Material`]).
@@ -190,6 +193,15 @@ pub struct Scene {
     pub instances: Vec<Instance>,
     pub camera: Camera,
     pub hints: RenderHints,
+    /// The chosen camera's `aspectRatio` (width / height), if the file gives
+    /// a valid one: the image's shape when no resolution is asked for.
+    pub aspect_ratio: Option<f32>,
+    /// Punctual lights placed by the rendered scene's nodes.
+    pub lights: Vec<PunctualLight>,
+    /// How the lights' photometric numbers become radiometric ones: the
+    /// file's `light_units` hint, else Blender's convention; the renderer
+    /// replaces it with the setting in force (`RenderSettings::light_units`).
+    pub light_units: LightUnits,
     /// Latest key time of any animation channel (0 for a static scene); the
     /// default frame count covers [0, end].
     pub animation_end: f32,
@@ -201,6 +213,13 @@ impl Scene {
     pub fn material_of(&self, instance: u32) -> &Material {
         let mesh = &self.meshes[self.instances[instance as usize].mesh as usize];
         &self.materials[mesh.material as usize]
+    }
+    /// Whether anything emits: an emissive material on a rendered mesh or a
+    /// punctual light that is not black. A scene without is refused (it
+    /// would render black).
+    pub fn has_emitter(&self) -> bool {
+        (0..self.instances.len()).any(|i| self.material_of(i as u32).is_emissive())
+            || self.lights.iter().any(|l| !l.intensity.is_black())
     }
     pub fn triangle_count(&self) -> usize {
         self.instances.iter().map(|i| self.meshes[i.mesh as usize].triangles.len()).sum()

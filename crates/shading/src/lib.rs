@@ -14,4 +14,4 @@ pub mod plastic;
 pub mod rough_dielectric;
 
 pub use bsdf::{Bsdf, BsdfSample, Lobe};
-pub use lights::{LightSample, LightSet};
+pub use lights::{DeltaSample, LightSample, LightSet, Sampled};

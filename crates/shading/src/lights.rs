@@ -1,11 +1,22 @@
-//! Area lights: every triangle of every instance whose material emits.
-//! Selected in proportion to power (luminance × area at the window start,
-//! a fixed distribution, so it is the same for every sample), then a point
-//! uniformly on the triangle at the sample's own time.
+//! The scene's lights for next-event estimation: area lights (every
+//! triangle of every instance whose material emits) and delta lights
+//! (`KHR_lights_punctual` point, spot and directional lights).
+//!
+//! One fixed distribution, proportional to power at the window start (so it
+//! is the same for every sample), picks a light among all of them; an area
+//! light then gives a point uniformly on its triangle at the sample's own
+//! time, a delta light its one direction and distance from the receiver.
+//! Weights are power/π: π·L·A (×2 double-sided) / π for a triangle, I·Ω/π
+//! for a point or spot light (Ω = ∫ falloff dω, 4π for a point), and
+//! E·πR²/π for a directional light (R: the radius of the scene's bounding
+//! sphere, the disc of its light that can reach the scene).
+//!
+//! A delta light has no MIS partner (BSDF sampling never hits it): its
+//! next-event estimate has weight 1, and an emitter hit never finds one.
 
 use sweep_math::{AnimatedTransform, Rgb, Vec3A, float};
 use sweep_sampling::{Distribution1D, warp};
-use sweep_scene::Scene;
+use sweep_scene::{LightKind, Scene};
 
 #[derive(Clone, Debug)]
 struct LightTri {
@@ -43,6 +54,54 @@ pub fn emitted(emission: Rgb, double_sided: bool, n_front: Vec3A, w: Vec3A) -> R
     if double_sided || n_front.dot(w) > 0.0 { emission } else { Rgb::BLACK }
 }
 
+/// A delta light seen from a receiving point.
+#[derive(Clone, Debug)]
+pub struct DeltaSample {
+    /// Index in `Scene::lights`.
+    pub light: u32,
+    /// Unit direction from the receiver toward the light.
+    pub wi: Vec3A,
+    /// Distance to the light (∞ for a directional light).
+    pub dist: f32,
+    /// The light's position (point and spot lights).
+    pub p: Vec3A,
+    /// What arrives at the receiver per unit area perpendicular to `wi`:
+    /// I(−wi)/d² (W/m²) for point and spot lights, E for a directional one;
+    /// zero beyond the light's range or outside a spot's cone.
+    pub li: Rgb,
+    /// Selection probability of this light.
+    pub pmf: f32,
+}
+
+/// What [`LightSet::sample`] picked.
+#[derive(Clone, Debug)]
+pub enum Sampled {
+    Area(LightSample),
+    Delta(DeltaSample),
+}
+
+/// Radiant intensity (W/sr; W/m² for a directional light) of light `i`
+/// toward the point `x` at time `t`, in the scene's light units, with the
+/// spot falloff and the range cutoff applied; also the unit direction
+/// from `x` to the light and the distance (∞ for a directional light).
+/// Zero intensity when `x` is at the light's position.
+pub fn punctual_toward(scene: &Scene, i: u32, t: f32, x: Vec3A) -> (Rgb, Vec3A, f32) {
+    let light = &scene.lights[i as usize];
+    let (p, axis) = light.frame(t);
+    let scale = scene.light_units.scale();
+    if let LightKind::Directional = light.kind {
+        return (light.intensity * scale, -axis, f32::INFINITY);
+    }
+    let to = p - x;
+    let d = to.length();
+    if !(d > 0.0 && d.is_finite()) || !light.reaches(d) {
+        return (Rgb::BLACK, Vec3A::Z, d);
+    }
+    let wi = to / d;
+    let a = light.angular(axis.dot(-wi));
+    (light.intensity * (scale * a), wi, d)
+}
+
 pub struct LightSet {
     /// One entry per distinct emitting triangle (exact duplicates within an
     /// instance share one entry: a ray sees the surface once, so light
@@ -55,6 +114,12 @@ pub struct LightSet {
     base: Vec<Option<u32>>,
     transforms: Vec<AnimatedTransform>,
     emission: Vec<(Rgb, bool)>,
+    /// Entries of the distribution after the triangles: `Scene::lights` in order.
+    n_delta: usize,
+    /// Radius of the scene's bounding sphere at the window start: where a
+    /// directional light's stand-in vertex is put (far beyond it).
+    radius: f32,
+    centre: Vec3A,
 }
 
 impl LightSet {
@@ -94,8 +159,39 @@ impl LightSet {
                 tris.push(LightTri { instance: ii as u32, prim: pi as u32, v });
             }
         }
+        let (centre, radius) = bounding_sphere(scene, t0);
+        let scale = scene.light_units.scale() as f64;
+        for l in &scene.lights {
+            let lum = l.intensity.luminance() as f64 * scale;
+            weights.push(match l.kind {
+                LightKind::Directional => lum * (radius as f64).powi(2),
+                _ => lum * l.solid_angle() as f64 / std::f64::consts::PI,
+            });
+        }
         let transforms = scene.instances.iter().map(|i| i.transform.clone()).collect();
-        LightSet { tris, dist: Distribution1D::new(&weights), entry, base, transforms, emission }
+        LightSet {
+            tris,
+            dist: Distribution1D::new(&weights),
+            entry,
+            base,
+            transforms,
+            emission,
+            n_delta: scene.lights.len(),
+            radius,
+            centre,
+        }
+    }
+
+    /// Number of delta lights.
+    pub fn delta_count(&self) -> usize {
+        self.n_delta
+    }
+
+    /// Where a path vertex stands for directional light seen along `wi`
+    /// from `x`: far beyond the scene, so that every edge toward it is
+    /// parallel to `wi` to within f32 precision.
+    pub fn far_point(&self, x: Vec3A, wi: Vec3A) -> Vec3A {
+        x + wi * (1.0e3 * (self.radius + (x - self.centre).length() + 1.0))
     }
 
     pub fn is_empty(&self) -> bool {
@@ -117,8 +213,22 @@ impl LightSet {
         self.emission[instance as usize]
     }
 
-    pub fn sample(&self, u_sel: f32, u: [f32; 2], time: f32) -> Option<LightSample> {
+    /// Pick a light for the receiver at `x` (its position matters only to
+    /// delta lights): an area light gives a point on it, a delta light its
+    /// direction and arriving intensity (`None` when the pick is degenerate).
+    pub fn sample(&self, scene: &Scene, u_sel: f32, u: [f32; 2], time: f32, x: Vec3A) -> Option<Sampled> {
         let (i, pmf) = self.dist.sample(u_sel)?;
+        if i >= self.tris.len() {
+            let light = (i - self.tris.len()) as u32;
+            let (intensity, wi, dist) = punctual_toward(scene, light, time, x);
+            let li = if dist.is_finite() { intensity / (dist * dist) } else { intensity };
+            let p = if dist.is_finite() { x + wi * dist } else { self.far_point(x, wi) };
+            return Some(Sampled::Delta(DeltaSample { light, wi, dist, p, li, pmf }));
+        }
+        self.sample_area(i, pmf, u, time).map(Sampled::Area)
+    }
+
+    fn sample_area(&self, i: usize, pmf: f32, u: [f32; 2], time: f32) -> Option<LightSample> {
         let lt = &self.tris[i];
         let m = self.transforms[lt.instance as usize].eval(time);
         let (b1, b2) = {
@@ -149,4 +259,25 @@ impl LightSet {
             b2,
         })
     }
+}
+
+/// Centre and radius of a sphere around every instance's vertices at `t`
+/// (the box's circumsphere; a heuristic for directional lights' weight).
+fn bounding_sphere(scene: &Scene, t: f32) -> (Vec3A, f32) {
+    let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
+    for inst in &scene.instances {
+        let m = inst.transform.eval(t);
+        for p in &scene.meshes[inst.mesh as usize].positions {
+            let w = m.transform_point3a(Vec3A::from(*p));
+            if w.is_finite() {
+                lo = lo.min(w);
+                hi = hi.max(w);
+            }
+        }
+    }
+    if !(lo.cmple(hi).all()) {
+        return (Vec3A::ZERO, 1.0);
+    }
+    let c = (lo + hi) * 0.5;
+    (c, ((hi - lo).length() * 0.5).max(1e-3))
 }

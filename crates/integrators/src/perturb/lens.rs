@@ -9,7 +9,10 @@
 //! Measure: image plane × area of the untouched vertices. In it the proposal
 //! is symmetric and f is the path tracer's own integrand,
 //! Φ = lum(colour) · |n_s·ω| |n_g'·ω| / r² over the re-linked edge
-//! (all other factors are unchanged, or constant, like 1/π).
+//! (all other factors are unchanged, or constant, like 1/π). When the edge
+//! ends on a point or spot light, that light is a fixed point with no area
+//! measure: Φ = lum(colour) · |n_s·ω| / r², the colour holding I(ω). Paths
+//! ending on a directional light are rejected (`Reject::DirectionalLight`).
 
 use sweep_core::task::PathCounters;
 use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain, log_uniform};
@@ -49,14 +52,7 @@ impl Lens {
         if z.v[c].kind == VertexKind::Light {
             return lum;
         }
-        let (a, b) = (&z.v[c], &z.v[c + 1]);
-        let d = b.p - a.p;
-        let r2 = d.length_squared();
-        if !(r2 > 0.0) {
-            return 0.0;
-        }
-        let w = d / r2.sqrt();
-        lum * a.ns.dot(w).abs() * b.ng.dot(w).abs() / r2
+        lum * super::edge_factor(&z.v[c], &z.v[c + 1])
     }
 
     /// The deterministic part of the move: re-trace X through image point `u`.
@@ -100,6 +96,9 @@ impl Perturbation for Lens {
     fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, rc: &mut PathCounters) -> Result<Proposal, Reject> {
         let view = sv.at(x.time);
         let c = Self::anchor(x).ok_or(Reject::NotApplicable)?;
+        if super::ends_on_directional(sv, x) {
+            return Err(Reject::DirectionalLight);
+        }
         let r = log_uniform(self.r1, self.r2, rng.next_f32());
         let phi = std::f32::consts::TAU * rng.next_f32();
         let u = [x.pixel[0] + r * phi.cos(), x.pixel[1] + r * phi.sin()];

@@ -17,7 +17,7 @@ pub mod chain;
 pub mod lens;
 pub mod time;
 
-use sweep_core::path::Path;
+use sweep_core::path::{Path, Vertex};
 use sweep_core::world::FrameViews;
 use serde::Serialize;
 
@@ -44,6 +44,33 @@ pub enum Reject {
     OutOfSweep,
     /// An object is scaled to nothing (or a transform is singular) at the new time.
     Degenerate,
+    /// The path ends on a directional light, whose stand-in vertex this
+    /// perturbation cannot move exactly: the chain stays at X (the deposit
+    /// of a chain that never moves is still unbiased).
+    DirectionalLight,
+}
+
+/// Whether the path ends on a directional light (`Reject::DirectionalLight`).
+pub fn ends_on_directional(sv: &FrameViews<'_>, x: &Path) -> bool {
+    x.v.last().is_some_and(|l| {
+        l.kind == sweep_core::path::VertexKind::DeltaLight
+            && sv.world.scene.lights.get(l.prim as usize).is_some_and(|d| !d.is_delta_position())
+    })
+}
+
+/// The light-side factor of f on the edge a → b, in the area measure of
+/// the vertices that stay: |n_s(a)·ω| |n_g(b)·ω| / r², or for a delta
+/// light b |n_s(a)·ω| / r² (its intensity I(ω) is in the colour; a point
+/// has no area measure and no cosine).
+pub fn edge_factor(a: &Vertex, b: &Vertex) -> f32 {
+    let d = b.p - a.p;
+    let r2 = d.length_squared();
+    if !(r2 > 0.0) {
+        return 0.0;
+    }
+    let w = d / r2.sqrt();
+    let cos_b = if b.kind == sweep_core::path::VertexKind::DeltaLight { 1.0 } else { b.ng.dot(w).abs() };
+    a.ns.dot(w).abs() * cos_b / r2
 }
 
 pub struct Proposal {

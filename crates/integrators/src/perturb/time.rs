@@ -25,6 +25,12 @@
 //! factor f_s·G to a traced vertex collapsed to its lobe weight ρ — and the
 //! Jacobian is 1 for rigid motion, the product of triangle area ratios where
 //! an animated scale makes it non-rigid (a zero area is a rejection).
+//!
+//! A point or spot light at the end of the path moves with its node,
+//! y = M(t1)·0; it has no area measure, so it adds no Jacobian, and its
+//! edge's factor is |n_s·ω| / r² with I(ω) in the colour (no cosine at the
+//! light). Paths ending on a directional light are rejected
+//! (`Reject::DirectionalLight`).
 
 use sweep_core::task::PathCounters;
 use super::{Perturbation, Proposal, Reject, acceptance_ratio, chain};
@@ -59,14 +65,11 @@ impl TimeShift {
             if z.v[i].kind != VertexKind::Diffuse {
                 continue;
             }
-            let (a, b) = (&z.v[i], &z.v[i + 1]);
-            let d = b.p - a.p;
-            let r2 = d.length_squared();
-            if !(r2 > 0.0) {
+            let e = super::edge_factor(&z.v[i], &z.v[i + 1]);
+            if !(e > 0.0) {
                 return 0.0;
             }
-            let w = d / r2.sqrt();
-            phi *= a.ns.dot(w).abs() * b.ng.dot(w).abs() / r2;
+            phi *= e;
         }
         phi
     }
@@ -76,7 +79,7 @@ impl TimeShift {
         let frame = Some(sv.frame_at(t1).ok_or(Reject::OutOfSweep)?);
         let world = sv.world;
         let fx = &world.effects;
-        if !fx.object_motion.enabled && !fx.camera_motion.enabled {
+        if !fx.object_motion.enabled && !fx.camera_motion.enabled && !fx.light_motion.enabled {
             // Nothing moves: Y is X at another instant, f(Y) = f(X), a = 1.
             // No transforms, no re-tracing (effects decided from the scene).
             return Ok((Path { v: x.v.clone(), pixel: x.pixel, time: t1, frame }, 1.0));
@@ -93,7 +96,15 @@ impl TimeShift {
             let xi = &x.v[i];
             let prev = y[i - 1];
             let traced = x.v[i - 1].is_specular();
-            let yi = if !traced {
+            let yi = if xi.kind == VertexKind::DeltaLight {
+                // A point or spot light follows its node: M(t1)·origin.
+                let light = scene.lights.get(xi.prim as usize).ok_or(Reject::ConfigChange)?;
+                let yi = Vertex::delta_light(xi.prim, light.frame(t1).0);
+                if !chain::visible(view, &prev, &yi, t1, rc) {
+                    return Err(Reject::Occluded);
+                }
+                yi
+            } else if !traced {
                 let m1 = view.accel.world_from_object(scene, xi.instance, t1);
                 if !(m1.matrix3.determinant().abs() > f32::MIN_POSITIVE) {
                     return Err(Reject::Degenerate);
@@ -128,7 +139,7 @@ impl TimeShift {
                     VertexKind::Specular(_) => m.kind.is_specular() && hit.instance == xi.instance,
                     VertexKind::Diffuse => !m.kind.is_specular(),
                     VertexKind::Light => m.is_emissive(),
-                    VertexKind::Eye => false,
+                    VertexKind::Eye | VertexKind::DeltaLight => false,
                 };
                 if !ok {
                     return Err(Reject::ConfigChange);
@@ -166,11 +177,17 @@ impl Perturbation for TimeShift {
     }
     fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, rc: &mut PathCounters) -> Result<Proposal, Reject> {
         let dt = self.sample_offset(sv, rng);
+        if super::ends_on_directional(sv, x) {
+            return Err(Reject::DirectionalLight);
+        }
         let t1 = x.time + dt;
         // Snap to the frame instant so times never drift by rounding.
         let t1 = sv.world.settings.timeline().snap(t1);
         let (y, jac) = self.perturb_to(sv, x, t1, rc)?;
-        if jac == 1.0 && y.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p) && y.pixel == x.pixel {
+        // Same points, same f — unless the path ends on a light that turns
+        // in place (a spot's cone moves without its position changing).
+        let turning = x.v.last().is_some_and(|l| l.kind == VertexKind::DeltaLight) && sv.world.effects.light_motion.enabled;
+        if !turning && jac == 1.0 && y.v.iter().zip(&x.v).all(|(a, b)| a.p == b.p) && y.pixel == x.pixel {
             return Ok(Proposal::new(y, 1.0));
         }
         let r = acceptance_ratio(Self::phi(sv, x), Self::phi(sv, &y) * jac)?;

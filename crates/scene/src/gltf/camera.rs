@@ -45,6 +45,14 @@ impl Loader<'_> {
             .clone()
             .or_else(|| root.nodes[n].name.clone())
             .unwrap_or_else(|| format!("camera{c}"));
+        self.aspect_ratio = match perspective.aspect_ratio {
+            Some(a) if a.is_finite() && a > 0.0 => Some(a),
+            Some(a) => {
+                self.warn(format!("{clabel}: aspectRatio {a} is not a positive number: ignored"));
+                None
+            }
+            None => None,
+        };
         *camera = Some(Camera { name, yfov, transform: AnimatedTransform::new(chain.to_vec()) });
         Ok(())
     }

@@ -4,8 +4,31 @@ use serde_json::Value;
 
 use super::Loader;
 use crate::model::RenderHints;
+use crate::punctual::LightUnits;
 
 impl Loader<'_> {
+    /// The `light_units` hint (root extras, then the scene's, which win);
+    /// Blender's convention when absent or invalid (with a warning).
+    pub(super) fn read_light_units(&mut self, scene_index: usize) -> LightUnits {
+        let raw = self.raw;
+        let mut units = LightUnits::default();
+        let sources = [
+            ("root extras".to_string(), raw.get("extras")),
+            (
+                format!("scene {scene_index} extras"),
+                raw.get("scenes").and_then(|s| s.get(scene_index)).and_then(|s| s.get("extras")),
+            ),
+        ];
+        for (origin, extras) in sources {
+            let Some(v) = extras.and_then(|x| x.get("light_units")) else { continue };
+            match v.as_str().and_then(LightUnits::parse) {
+                Some(u) => units = u,
+                None => self.warn(format!("{origin}: render hint 'light_units' must be \"blender\" or \"literal\", got {v}: ignored")),
+            }
+        }
+        units
+    }
+
     pub(super) fn read_hints(&mut self, scene_index: usize) -> RenderHints {
         let mut hints = RenderHints::default();
         let raw = self.raw;

@@ -46,31 +46,35 @@
 //!   ignored and noted there too. Skins and morph targets are ignored with a
 //!   warning (the mesh is drawn in its bind/base shape).
 //! * **Extensions.** `KHR_materials_transmission`, `_ior`, `_volume`,
-//!   `_emissive_strength`, `_specular` and `KHR_mesh_quantization` are
-//!   understood; texture-only extensions (`KHR_texture_transform`, …) are
+//!   `_emissive_strength`, `_specular`, `KHR_mesh_quantization` and
+//!   `KHR_lights_punctual` (see [`lights`]) are understood; texture-only extensions (`KHR_texture_transform`, …) are
 //!   covered by the per-material texture warning; any other extension in
 //!   `extensionsUsed` gives one warning. An extension in `extensionsRequired`
 //!   that is neither understood nor texture-only is an error.
 //! * **Render hints.** Keys of the root `extras` and then of the scene's
 //!   `extras` (which win). `fps` must be a positive number, `frames`, `width`
-//!   and `height` positive integers, `shutter` a non-negative number;
+//!   and `height` positive integers, `shutter` a non-negative number,
+//!   `light_units` `"blender"` or `"literal"` ([`crate::LightUnits`]);
 //!   anything else gives one warning per key and is ignored.
 //! * **Cameras.** The first perspective camera in depth-first scene order
 //!   (a node before its children) is used; its `yfov` must lie in (0, π).
 //!   Orthographic cameras are ignored with a warning when a perspective one
-//!   exists, and are an error otherwise. `aspectRatio`, `znear`, `zfar` are
-//!   ignored (the image size decides the aspect).
+//!   exists, and are an error otherwise. A positive finite `aspectRatio`
+//!   is kept in `Scene::aspect_ratio` (the image's shape when no resolution
+//!   is asked for; an invalid one is ignored with a warning); `znear` and
+//!   `zfar` are ignored (a path tracer clips nothing).
 //!
 //! The loader is split along the file's structure: [`container`] (JSON/GLB
 //! framing, buffers, the files a scene depends on), [`hints`], [`animation`]
-//! (channels and node motion), [`camera`], [`mesh`], [`accessor`] (typed
-//! reads of binary data) and [`material`].
+//! (channels and node motion), [`camera`], [`lights`], [`mesh`],
+//! [`accessor`] (typed reads of binary data) and [`material`].
 
 mod accessor;
 mod animation;
 mod camera;
 mod container;
 mod hints;
+mod lights;
 mod material;
 mod mesh;
 
@@ -84,6 +88,7 @@ use sweep_math::{NodeMotion, Rgb};
 
 use crate::error::SceneError;
 use crate::model::{Camera, Instance, Material, Mesh, Scene};
+use crate::punctual::PunctualLight;
 
 pub use container::{SceneFile, percent_decode, scene_files};
 use animation::{ChannelRef, Prop};
@@ -107,6 +112,7 @@ const UNDERSTOOD_EXTENSIONS: &[&str] = &[
     "KHR_materials_emissive_strength",
     "KHR_materials_specular",
     "KHR_mesh_quantization",
+    "KHR_lights_punctual",
 ];
 
 /// Extensions that only affect textures, which are ignored as a whole (with a
@@ -167,6 +173,9 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         animation_end: 0.0,
         skipped: Vec::new(),
         morph_warned: HashSet::new(),
+        light_defs: Vec::new(),
+        lights: Vec::new(),
+        aspect_ratio: None,
     };
     loader.run()
 }
@@ -203,6 +212,11 @@ struct Loader<'a> {
     /// Why primitives were skipped (for the no-geometry error).
     skipped: Vec<String>,
     morph_warned: HashSet<usize>,
+    /// The file's light definitions (None: dropped with a warning).
+    light_defs: Vec<Option<lights::LightDef>>,
+    lights: Vec<PunctualLight>,
+    /// The chosen camera's valid `aspectRatio`.
+    aspect_ratio: Option<f32>,
 }
 
 impl<'a> Loader<'a> {
@@ -235,6 +249,8 @@ impl<'a> Loader<'a> {
         let scene_label = label("scene", scene_index, scene.name.as_deref());
 
         let hints = self.read_hints(scene_index);
+        let light_units = self.read_light_units(scene_index);
+        self.read_light_defs();
         self.collect_channels()?;
 
         // Depth-first, pre-order walk with an explicit stack (no recursion
@@ -279,6 +295,7 @@ impl<'a> Loader<'a> {
             if let Some(c) = node.camera {
                 self.visit_camera(n, c.value(), &chain, &mut camera, &mut orthographic)?;
             }
+            self.visit_light(n, &chain)?;
             if let Some(m) = node.mesh {
                 self.visit_mesh(n, m.value(), &chain)?;
             }
@@ -321,6 +338,9 @@ impl<'a> Loader<'a> {
             instances: self.instances,
             camera,
             hints,
+            aspect_ratio: self.aspect_ratio,
+            lights: self.lights,
+            light_units,
             animation_end: self.animation_end,
             warnings: self.warnings,
         })
