@@ -52,7 +52,8 @@ impl Lens {
         if z.v[c].kind == VertexKind::Light {
             return lum;
         }
-        lum * super::edge_factor(&z.v[c], &z.v[c + 1])
+        let Some((cos_a, cos_b, r2)) = super::edge_terms(&z.v[c], &z.v[c + 1]) else { return 0.0 };
+        lum * cos_a * cos_b / r2
     }
 
     /// The deterministic part of the move: re-trace X through image point `u`.

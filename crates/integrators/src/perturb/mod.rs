@@ -58,19 +58,20 @@ pub fn ends_on_directional(sv: &FrameViews<'_>, x: &Path) -> bool {
     })
 }
 
-/// The light-side factor of f on the edge a → b, in the area measure of
-/// the vertices that stay: |n_s(a)·ω| |n_g(b)·ω| / r², or for a delta
-/// light b |n_s(a)·ω| / r² (its intensity I(ω) is in the colour; a point
-/// has no area measure and no cosine).
-pub fn edge_factor(a: &Vertex, b: &Vertex) -> f32 {
+/// The terms of f's geometric factor on the edge a → b, in the area
+/// measure of the vertices that stay: (|n_s(a)·ω|, |n_g(b)·ω|, r²), the
+/// factor being their |·||·|/r²; for a delta light b the middle term is 1
+/// (its intensity I(ω) is in the colour; a point has no area measure and
+/// no cosine). `None` when the vertices coincide.
+pub fn edge_terms(a: &Vertex, b: &Vertex) -> Option<(f32, f32, f32)> {
     let d = b.p - a.p;
     let r2 = d.length_squared();
     if !(r2 > 0.0) {
-        return 0.0;
+        return None;
     }
     let w = d / r2.sqrt();
     let cos_b = if b.kind == sweep_core::path::VertexKind::DeltaLight { 1.0 } else { b.ng.dot(w).abs() };
-    a.ns.dot(w).abs() * cos_b / r2
+    Some((a.ns.dot(w).abs(), cos_b, r2))
 }
 
 pub struct Proposal {

@@ -65,11 +65,8 @@ impl TimeShift {
             if z.v[i].kind != VertexKind::Diffuse {
                 continue;
             }
-            let e = super::edge_factor(&z.v[i], &z.v[i + 1]);
-            if !(e > 0.0) {
-                return 0.0;
-            }
-            phi *= e;
+            let Some((cos_a, cos_b, r2)) = super::edge_terms(&z.v[i], &z.v[i + 1]) else { return 0.0 };
+            phi *= cos_a * cos_b / r2;
         }
         phi
     }
