@@ -291,7 +291,7 @@ fn spot_light_on_a_diffuse_floor_matches_the_cone_falloff() {
             Vec3::ONE,
         )]),
     };
-    let w = delta_lit_floor(l, Vec3::new(0.0, 2.0, 0.01), Vec3::ZERO, 22);
+    let w = delta_lit_floor(l, Vec3::new(0.0, 1.25, 0.01), Vec3::ZERO, 22);
     let (ci, co) = (inner.cos() as f64, outer.cos() as f64);
     check_delta_floor("spot light", &w, |x, z| {
         let d2 = x * x + z * z + (h * h) as f64;

@@ -105,13 +105,14 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         "not used: frame-by-frame integrator".to_string()
     } else if world.settings.frames().len() < 2 {
         "not used: a single frame is rendered, so pmcer-time is exactly pmcer".to_string()
-    } else if !fx.object_motion.enabled && !fx.camera_motion.enabled {
+    } else if !fx.object_motion.enabled && !fx.camera_motion.enabled && !fx.light_motion.enabled {
         "shift only: nothing moves, so a time move re-deposits the same path in another frame (a = 1) with no transforms or re-tracing".to_string()
     } else {
         format!(
-            "full: rigid transforms and backward re-tracing of specular runs ({}; {}){}",
+            "full: rigid transforms and backward re-tracing of specular runs ({}; {}; {}){}",
             fx.object_motion.reason,
             fx.camera_motion.reason,
+            fx.light_motion.reason,
             if fx.nonrigid_scale.enabled { "; animated scale: area Jacobians applied" } else { "" }
         )
     };
