@@ -572,15 +572,15 @@ fn lens_perturbation_is_balanced_on_delta_light_paths() {
     let mut rng = Stream::from_keys(&[6]);
     let (mut tried, mut moved) = (0, 0);
     for x in seed_paths(&world, 3000).iter().filter(|p| lens.applies(p)) {
-        assert_eq!(x.v.last().unwrap().kind, sweep_render::path::VertexKind::DeltaLight);
+        assert_eq!(x.v.last().unwrap().kind, sweep_core::path::VertexKind::DeltaLight);
         tried += 1;
         let d = [rng.next_f32() * 6.0 - 3.0, rng.next_f32() * 6.0 - 3.0];
-        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]]) else { continue };
+        let Ok(y) = lens.perturb_to(&view, x, [x.pixel[0] + d[0], x.pixel[1] + d[1]], &mut PathCounters::default()) else { continue };
         moved += 1;
         assert_eq!(y.signature(), x.signature());
         // The light vertex does not move.
         assert_eq!(y.v.last().unwrap().p, x.v.last().unwrap().p);
-        let back = lens.perturb_to(&view, &y, x.pixel).expect("the reverse move must exist");
+        let back = lens.perturb_to(&view, &y, x.pixel, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, x, 1e-4));
         let c = x.first_connectable().unwrap();
         let (px, py) = (Lens::phi(&view, x, c), Lens::phi(&view, &y, c));
@@ -625,8 +625,8 @@ fn pmcer_is_unbiased_under_a_directional_light_by_rejection() {
     b.camera_look_at(Vec3::new(0.0, 2.0, 3.0), Vec3::new(0.0, 0.3, 0.0), Vec3::Y, 0.8);
     let scene = Arc::new(b.build());
     let world = World::new(scene.clone(), settings(Integrator::Pmcer, 16, 1));
-    let (_, st) = pmcer::run_task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
-    let rejected = st.rejected.get(&sweep_render::perturb::Reject::DirectionalLight).copied().unwrap_or(0);
+    let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    let rejected = st.rejected.get(&sweep_integrators::perturb::Reject::DirectionalLight).copied().unwrap_or(0);
     assert!(rejected > 0 && st.accepted.values().sum::<u64>() == 0, "{st:?}");
     let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
     let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 50);

@@ -382,20 +382,20 @@ fn lamp_lit_room() -> Scene {
 fn time_perturbation_carries_delta_lights_with_their_nodes() {
     let world = World::new(Arc::new(lamp_lit_room()), settings(Integrator::PmcerTime, 32, 6, 0));
     assert!(world.effects.light_motion.enabled && !world.effects.object_motion.enabled, "{:?}", world.effects);
-    let sv = SweepView::new(&world);
+    let sv = FrameViews::new(&world);
     let ts = TimeShift::new(0.1);
     let t0 = world.settings.frame_time(2);
     let mut moved = 0;
     for x in seeds_at(&world, 2, 1500) {
         let l = *x.v.last().unwrap();
-        assert_eq!(l.kind, sweep_render::path::VertexKind::DeltaLight);
+        assert_eq!(l.kind, sweep_core::path::VertexKind::DeltaLight);
         let t1 = world.settings.frame_time(4);
-        let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1) else { continue };
+        let Ok((y, jac)) = ts.perturb_to(&sv, &x, t1, &mut PathCounters::default()) else { continue };
         assert_eq!(jac, 1.0);
         // The light vertex is where its node is at t1.
         let want = world.scene.lights[l.prim as usize].frame(t1).0;
         assert!((y.v.last().unwrap().p - want).length() < 1e-5);
-        let (back, _) = ts.perturb_to(&sv, &y, t0).expect("the reverse move must exist");
+        let (back, _) = ts.perturb_to(&sv, &y, t0, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, &x, 2e-4));
         let (px, py, pb) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &y), TimeShift::phi(&sv, &back));
         assert!((pb - px).abs() <= 1e-3 * px.max(1e-30));
