@@ -406,6 +406,23 @@ fn time_perturbation_carries_delta_lights_with_their_nodes() {
         moved += 1;
     }
     assert!(moved > 300, "moved {moved}");
+    // A spot that turns in place: its paths keep every vertex, yet f
+    // changes, so the acceptance ratio must be Φ(Y)/Φ(X), not 1.
+    let mut rng = Stream::from_keys(&[8]);
+    let mut turned = 0;
+    for x in seeds_at(&world, 2, 8000).into_iter().filter(|x| x.v.last().unwrap().prim == 1) {
+        let Ok(p) = ts.propose(&sv, &x, &mut rng, &mut PathCounters::default()) else { continue };
+        let (px, py) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &p.path));
+        if !(px > 0.0) {
+            continue;
+        }
+        let want = py / px;
+        assert!((p.ratio - want).abs() <= 1e-3 * want.max(1e-30), "ratio {} vs Φ(Y)/Φ(X) = {want}", p.ratio);
+        if (want - 1.0).abs() > 0.01 {
+            turned += 1;
+        }
+    }
+    assert!(turned >= 15, "only {turned} spot paths changed f");
 }
 
 #[test]
