@@ -224,7 +224,7 @@ pub fn scene_files(path: &Path) -> Result<u64, String> {
             if uri.starts_with("data:") {
                 continue;
             }
-            let p = dir.join(sweep_scene::load::percent_decode(uri));
+            let p = dir.join(sweep_scene::gltf::percent_decode(uri));
             let Ok(m) = std::fs::metadata(&p) else { continue }; // the loader names a missing file
             total = total.saturating_add(m.len());
             if list == "buffers" {

@@ -128,7 +128,7 @@ fn triangle_choice_follows_power_and_counts_duplicates_once() {
     assert_eq!(set.pmf(2, 2), set.pmf(dup.0, 0));
     assert_eq!(set.pmf(3, 0), 0.0, "the floor does not emit");
     chi2_discrete("light choice", &pmf, 200_000, 1, TESTS, |r| {
-        let ls = set.sample(r.next_f32(), r.next_2d(), 0.5)?;
+        let sweep_shading::Sampled::Area(ls) = set.sample(&s, r.next_f32(), r.next_2d(), 0.5, Vec3A::ZERO)? else { return None };
         tris.iter()
             .position(|t| t.0 == ls.instance && t.1 == ls.prim)
     })
@@ -171,7 +171,7 @@ fn sampled_directions_have_the_density_the_light_set_reports() {
         .tests(TESTS)
         .assert(
             |r: &mut Stream| {
-                let ls = set.sample(r.next_f32(), r.next_2d(), time)?;
+                let sweep_shading::Sampled::Area(ls) = set.sample(&s, r.next_f32(), r.next_2d(), time, x)? else { return None };
                 // The point lies on its triangle where the barycentrics say.
                 let v = &tris
                     .iter()
