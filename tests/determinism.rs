@@ -104,10 +104,12 @@ fn default_integrator_same_seed_same_bytes_for_any_thread_and_worker_count() {
 }
 
 /// Digests of small renders of every integrator, recorded on commit `0988b59`
-/// (before the rendering core and the integrators became separate crates):
-/// a change of structure must leave every byte of every frame unchanged. A
-/// change that is meant to alter the bytes (a new estimator rule) records new
-/// digests here and names its commit.
+/// (before the rendering core and the integrators became separate crates)
+/// and re-recorded by the commit "pt: Russian roulette on β·η², rolled only
+/// below 1, from Mitsuba's rr_depth 5" (issue 11: a new estimator rule for pt
+/// and PMC-ER's seeds): a change of structure must leave every byte of every
+/// frame unchanged. A change that is meant to alter the bytes (a new
+/// estimator rule) records new digests here and names its commit.
 #[test]
 fn every_integrator_renders_the_recorded_bytes() {
     use sha2::{Digest, Sha256};
@@ -139,12 +141,12 @@ fn every_integrator_renders_the_recorded_bytes() {
         got.push((name, hex));
     }
     let want: &[(&str, &str)] = &[
-        ("pt", "966543b895e462c652000fb4fb64008214c0838527750bd279daa1f627d0ffa5"),
-        ("pt-shutter", "517a1ecb9e88f1574783f86d10be3111c620ae92cf29da88251b22d8f42c2054"),
-        ("pmcer", "7b068fd7ef07429d03820ebf8c89b4c3f043f420180aee4dde04ef48cb91f831"),
-        ("pmcer-uniform-caustics", "7048f164d05eb3234fffa2decf2ddb5bc2e47f8b84a3576fc0d0686011a22939"),
-        ("pmcer-time", "0dbd7f4c106a4484a53b0a570b7c88fcc1b536a6c04e923b9b36ae2f50bbebb0"),
-        ("pmcer-time-shutter", "5711301c1150cebdac351106f47d5cf663f033b91e7dd07f0ca49deb2cea88f2"),
+        ("pt", "cc4485b23784705000c747d3765fe16a01d852a3a467aad05f1c1a7584d0b327"),
+        ("pt-shutter", "df29f6f62b3e86bdf1f0ce7b105fc6e629c92392910dc5ac8fc52621bb4e0a8f"),
+        ("pmcer", "1a97be43b49d66e5c2425bd9605ba457afee45c452afc361f8984e05b97110e9"),
+        ("pmcer-uniform-caustics", "7cc4be15b881997a61a4f06677c63e146bc1a3b743e909b03d22f60c455d403b"),
+        ("pmcer-time", "9e20a72835dd1fecd8837cc7b7838534038b1034103cc7c875795083ac348ae4"),
+        ("pmcer-time-shutter", "bbef532a154716c006e8d11134ee08d00981121fe15ad0886afe0cb9787a5f0c"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

@@ -190,11 +190,25 @@ fn camera_inside_a_glass_light_guide_sees_n_squared_times_the_field() {
     let k = (max_depth as f64 / per_pass).floor() as i32;
     let f_end = fresnel_from_inside(dir.z, n as f64);
     let truncation = (n * n * e) as f64 * f_end.powi(k);
-    let img = runs.mean();
-    let st = Stats::of(img.px.iter().map(|p| p[0]));
     assert!(per_axis >= 5.0, "the paths should be deep: {per_axis} reflections per side per pass");
-    assert!(truncation < 0.01 * st.se(), "truncation bias bound {truncation:e} vs SE {}", st.se());
-    assert_uniform("inside a glass light guide", &runs, (n * n * e) as f64);
+    // Every path carries exactly n²·E here, so the estimate is nearly
+    // noiseless (roulette never rolls on lossless glass): the truncation
+    // bias, one-sided and at most `truncation`, is not negligible against
+    // the SE and goes into the tolerance instead.
+    let expected = (n * n * e) as f64;
+    let img = runs.mean();
+    let crit = z_crit(3);
+    for c in 0..3 {
+        let st = Stats::of(img.px.iter().map(|p| p[c]));
+        let (lo, hi) = (expected - truncation - crit * st.se(), expected + crit * st.se());
+        eprintln!("light guide, channel {c}: mean {} vs {expected} (SE {:e}, truncation ≤ {truncation:e})", st.mean, st.se());
+        assert!(
+            st.mean >= lo && st.mean <= hi,
+            "inside a glass light guide, channel {c}: mean {} outside [{lo}, {hi}] ({crit:.2} SE {:e} and truncation {truncation:e})",
+            st.mean,
+            st.se()
+        );
+    }
 }
 
 #[test]

@@ -135,6 +135,10 @@ pub struct RenderFlags {
     /// Longest path, in bounces.
     #[arg(long)]
     pub max_depth: Option<u32>,
+    /// Bounces before Russian roulette may end a path (Mitsuba's rr_depth:
+    /// 1 = from the first bounce on; default 5).
+    #[arg(long)]
+    pub rr_depth: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (>= 0; 0 = off): extra
     /// path-traced positions per pixel, round(S·n) of them, keeping only
     /// their caustic paths (algorithm.md §8.3).

@@ -135,6 +135,14 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     if max_depth == 0 || max_depth > 10_000 {
         return Err(ResolveError::Value { flag: "--max-depth", value: max_depth.to_string(), why: "must be in [1, 10000]" });
     }
+    let rr_depth = f.rr_depth.unwrap_or(d.rr_depth);
+    if rr_depth == 0 {
+        return Err(ResolveError::Value {
+            flag: "--rr-depth",
+            value: "0".into(),
+            why: "must be at least 1 (1: roulette from the first bounce)",
+        });
+    }
     let mut pmcer = d.pmcer;
     if let Some(sc) = f.s_caustics {
         // A pool of S·n_kj positions per pixel: 1000 is already a thousand
@@ -164,7 +172,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         time_budget: f.time_budget,
         seed: f.seed.unwrap_or(d.seed),
         max_depth,
-        rr_depth: d.rr_depth,
+        rr_depth,
         pmcer,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
@@ -221,6 +229,16 @@ mod tests {
         let e = with(30.0, 0.05).unwrap_err().to_string();
         assert!(e.contains("--shutter") && e.contains("overlap"), "{e}");
         assert!(with(30.0, 3600.0).is_err());
+    }
+
+    #[test]
+    fn rr_depth_flag() {
+        let sc = scene();
+        let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { rr_depth: v, ..Default::default() });
+        assert_eq!(get(None).unwrap().rr_depth, RenderSettings::default().rr_depth);
+        assert_eq!(get(Some(1)).unwrap().rr_depth, 1);
+        assert_eq!(get(Some(u32::MAX)).unwrap().rr_depth, u32::MAX);
+        assert!(get(Some(0)).unwrap_err().to_string().contains("--rr-depth"));
     }
 
     #[test]

@@ -55,7 +55,9 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Longest path, in bounces.
     pub max_depth: u32,
-    /// Bounces before Russian roulette may end a path.
+    /// Bounces before Russian roulette may end a path: roulette is rolled
+    /// after sampling bounce number `rr_depth` and every later one (Mitsuba
+    /// 3's `rr_depth` exactly; its default, 5).
     pub rr_depth: u32,
     /// PMC-ER-E parameters (the paper's Table 1 values by default).
     #[serde(default)]
@@ -188,7 +190,7 @@ impl Default for RenderSettings {
             time_budget: None,
             seed: 0,
             max_depth: 64,
-            rr_depth: 4,
+            rr_depth: 5,
             pmcer: PmcerSettings::default(),
         }
     }

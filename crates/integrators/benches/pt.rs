@@ -3,7 +3,7 @@
 //! global rayon pool (every core), as `coordinator render` runs a task.
 //!
 //! The settings are the coordinator's defaults for the scene (its hints:
-//! 30 fps, all of its frames, shutter 0, max depth 64, RR after 4 bounces)
+//! 30 fps, all of its frames, shutter 0, max depth 64, roulette from bounce 5)
 //! with the resolution and spp overridden, so a moving scene builds its
 //! acceleration structure for the frame's window inside each task, exactly
 //! as a real animation render does.

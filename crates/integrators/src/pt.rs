@@ -1,6 +1,6 @@
 //! Unidirectional path tracing with next-event estimation on area lights,
 //! combined with BSDF sampling by the power heuristic (Veach 1997 §9.2),
-//! and Russian roulette after `rr_depth` bounces.
+//! and Russian roulette after `rr_depth` bounces (Mitsuba's rr_depth).
 //!
 //! Also the seed sampler of PMC-ER: `radiance` is the estimate L(X) whose
 //! luminance is the seed energy E(X) (algorithm.md §2).
@@ -60,6 +60,8 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
     let mut specular_bounce = true;
     let mut prev_pdf = 0.0f32;
     let mut prev_p = ray.o;
+    // Product of η² over the refractions so far (see the roulette below).
+    let mut eta2 = 1.0f32;
     // Vertices 1..=max_depth: the last one only adds what it emits, with no
     // light sampling (whose MIS weight assumes a BSDF continuation) and no
     // further bounce — so a path of exactly max_depth bounces is complete.
@@ -135,14 +137,20 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
         if beta.is_black() {
             break;
         }
+        eta2 *= bs.eta * bs.eta;
         if depth + 1 >= s.rr_depth {
-            // Survive with probability max(β) (capped): paths that carry
-            // little are ended, the survivors reweighted — unbiased.
-            let q = beta.max_component().min(0.95);
-            if rng.next_f32() >= q {
-                break;
+            // What the path carries is β with the 1/η² of its refractions
+            // undone (pbrt-v4's etaScale, Mitsuba 3's throughput·η²): inside
+            // glass β alone reads 1/η² of it. Only a path carrying less than
+            // 1 is rolled, surviving with that probability and reweighted —
+            // unbiased, and a path that carries everything is never killed.
+            let q = beta.max_component() * eta2;
+            if q < 1.0 {
+                if rng.next_f32() >= q {
+                    break;
+                }
+                beta = beta / q;
             }
-            beta = beta / q;
         }
         ray = Ray::new(sp.spawn_origin(bs.wi), bs.wi, ray.time);
     }

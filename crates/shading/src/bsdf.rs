@@ -43,6 +43,12 @@ pub struct BsdfSample {
     pub pdf: f32,
     pub lobe: Lobe,
     pub delta: bool,
+    /// Relative index of refraction η whose 1/η² radiance scaling `weight`
+    /// carries (Veach 1997 eq. 5.7); 1 for every other event. A path's
+    /// product of η² undoes that scaling, so Russian roulette can judge a
+    /// path by what it carries, not by the medium it is in (pbrt-v4's
+    /// `etaScale`).
+    pub eta: f32,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -176,7 +182,10 @@ impl Bsdf {
                 if !(s.weight.is_valid_radiance() && s.pdf > 0.0 && s.pdf.is_finite()) {
                     return None;
                 }
-                Some(BsdfSample { wi, weight: s.weight, pdf: s.pdf, lobe: s.lobe, delta: s.delta })
+                // Only the dielectric component transmits; its radiance
+                // scaling is 1/η² unless it is a thin sheet.
+                let eta = if s.lobe == Lobe::Transmit && mode == Mode::Radiance { p.transmission_eta(entering) } else { 1.0 };
+                Some(BsdfSample { wi, weight: s.weight, pdf: s.pdf, lobe: s.lobe, delta: s.delta, eta })
             }
             Kind::Diffuse(a) => {
                 let n = self.side_normal(wo);
@@ -188,14 +197,14 @@ impl Bsdf {
                 if pdf <= 0.0 {
                     return None;
                 }
-                Some(BsdfSample { wi, weight: a, pdf, lobe: Lobe::Diffuse, delta: false })
+                Some(BsdfSample { wi, weight: a, pdf, lobe: Lobe::Diffuse, delta: false, eta: 1.0 })
             }
             Kind::Mirror(r) => {
                 let wi = reflect(wo, self.side_normal(wo));
                 if wi.dot(self.ng) * go <= 0.0 {
                     return None;
                 }
-                Some(BsdfSample { wi, weight: r, pdf: 1.0, lobe: Lobe::Reflect, delta: true })
+                Some(BsdfSample { wi, weight: r, pdf: 1.0, lobe: Lobe::Reflect, delta: true, eta: 1.0 })
             }
             Kind::Glass { ior, tint, thin } => {
                 let n = self.side_normal(wo);
@@ -212,9 +221,9 @@ impl Bsdf {
                     if wi.dot(self.ng) * go <= 0.0 {
                         return None;
                     }
-                    return Some(BsdfSample { wi, weight: Rgb::WHITE, pdf: f, lobe: Lobe::Reflect, delta: true });
+                    return Some(BsdfSample { wi, weight: Rgb::WHITE, pdf: f, lobe: Lobe::Reflect, delta: true, eta: 1.0 });
                 }
-                let (wi, scale) = if thin {
+                let (wi, eta) = if thin {
                     (-wo, 1.0)
                 } else {
                     let sin2_t = (1.0 - c * c) / (e * e);
@@ -225,12 +234,13 @@ impl Bsdf {
                     let wi = (-wo / e + n * (c / e - cos_t)).normalize();
                     // Radiance is compressed into the smaller solid angle of the
                     // denser side (Veach 1997 §5.2, eq. 5.7).
-                    (wi, if mode == Mode::Radiance { 1.0 / (e * e) } else { 1.0 })
+                    (wi, if mode == Mode::Radiance { e } else { 1.0 })
                 };
                 if wi.dot(self.ng) * go >= 0.0 {
                     return None;
                 }
-                Some(BsdfSample { wi, weight: tint * scale, pdf: 1.0 - f, lobe: Lobe::Transmit, delta: true })
+                let scale = 1.0 / (eta * eta);
+                Some(BsdfSample { wi, weight: tint * scale, pdf: 1.0 - f, lobe: Lobe::Transmit, delta: true, eta })
             }
         }
     }
@@ -338,6 +348,11 @@ mod tests {
         let sin_t = (1.0 - t.wi.z * t.wi.z).sqrt();
         assert!((sin_i - 1.5 * sin_t).abs() < 1e-5);
         assert!((t.weight.r - 1.0 / 2.25).abs() < 1e-5, "radiance scales by 1/η²");
+        assert_eq!(t.eta, 1.5, "the scaling's η is reported, so roulette can undo it");
+        let out = b.sample(t.wi, 0.999, [0.5; 2], Mode::Radiance).unwrap();
+        assert_eq!((out.lobe, out.eta), (Lobe::Transmit, 1.0 / 1.5), "leaving the glass: η = 1/1.5");
+        assert!((out.weight.r * t.weight.r - 1.0).abs() < 1e-5, "in and out: the scalings cancel");
+        assert_eq!(b.sample(t.wi, 0.999, [0.5; 2], Mode::Importance).unwrap().eta, 1.0, "importance is not scaled");
         // From inside at a grazing angle: TIR, always reflects.
         let wo_in = Vec3A::new(0.9, 0.0, -0.436).normalize();
         for u in [0.0, 0.5, 0.99999] {

@@ -45,6 +45,12 @@ fn unit(x: f32) -> f32 {
 }
 
 impl MetallicRoughness {
+    /// The relative index η whose 1/η² radiance scaling a transmission
+    /// sample carries (1 for a thin sheet, which does not scale).
+    pub fn transmission_eta(&self, entering: bool) -> f32 {
+        if self.dielectric.thin { 1.0 } else { self.dielectric.eta(entering) }
+    }
+
     pub fn new(p: &Pbr) -> Self {
         let ggx = Ggx::from_roughness(p.roughness);
         let (m, t) = (unit(p.metallic), unit(p.transmission));
