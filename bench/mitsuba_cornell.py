@@ -29,8 +29,9 @@ two renderers compute the same estimator as closely as their models allow:
   emitter on a black diffuse surface;
 - integrator `path`: Mitsuba's max_depth counts path segments (1 = emitters
   seen directly) while sweep's counts intersections (1 = direct lighting),
-  so Mitsuba gets max_depth + 1; rr_depth 4 in both (roulette may end a path
-  after its 4th vertex); NEE + BSDF sampling with MIS in both;
+  so Mitsuba gets max_depth + 1; rr_depth 5 in both (roulette from the 5th
+  bounce on: the two count it alike, and 5 is both defaults); NEE + BSDF
+  sampling with MIS in both;
 - film: box pixel filter (sweep splats each sample into its own pixel), an
   `independent` sampler (sweep stratifies spp per pixel by Latin hypercube,
   which costs it a few permutations per pixel, nothing next to tracing).
@@ -71,7 +72,7 @@ def bsdf_for(mat):
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": c}}
 
 
-def scene_dict(mi, export_dir, manifest, width, height, max_depth):
+def scene_dict(mi, export_dir, manifest, width, height, max_depth, rr_depth=5):
     cam = manifest["camera"]
     m = cam["to_world"]
     # Mitsuba's camera frame: +Z forward, +Y up, +X left = sweep's (−X, +Y, −Z).
@@ -81,7 +82,7 @@ def scene_dict(mi, export_dir, manifest, width, height, max_depth):
 
     d = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": max_depth + 1, "rr_depth": 4},
+        "integrator": {"type": "path", "max_depth": max_depth + 1, "rr_depth": rr_depth},
         "sensor": {
             "type": "perspective",
             "fov_axis": "y",
