@@ -18,7 +18,7 @@ use std::time::Duration;
 use sweep_math::{Affine3A, Ray, Vec3A};
 use sweep_scene::Scene;
 
-pub use surface::SurfacePoint;
+pub use surface::{SurfaceFrame, SurfacePoint};
 
 /// The closest intersection of a ray.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,8 +45,9 @@ pub struct Accel {
     mesh_blas: Vec<Option<Blas>>,
     moving: Vec<Moving>,
     tlas: Option<Bvh2>,
-    /// Per instance: its transform when fixed in the window (None if moving).
-    fixed_xf: Vec<Option<Affine3A>>,
+    /// Per instance: its transform when fixed in the window (None if moving),
+    /// with what hit shading derives from it.
+    fixed_xf: Vec<Option<SurfaceFrame>>,
     window: (f32, f32),
 }
 
@@ -66,7 +67,7 @@ impl Accel {
                 continue;
             }
             let m = inst.transform.eval(t0);
-            fixed_xf.push(Some(m));
+            fixed_xf.push(Some(SurfaceFrame::new(m)));
             for (pi, tri) in mesh.triangles.iter().enumerate() {
                 let v = tri.map(|i| m.transform_point3a(mesh.positions[i as usize].into()));
                 fixed_tris.push(v);
@@ -113,7 +114,10 @@ impl Accel {
     }
     /// The instance's transform if it is fixed over the window.
     pub fn fixed_transform(&self, instance: u32) -> Option<Affine3A> {
-        self.fixed_xf[instance as usize]
+        self.fixed_xf[instance as usize].map(|f| f.m)
+    }
+    pub(crate) fn fixed_frame(&self, instance: u32) -> Option<&SurfaceFrame> {
+        self.fixed_xf[instance as usize].as_ref()
     }
 
     /// Closest hit with t in (0, ray.tmax).
