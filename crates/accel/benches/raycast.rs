@@ -114,7 +114,7 @@ fn sample_surface(
 }
 
 fn make_rays(scene: &Scene) -> Rays {
-    // Primary: pinhole camera at t = 0, as crates/render/src/camera.rs.
+    // Primary: pinhole camera at t = 0, as crates/core/src/camera.rs.
     let cam = scene.camera.transform.eval(0.0);
     let tan = (scene.camera.yfov * 0.5).tan();
     let mut rng = Stream::from_keys(&[0xbe7c, 1]);

@@ -11,7 +11,7 @@
 //! Throughput is samples per second; the rays per sample of the (deterministic)
 //! task are printed once, so rays/s = samples/s × rays per sample.
 //!
-//! Run: `cargo bench -p sweep-render --bench pt -- --warm-up-time 1 --measurement-time 3`
+//! Run: `cargo bench -p sweep-integrators --bench pt -- --warm-up-time 1 --measurement-time 3`
 //!
 //! On a machine shared with other builds, `SWEEP_BENCH_CLOCK=cpu` runs each
 //! task on a one-thread rayon pool timed by the process's CPU clock (group
