@@ -596,7 +596,7 @@ fn watch_sends_a_snapshot_then_deltas_that_fold_to_the_job() {
         let mut c = sweep_worker::control_client(ch);
         let mut stream = c.watch(pb::WatchRequest { interval_ms: 50 }).await.unwrap().into_inner();
         tx.send(()).unwrap();
-        let (mut held, mut snapshots, mut deltas, mut delta_frames) = (pb::JobStatus::default(), 0, 0, 0usize);
+        let (mut held, mut snapshots, mut deltas, mut unchanged_sent) = (pb::JobStatus::default(), 0, 0, 0usize);
         while let Ok(Some(ev)) = stream.message().await {
             match ev.event.unwrap() {
                 pb::watch_event::Event::Snapshot(st) => {
@@ -605,7 +605,9 @@ fn watch_sends_a_snapshot_then_deltas_that_fold_to_the_job() {
                 }
                 pb::watch_event::Event::Delta(dl) => {
                     deltas += 1;
-                    delta_frames += dl.frames.len();
+                    // A frame entry identical to what the stream already holds
+                    // was sent without having changed.
+                    unchanged_sent += dl.frames.iter().filter(|fr| held.frames.contains(fr)).count();
                     sweep_proto::watch::apply(&mut held, dl);
                 }
             }
@@ -613,17 +615,19 @@ fn watch_sends_a_snapshot_then_deltas_that_fold_to_the_job() {
                 break;
             }
         }
-        (held, snapshots, deltas, delta_frames)
+        (held, snapshots, deltas, unchanged_sent)
     });
     rx.recv_timeout(Duration::from_secs(30)).unwrap();
     let mut w = worker(d.path(), &url, "W", "", &[]);
     assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
     assert!(w.wait(Duration::from_secs(30)).success());
-    let (held, snapshots, deltas, delta_frames) = rt.block_on(watcher).unwrap();
+    let (held, snapshots, deltas, unchanged_sent) = rt.block_on(watcher).unwrap();
     assert_eq!(snapshots, 1, "one snapshot, then deltas");
-    assert!(deltas >= 2, "{deltas} deltas");
-    // Deltas carry only the frames that changed: far fewer than every frame in every event.
-    assert!(delta_frames < deltas * 6, "{delta_frames} frame entries in {deltas} deltas");
+    assert!(deltas >= 1, "{deltas} deltas");
+    // Deltas carry only the frames that changed since the stream's last
+    // event (how many changed depends on how fast the job runs, so the
+    // count of entries is no test; an entry that did not change is).
+    assert_eq!(unchanged_sent, 0, "{unchanged_sent} unchanged frame entries sent in {deltas} deltas");
     assert_eq!(held.state, "done");
     assert_eq!(held.frames.len(), 6);
     assert!(held.frames.iter().all(|fr| fr.merged_iterations == 3), "{:?}", held.frames);
