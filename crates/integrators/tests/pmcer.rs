@@ -534,20 +534,7 @@ fn punctual(kind: sweep_scene::LightKind, watts_per_sr: f32, at: Vec3, rotation:
 /// at the box from the front left (no area light): every seed path ends on
 /// a delta light, so the lens perturbation runs with Φ = lum·|n_s·ω|/r².
 fn point_lit_box() -> Scene {
-    let mut b = SceneBuilder::new();
-    let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
-    let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
-    let id = sweep_math::AnimatedTransform::identity;
-    for (name, m) in [
-        ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
-        ("back", shapes::quad("back", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), white)),
-        ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
-        ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
-        ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
-    ] {
-        let mesh = b.mesh(m);
-        b.instance(name, mesh, id());
-    }
+    let mut b = common::agree::room();
     b.light(punctual(sweep_scene::LightKind::Point, 1.5, Vec3::new(0.1, 1.7, 0.2), sweep_math::Quat::IDENTITY));
     let aim = sweep_scene::builder::look_at_rotation(Vec3::new(-0.7, 1.2, 0.8), Vec3::new(0.1, 0.3, -0.1), Vec3::Y);
     b.light(punctual(sweep_scene::LightKind::Spot { inner: 0.25, outer: 0.45 }, 3.0, Vec3::new(-0.7, 1.2, 0.8), aim));

@@ -111,10 +111,20 @@ pub fn diffuse_box() -> Scene {
 /// The diffuse box with a square ceiling light of half-side `half` and
 /// radiance `radiance`.
 pub fn box_with_light(half: f32, radiance: f32) -> Scene {
+    let mut b = room();
+    let light = b.material(Material::emitter("light", Rgb::splat(radiance)));
+    let m = b.mesh(shapes::quad("light", Vec3::new(-half, 1.98, -half), Vec3::new(2.0 * half, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0 * half), light));
+    b.instance("light", m, sweep_math::AnimatedTransform::identity());
+    b.camera_look_at(Vec3::new(0.0, 1.0, 3.5), Vec3::new(0.0, 1.0, 0.0), Vec3::Y, 0.7);
+    b.build()
+}
+
+/// The unlit room of [`box_with_light`]: white floor, back wall and ceiling,
+/// a red left wall and a white box, seen from the front (no camera yet).
+pub fn room() -> SceneBuilder {
     let mut b = SceneBuilder::new();
     let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
     let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
-    let light = b.material(Material::emitter("light", Rgb::splat(radiance)));
     let id = sweep_math::AnimatedTransform::identity;
     for (name, m) in [
         ("floor", shapes::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0), white)),
@@ -122,11 +132,9 @@ pub fn box_with_light(half: f32, radiance: f32) -> Scene {
         ("left", shapes::quad("left", Vec3::new(-1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, -2.0), Vec3::new(0.0, 2.0, 0.0), red)),
         ("ceil", shapes::quad("ceil", Vec3::new(-1.0, 2.0, -1.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0), white)),
         ("box", shapes::cuboid("box", Vec3::new(-0.2, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.2), white)),
-        ("light", shapes::quad("light", Vec3::new(-half, 1.98, -half), Vec3::new(2.0 * half, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0 * half), light)),
     ] {
         let mesh = b.mesh(m);
         b.instance(name, mesh, id());
     }
-    b.camera_look_at(Vec3::new(0.0, 1.0, 3.5), Vec3::new(0.0, 1.0, 0.0), Vec3::Y, 0.7);
-    b.build()
+    b
 }
