@@ -45,6 +45,10 @@ pub struct AccuracyOptions {
     pub pmcer_max_chains: Option<u32>,
     /// PMC-ER radii unit (None: the default).
     pub pmcer_radii: Option<sweep_core::RadiiUnit>,
+    /// PMC-ER chain state space (None: the default).
+    pub pmcer_kernels: Option<sweep_core::KernelSpace>,
+    /// PMC-ER direct-only positions per pixel per iteration (None: the default).
+    pub pmcer_direct_samples: Option<u32>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -181,6 +185,12 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(c) = o.pmcer_max_chains {
         s.pmcer.max_chains = c;
+    }
+    if let Some(d) = o.pmcer_direct_samples {
+        s.pmcer.direct_samples = d;
+    }
+    if let Some(k) = o.pmcer_kernels {
+        s.pmcer.kernels = k;
     }
     if let Some(r) = o.pmcer_radii {
         s.pmcer.radii_unit = r;

@@ -138,6 +138,12 @@ struct AccuracyArgs {
     /// PMC-ER chain cap C per seed (0 = none; default: the settings' default).
     #[arg(long)]
     pmcer_max_chains: Option<u32>,
+    /// PMC-ER chain state space: path | pss (default: the settings' default).
+    #[arg(long)]
+    pmcer_kernels: Option<String>,
+    /// PMC-ER direct-only positions per pixel per iteration (with --pmcer-direct separate).
+    #[arg(long)]
+    pmcer_direct_samples: Option<u32>,
     /// PMC-ER radii: pixels | diagonal (default: the settings' default).
     #[arg(long)]
     pmcer_radii: Option<String>,
@@ -244,6 +250,13 @@ fn run(cli: Cli) -> Result<()> {
                     Some(other) => anyhow::bail!("--pmcer-direct '{other}': expected chains or separate"),
                 },
                 pmcer_max_chains: a.pmcer_max_chains,
+                pmcer_direct_samples: a.pmcer_direct_samples,
+                pmcer_kernels: match a.pmcer_kernels.as_deref() {
+                    None => None,
+                    Some("path") => Some(sweep_core::KernelSpace::Path),
+                    Some("pss") => Some(sweep_core::KernelSpace::Pss),
+                    Some(other) => anyhow::bail!("--pmcer-kernels '{other}': expected path or pss"),
+                },
                 pmcer_radii: match a.pmcer_radii.as_deref() {
                     None => None,
                     Some("pixels") => Some(sweep_core::RadiiUnit::Pixels),

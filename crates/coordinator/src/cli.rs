@@ -165,6 +165,15 @@ pub struct RenderFlags {
     /// or diagonal (0.625%, 1.25%, 6.25% of the image diagonal; algorithm.md §15.4).
     #[arg(long)]
     pub radii: Option<String>,
+    /// PMC-ER chain state space: path (lens, caustic and time perturbations of
+    /// the path's vertices; default) or pss (perturbations of the seed path
+    /// tracer's random numbers, image point and frame; algorithm.md §15.1).
+    #[arg(long)]
+    pub kernels: Option<String>,
+    /// PMC-ER direct-only positions per pixel per task (with --direct separate):
+    /// direct lighting pooled from them and the ordinary positions (algorithm.md §15.2).
+    #[arg(long)]
+    pub direct_samples: Option<u32>,
     /// Units of KHR_lights_punctual lights: blender (W/sr = cd/683, W/m² = lx/683,
     /// as Blender's exporter and Cycles mean them; the default unless the scene's
     /// `light_units` hint says otherwise) or literal (1 cd renders as 1 W/sr).

@@ -21,6 +21,8 @@ pub enum ResolveError {
     Direct(String),
     #[error("--radii '{0}': expected pixels or diagonal")]
     Radii(String),
+    #[error("--kernels '{0}': expected path or pss")]
+    Kernels(String),
     #[error("--light-units '{0}': expected blender or literal")]
     LightUnits(String),
     #[error("{flag} {value}: {why}")]
@@ -179,6 +181,19 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         Some("diagonal") => sweep_core::RadiiUnit::Diagonal,
         Some(other) => return Err(ResolveError::Radii(other.to_string())),
     };
+    pmcer.kernels = match f.kernels.as_deref() {
+        None => pmcer.kernels,
+        Some("path") => sweep_core::KernelSpace::Path,
+        Some("pss") => sweep_core::KernelSpace::Pss,
+        Some(other) => return Err(ResolveError::Kernels(other.to_string())),
+    };
+    if let Some(d) = f.direct_samples {
+        // Each is a traced position per pixel per task: beyond 1024 a typo.
+        if d > 1024 {
+            return Err(ResolveError::Value { flag: "--direct-samples", value: d.to_string(), why: "must be at most 1024" });
+        }
+        pmcer.direct_samples = d;
+    }
     let light_units = match f.light_units.as_deref() {
         None => scene.light_units,
         Some(s) => sweep_scene::LightUnits::parse(s).ok_or_else(|| ResolveError::LightUnits(s.to_string()))?,
@@ -362,5 +377,15 @@ mod tests {
         assert_eq!(get("diagonal").unwrap().pmcer.radii_unit, sweep_core::RadiiUnit::Diagonal);
         assert_eq!(get("pixels").unwrap().pmcer.radii_unit, sweep_core::RadiiUnit::Pixels);
         assert!(get("px").unwrap_err().to_string().contains("--radii"));
+    }
+
+    #[test]
+    fn kernels_flag() {
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { kernels: v.map(Into::into), ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.kernels, sweep_core::KernelSpace::Path);
+        assert_eq!(get(Some("pss")).unwrap().pmcer.kernels, sweep_core::KernelSpace::Pss);
+        assert_eq!(get(Some("path")).unwrap().pmcer.kernels, sweep_core::KernelSpace::Path);
+        assert!(get(Some("kelemen")).unwrap_err().to_string().contains("--kernels"));
     }
 }

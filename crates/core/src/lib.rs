@@ -22,7 +22,7 @@ pub mod world;
 
 pub use camera::CameraModel;
 pub use integrator::{Integrator, PrepareError, PreparedSummary};
-pub use settings::{AlphaMode, DirectMode, IntegratorKind, PmcerSettings, RadiiUnit, RenderSettings};
+pub use settings::{AlphaMode, DirectMode, IntegratorKind, KernelSpace, PmcerSettings, RadiiUnit, RenderSettings};
 pub use task::{Counters, TaskKey, TaskResult, TaskStats};
 pub use timeline::Timeline;
 pub use world::World;

@@ -124,6 +124,39 @@ pub struct PmcerSettings {
     /// paper's 5/10/50 px at 640×480 (diagonal 800 px).
     #[serde(default = "default_radii_diagonal")]
     pub radii_diagonal: Vec<f32>,
+    /// The state space the chains move in: path space (lens, caustic and
+    /// time perturbations) or primary sample space (algorithm.md §15.1).
+    #[serde(default)]
+    pub kernels: KernelSpace,
+    /// Direct-only positions per pixel per task, d_kj (with `direct =
+    /// separate`; algorithm.md §15.2): traced to the first bounce, their
+    /// direct-class paths pooled with the direct seeds, so direct lighting
+    /// gets path-tracer-like sample counts at a fraction of a position's cost.
+    #[serde(default)]
+    pub direct_samples: u32,
+}
+
+/// Where PMC-ER's Markov chains move (algorithm.md §15.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelSpace {
+    /// Veach's lens and caustic perturbations and the paper's time
+    /// perturbation, on the path's vertices (perturb/).
+    #[default]
+    Path,
+    /// Perturbations of the seed path tracer's random numbers, the image
+    /// point and the frame (pss/): every path class can move.
+    Pss,
+}
+
+impl KernelSpace {
+    /// The name the command line and `render.json` use.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelSpace::Path => "path",
+            KernelSpace::Pss => "pss",
+        }
+    }
 }
 
 fn default_radii_diagonal() -> Vec<f32> {
@@ -238,6 +271,8 @@ impl Default for PmcerSettings {
             max_chains: 0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],
+            kernels: KernelSpace::Path,
+            direct_samples: 0,
         }
     }
 }

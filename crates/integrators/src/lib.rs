@@ -6,13 +6,15 @@
 //! * [`pt`]: unidirectional path tracing (also PMC-ER's seed sampler);
 //! * [`pmcer`]: PMC-ER-E frame by frame and over the image sweep, with its
 //!   own prepared state (the 16-spp preprocess and its wire form);
-//! * [`perturb`]: the Markov-chain perturbations, one per file.
+//! * [`perturb`]: the path-space Markov-chain perturbations, one per file;
+//! * [`pss`]: the primary-sample-space kernels (`pmcer.kernels = pss`).
 //!
 //! Integrators never import each other except `pmcer` using `pt` (seed
 //! paths) and `perturb`.
 
 pub mod perturb;
 pub mod pmcer;
+pub mod pss;
 pub mod pt;
 
 use std::sync::Arc;

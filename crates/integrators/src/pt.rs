@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use std::time::Instant;
 use sweep_film::FrameBuffer;
 use sweep_math::{Ray, Rgb};
-use sweep_sampling::{Stream, mis::power_heuristic};
+use sweep_sampling::{PathSampler, Stream, mis::power_heuristic};
 use sweep_shading::{Bsdf, Sampled, bsdf::Mode, lights::emitted};
 
 use sweep_core::path::{Vertex, VertexKind};
@@ -39,6 +39,18 @@ pub trait Recorder {
     fn nee(&mut self, _v: &Vertex, _light: &Vertex, _contrib: Rgb) {}
     /// The path continues through `v` (with its kind and lobe).
     fn scattered(&mut self, _v: Vertex) {}
+    /// Nothing further of this path matters to the recorder: the trace
+    /// stops (a primary-sample-space chain evaluating one technique of
+    /// depth d needs no ray beyond it, pss/mod.rs).
+    #[inline]
+    fn done(&self) -> bool {
+        false
+    }    /// Whether next-event estimation at this vertex matters to the
+    /// recorder (no shadow ray otherwise; its random numbers are skipped).
+    #[inline]
+    fn wants_nee(&self) -> bool {
+        true
+    }
 }
 
 /// Plain path tracing records nothing.
@@ -46,12 +58,17 @@ pub struct NoRecord;
 impl Recorder for NoRecord {}
 
 /// Radiance arriving along `ray` (one path-traced estimate).
-pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathCounters) -> Rgb {
+pub fn radiance(view: &WindowView<'_>, ray: Ray, rng: &mut impl PathSampler, c: &mut PathCounters) -> Rgb {
     trace(view, ray, rng, c, &mut NoRecord)
 }
 
 /// Path tracing with a recorder (monomorphised: `NoRecord` costs nothing).
-pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: &mut PathCounters, rec: &mut R) -> Rgb {
+///
+/// Random numbers per bounce, in this order: light choice and position (3,
+/// skipped at a delta vertex), BSDF lobe and direction (3), roulette (1,
+/// from `rr_depth` on; skipped when the path carries everything) — the
+/// fixed layout primary-sample-space chains rely on (sampling/sampler.rs).
+pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: &mut S, c: &mut PathCounters, rec: &mut R) -> Rgb {
     let world = view.world;
     let scene = &*world.scene;
     let s = &world.settings;
@@ -88,11 +105,13 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
                 rec.emitter_hit(&Vertex::on_surface(VertexKind::Light, &sp), contrib);
             }
         }
-        if depth == s.max_depth {
+        if depth == s.max_depth || rec.done() {
             break;
         }
         let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
-        if !bsdf.is_delta() {
+        if bsdf.is_delta() || !rec.wants_nee() {
+            rng.skip(3);
+        } else {
             let picked = world.lights.sample(scene, rng.next_f32(), rng.next_2d(), ray.time, sp.p);
             if let Some(Sampled::Delta(ds)) = &picked {
                 // A delta light: no MIS partner (no BSDF ray hits it), so
@@ -149,6 +168,9 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
                 }
             }
         }
+        if rec.done() {
+            break;
+        }
         let Some(bs) = bsdf.sample(wo, rng.next_f32(), rng.next_2d(), Mode::Radiance) else { break };
         let kind = if bs.delta { VertexKind::Specular(bs.lobe) } else { VertexKind::Diffuse };
         rec.scattered(Vertex::on_surface(kind, &sp));
@@ -172,6 +194,8 @@ pub fn trace<R: Recorder>(view: &WindowView<'_>, ray: Ray, rng: &mut Stream, c: 
                     break;
                 }
                 beta = beta / q;
+            } else {
+                rng.skip(1);
             }
         }
         ray = Ray::new(sp.spawn_origin(bs.wi), bs.wi, ray.time);

@@ -9,7 +9,9 @@ pub mod chi2;
 pub mod distribution;
 pub mod mis;
 pub mod rng;
+pub mod sampler;
 pub mod warp;
 
 pub use distribution::Distribution1D;
 pub use rng::Stream;
+pub use sampler::PathSampler;

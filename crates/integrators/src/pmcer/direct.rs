@@ -32,7 +32,11 @@
 //! needs no chains at all: a chain started there would only redistribute
 //! energy that next-event estimation already places well.
 
-use sweep_core::path::{Path, VertexKind};
+use sweep_core::path::{Path, Vertex, VertexKind};
+use sweep_math::Rgb;
+
+use super::seeds::{Seed, SeedRecorder};
+use crate::pt::Recorder;
 
 /// [Eye, Light] or [Eye, Diffuse, Light].
 pub fn is_direct(p: &Path) -> bool {
@@ -44,6 +48,45 @@ pub fn is_direct(p: &Path) -> bool {
                 && l.kind == VertexKind::Light
         }
         _ => false,
+    }
+}
+
+/// Records a sample's seeds up to its first bounce — every direct-class
+/// path, [Eye, Light] and [Eye, Diffuse, Light], ends there — and stops the
+/// trace (a direct-only position costs the camera ray, one shadow ray and
+/// the first bounce's ray).
+pub struct DirectRecorder {
+    inner: SeedRecorder,
+    bounces: u32,
+}
+
+impl DirectRecorder {
+    pub fn new(inner: SeedRecorder) -> Self {
+        DirectRecorder { inner, bounces: 0 }
+    }
+    pub fn into_seeds(self) -> Vec<Seed> {
+        self.inner.seeds
+    }
+}
+
+impl Recorder for DirectRecorder {
+    fn emitter_hit(&mut self, v: &Vertex, contrib: Rgb) {
+        self.inner.emitter_hit(v, contrib);
+    }
+    fn nee(&mut self, v: &Vertex, light: &Vertex, contrib: Rgb) {
+        self.inner.nee(v, light, contrib);
+    }
+    fn scattered(&mut self, v: Vertex) {
+        self.bounces += 1;
+        self.inner.scattered(v);
+    }
+    fn wants_nee(&self) -> bool {
+        self.bounces == 0
+    }
+    fn done(&self) -> bool {
+        // Checked after the emitter test of the ray leaving the first
+        // bounce: nothing later is direct.
+        self.bounces >= 1
     }
 }
 

@@ -55,7 +55,9 @@ use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens, time::T
 use crate::pt::{self, PathCounters};
 use sweep_core::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
 use sweep_core::world::{FrameViews, World};
-use sweep_core::IntegratorKind;
+use sweep_core::{IntegratorKind, KernelSpace};
+use crate::pss::{self, replay::Recording};
+use sweep_sampling::PathSampler;
 use population::Member;
 use seeds::SeedRecorder;
 
@@ -68,14 +70,22 @@ const TAG_CHAIN: u64 = 0x4348_4149;
 const TAG_VAR: u64 = 0x5641_5249;
 /// Streams of the caustic regeneration pool's extra positions.
 const TAG_CAUS: u64 = 0x4341_5553;
+/// Streams of the direct-only positions (`pmcer.direct_samples`).
+const TAG_DIRECT: u64 = 0x4449_5245;
+/// Fills for the coordinates a seed's path did not read (pss/replay.rs).
+const TAG_FILL: u64 = 0x4649_4c4c;
 /// Row blocks per task: fixed, so results never depend on the thread count.
 pub const BLOCKS: u32 = 16;
 
 /// The perturbations a scene calls for: lens always; caustic only where the
-/// scene has specular surfaces (effect analysis).
+/// scene has specular surfaces (effect analysis). None with `kernels = pss`
+/// (those chains use [`pss_kernels`]).
 pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
     let p = &world.settings.pmcer;
     let mut k: Vec<Box<dyn Perturbation>> = Vec::new();
+    if p.kernels == KernelSpace::Pss {
+        return k;
+    }
     // Pixels, or fractions of the diagonal (§15.4).
     let radii = p.radii_in_pixels(world.settings.width, world.settings.height);
     if p.lens {
@@ -98,12 +108,51 @@ pub fn kernels(world: &World) -> Vec<Box<dyn Perturbation>> {
     k
 }
 
+/// The primary-sample-space mixture (pss/mod.rs): a lens move per image
+/// radius, Kelemen's small step, and with `pmcer-time` over more than one
+/// frame a frame move per time radius (its reach in whole frames).
+pub fn pss_kernels(world: &World) -> Vec<pss::Kernel> {
+    let s = &world.settings;
+    let p = &s.pmcer;
+    let mut k: Vec<pss::Kernel> = Vec::new();
+    if p.kernels != KernelSpace::Pss {
+        return k;
+    }
+    if p.lens {
+        k.extend(p.radii_in_pixels(s.width, s.height).into_iter().map(pss::Kernel::lens));
+    }
+    k.push(pss::Kernel::small());
+    if s.integrator == IntegratorKind::PmcerTime && s.frames().len() > 1 {
+        let tl = s.timeline();
+        let mut reach: Vec<u32> = p.time_radii_s.iter().map(|&r| tl.frames_within(r)).collect();
+        reach.dedup();
+        k.extend(reach.into_iter().map(|frames| pss::Kernel::Time { frames }));
+    }
+    k
+}
+
 /// Where a chain's deposits go: straight into the task's frame
 /// (frame-by-frame), or into a list by frame (the image sweep), merged into
 /// the window and the off-center records after the blocks finish.
 enum Sink {
     Frame(FrameBuffer),
     Sweep(Vec<(u32, u32, [f32; 3])>),
+}
+
+impl Sink {
+    /// Add `rgb` at pixel `i` of `frame` (the image sweep drops a deposit
+    /// outside every frame; frame by frame, everything is the task's frame).
+    #[inline]
+    fn add(&mut self, frame: Option<u32>, i: usize, rgb: [f64; 3]) {
+        match self {
+            Sink::Frame(b) => b.add_f64(i, rgb),
+            Sink::Sweep(list) => {
+                if let Some(k) = frame {
+                    list.push((k, i as u32, rgb.map(|v| v as f32)));
+                }
+            }
+        }
+    }
 }
 
 /// Per-kernel and per-cause counters, summed over tasks into `render.json`.
@@ -147,6 +196,10 @@ pub struct ChainStats {
     /// Chains a seed ran beyond its C-th (0 unless the cap is broken).
     #[serde(default)]
     pub chains_over_cap: u64,
+    /// Direct-only positions traced (`pmcer.direct_samples`); their
+    /// direct seeds are counted in `direct_seeds`.
+    #[serde(default)]
+    pub direct_positions: u64,
 }
 
 impl ChainStats {
@@ -175,6 +228,7 @@ impl ChainStats {
         self.direct_energy += o.direct_energy;
         self.capped_seeds += o.capped_seeds;
         self.chains_over_cap += o.chains_over_cap;
+        self.direct_positions += o.direct_positions;
     }
 }
 
@@ -190,6 +244,16 @@ struct ChainSeed {
     scale: f64,
     /// Chains run so far (to count chains beyond the cap).
     runs: std::cell::Cell<u32>,
+    /// The seed as a primary-sample-space state (`kernels = pss`).
+    pss: Option<PssSeed>,
+}
+
+/// A seed's primary-sample-space state and technique (pss/).
+struct PssSeed {
+    state: pss::State,
+    technique: pss::target::Technique,
+    /// f(state) = E of the seed (> 0).
+    f: f32,
 }
 
 /// Hot-loop counters by kernel index and rejection cause, folded into the
@@ -247,6 +311,11 @@ struct Ctx<'a> {
     max_chains: u32,
     /// The frozen mixture weights (uniform when empty).
     alpha: &'a alpha::AlphaTable,
+    /// The primary-sample-space mixture (empty unless `kernels = pss`).
+    pss: Vec<pss::Kernel>,
+    space: pss::Space,
+    /// Chains' target is f without the direct class (`direct = separate`).
+    rest_only: bool,
 }
 
 impl Ctx<'_> {
@@ -263,6 +332,10 @@ impl Ctx<'_> {
             st.chains_over_cap += 1;
         }
         let e = m.r * self.e_d * m.scale;
+        if let Some(ps) = &m.pss {
+            self.run_pss_chain(ps, m.color, e, rng, buf, st);
+            return;
+        }
         for _ in 0..self.n_equal {
             st.steps += 1;
             if m.kernels.is_empty() {
@@ -298,15 +371,98 @@ impl Ctx<'_> {
                 }
             }
             if let Some(i) = y.pixel_index(w, h) {
-                let rgb = [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e];
-                match buf {
-                    Sink::Frame(b) => b.add_f64(i, rgb),
-                    Sink::Sweep(list) => {
-                        let Some(k) = y.frame else { continue };
-                        list.push((k, i as u32, rgb.map(|v| v as f32)));
+                if matches!(buf, Sink::Sweep(_)) && y.frame.is_none() {
+                    continue;
+                }
+                buf.add(y.frame, i, [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e]);
+                st.deposited += e;
+            }
+        }
+    }
+
+    /// A primary-sample-space chain of N_equal steps from the seed's state
+    /// (pss/mod.rs), depositing `e`·colour per step at the state's pixel
+    /// and frame, exactly as the path-space chain does.
+    fn run_pss_chain(&self, ps: &PssSeed, color: Rgb, e: f64, rng: &mut Stream, buf: &mut Sink, st: &mut StepCounters) {
+        let (w, h) = (self.sv.world.settings.width as usize, self.sv.world.settings.height as usize);
+        let target = pss::target::PathTarget { sv: self.sv, technique: ps.technique, rest_only: self.rest_only };
+        // f(X₀) is the seed's E: F at the seed's own numbers is the seed's
+        // contribution, to the bit (tests/pss.rs).
+        let mut x = pss::Current { state: ps.state.clone(), f: ps.f, color };
+        for _ in 0..self.n_equal {
+            st.steps += 1;
+            match pss::step(&self.pss, &self.space, &target, &mut x, rng, &mut st.rays) {
+                pss::Step::Proposed { k, a, moved } => {
+                    st.proposed[k] += 1;
+                    st.acceptance_sum[k] += a as f64;
+                    if moved {
+                        st.accepted[k] += 1;
                     }
                 }
-                st.deposited += e;
+                pss::Step::Rejected { k, why } => {
+                    st.proposed[k] += 1;
+                    st.reject(why);
+                }
+            }
+            let [fx, fy] = x.state.film;
+            let i = (fy as usize).min(h - 1) * w + (fx as usize).min(w - 1);
+            let c = x.color;
+            buf.add(Some(x.state.frame), i, [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e]);
+            st.deposited += e;
+        }
+    }
+}
+
+/// The d_kj direct-only positions of every pixel in `rows`: each is traced
+/// to its first bounce only ([`direct::DirectRecorder`]) and its
+/// direct-class paths are deposited with R = 1/(n_kj + d_kj), pooled with
+/// the direct seeds of the n_kj ordinary positions (the same distribution:
+/// uniform in the pixel and the shutter), exactly as the caustic pool
+/// pools its extra positions (§8.3 (a)).
+#[allow(clippy::too_many_arguments)]
+fn direct_only_positions(
+    world: &World,
+    view: &sweep_core::world::WindowView<'_>,
+    key: TaskKey,
+    rows: std::ops::Range<u32>,
+    vcounts: &[u32],
+    dk: u32,
+    ts: &mut TaskStats,
+    st: &mut ChainStats,
+    out: &mut Vec<(Option<u32>, usize, Rgb)>,
+) {
+    let s = &world.settings;
+    let timeline = s.timeline();
+    for y in rows {
+        for x in 0..s.width {
+            let pi = y * s.width + x;
+            let n = s.pmcer.n_uniform + vcounts[pi as usize];
+            let r = 1.0 / (n + dk) as f64;
+            for j in 0..dk {
+                let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, key.frame as u64, key.iteration as u64, pi as u64, j as u64]);
+                let u = [x as f32 + (j as f32 + rng.next_f32()) / dk as f32, y as f32 + rng.next_f32()];
+                let time = timeline.sample_time(key.frame, || rng.next_f32());
+                let ray = world.camera.ray(u[0], u[1], time);
+                let mut rec = direct::DirectRecorder::new(SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)));
+                let mut pc = PathCounters::default();
+                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
+                ts.rays += pc.rays;
+                st.direct_positions += 1;
+                if !l.is_valid_radiance() {
+                    ts.non_finite += 1;
+                    continue;
+                }
+                for sd in rec.into_seeds() {
+                    if !direct::is_direct(&sd.path) {
+                        continue;
+                    }
+                    let e = sd.contrib.luminance() as f64;
+                    st.seeds += 1;
+                    st.direct_seeds += 1;
+                    st.seed_energy += r * e;
+                    st.direct_energy += r * e;
+                    out.push((sd.path.frame, pi as usize, sd.contrib * r as f32));
+                }
             }
         }
     }
@@ -347,7 +503,8 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
     let s = &world.settings;
     let sv = FrameViews::new(world);
     let ks = kernels(world);
-    let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
+    let pks = pss_kernels(world);
+    let names: Vec<String> = ks.iter().map(|k| k.name()).chain(pks.iter().map(|k| k.name())).collect();
     // The preprocess's table is for these very kernels (same world); a
     // mismatch would be a bug, and uniform α is then still unbiased.
     let uniform = alpha::AlphaTable::default();
@@ -367,6 +524,9 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         e_d: pre.e_tilde / s.pmcer.n_equal.max(1) as f64,
         n_equal: s.pmcer.n_equal.max(1),
         max_chains: s.pmcer.max_chains,
+        pss: pks,
+        space: pss::Space { width: s.width as f32, height: s.height as f32, frames: s.frames() },
+        rest_only: s.pmcer.direct == sweep_core::DirectMode::Separate,
     };
     let mut buffer = FrameBuffer::new(s.width, s.height);
     let mut stats = TaskStats::default();
@@ -466,6 +626,10 @@ fn run_block(
     let mut pending: Vec<Member<ChainSeed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
     let separate = p.direct == sweep_core::DirectMode::Separate;
+    let pss_mode = p.kernels == KernelSpace::Pss;
+    // d_kj direct-only positions per pixel (algorithm.md §15.2, as Mitsuba
+    // 0.6 ERPT's directSamples): only with `direct = separate`.
+    let dk = if separate { p.direct_samples } else { 0 };
     // Direct seeds' own estimates (time, pixel, R·w f/p), deposited after
     // the population (the sink is the chains' while it runs).
     let mut direct_deposits: Vec<(Option<u32>, usize, Rgb)> = Vec::new();
@@ -497,11 +661,28 @@ fn run_block(
                 rng.next_f32()
             };
             let u = [x as f32 + fx, y as f32 + rng.next_f32()];
-            let time = timeline.sample_time(key.frame, || rng.next_f32());
-            let ray = world.camera.ray(u[0], u[1], time);
-            let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
             let mut pc = PathCounters::default();
-            let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
+            let (l, rec, coords) = if pss_mode {
+                // The same numbers, written down as the chains' state u
+                // (pss/replay.rs): coords[0] the shutter, then pt's draws.
+                let mut fill = keys.to_vec();
+                fill.push(TAG_FILL);
+                let mut rs = Recording::new(&mut rng, Stream::from_keys(&fill));
+                let time = timeline.sample_time(key.frame, || rs.next_f32());
+                if !timeline.has_shutter() {
+                    rs.skip(1);
+                }
+                let ray = world.camera.ray(u[0], u[1], time);
+                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
+                let l = pt::trace(view, ray, &mut rs, &mut pc, &mut rec);
+                (l, rec, rs.coords)
+            } else {
+                let time = timeline.sample_time(key.frame, || rng.next_f32());
+                let ray = world.camera.ray(u[0], u[1], time);
+                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
+                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
+                (l, rec, Vec::new())
+            };
             ts.samples += 1;
             ts.rays += pc.rays;
             if extra {
@@ -521,7 +702,15 @@ fn run_block(
                 let e = sd.contrib.luminance() as f64;
                 // Caustic seeds of pixel j pool all n_kj + s_kj positions;
                 // the other classes only the n_kj pixel positions (§8.3).
-                let r = if caustic { 1.0 / (n + sc) as f64 } else { 1.0 / n as f64 };
+                // Direct seeds (with `direct = separate`) pool the n_kj
+                // positions with the d_kj direct-only ones (below).
+                let r = if caustic {
+                    1.0 / (n + sc) as f64
+                } else if separate && direct::is_direct(&sd.path) {
+                    1.0 / (n + dk) as f64
+                } else {
+                    1.0 / n as f64
+                };
                 seed_stats.seeds += 1;
                 if extra {
                     seed_stats.caustic_pool_seeds += 1;
@@ -553,8 +742,13 @@ fn run_block(
                 let mut ck = keys.to_vec();
                 ck.push(TAG_CHAIN);
                 ck.push(si as u64);
+                let pss = pss_mode.then(|| PssSeed {
+                    state: pss::State { film: u, frame: key.frame, coords: coords.clone() },
+                    technique: sd.technique,
+                    f: sd.contrib.luminance(),
+                });
                 pending.push(Member {
-                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels, scale, runs: Default::default() },
+                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels, scale, runs: Default::default(), pss },
                     remain,
                     rng: Stream::from_keys(&ck),
                 });
@@ -564,21 +758,16 @@ fn run_block(
         pending.pop()
     };
     let target = (p.population / BLOCKS).max(1) as usize;
-    let mut counters = StepCounters::new(ctx.kernels.len());
+    let mut counters = StepCounters::new(ctx.names.len());
     population::run(ctx.e_tilde, target, p.elimination, &mut draw, &mut |seed, rng| {
         ctx.run_chain(seed, rng, &mut buf, &mut counters)
     });
     drop(draw);
+    if dk > 0 {
+        direct_only_positions(world, view, key, rows.clone(), vcounts, dk, &mut ts, &mut seed_stats, &mut direct_deposits);
+    }
     for (frame, i, rgb) in direct_deposits {
-        let c = [rgb.r as f64, rgb.g as f64, rgb.b as f64];
-        match &mut buf {
-            Sink::Frame(b) => b.add_f64(i, c),
-            Sink::Sweep(list) => {
-                if let Some(k) = frame {
-                    list.push((k, i as u32, [rgb.r, rgb.g, rgb.b]));
-                }
-            }
-        }
+        buf.add(frame, i, [rgb.r as f64, rgb.g as f64, rgb.b as f64]);
     }
     ts.rays += counters.rays.rays;
     counters.into_stats(&ctx.names, &mut st);

@@ -35,6 +35,7 @@ impl ChainStats {
         c.insert("direct_energy".into(), self.direct_energy);
         c.insert("capped_seeds".into(), self.capped_seeds as f64);
         c.insert("chains_over_cap".into(), self.chains_over_cap as f64);
+        c.insert("direct_positions".into(), self.direct_positions as f64);
         for (k, v) in &self.proposed {
             c.insert(format!("{PROPOSED}{k}"), *v as f64);
         }
@@ -67,6 +68,7 @@ impl ChainStats {
         s.direct_energy = get("direct_energy");
         s.capped_seeds = get("capped_seeds") as u64;
         s.chains_over_cap = get("chains_over_cap") as u64;
+        s.direct_positions = get("direct_positions") as u64;
         for (k, v) in c {
             if let Some(n) = k.strip_prefix(PROPOSED) {
                 s.proposed.insert(n.to_owned(), *v as u64);
@@ -92,7 +94,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         .iter()
         .map(|(k, &n)| (k.clone(), json!(all.acceptance_sum.get(k).copied().unwrap_or(0.0) / n.max(1) as f64)))
         .collect();
-    let kernels: Vec<String> = kernels(world).iter().map(|k| k.name()).collect();
+    let kernels: Vec<String> = kernels(world).iter().map(|k| k.name()).chain(super::pss_kernels(world).iter().map(|k| k.name())).collect();
     let caustic_reason = if !world.settings.pmcer.caustic {
         "disabled in the settings".to_string()
     } else if world.effects.specular.enabled {
@@ -118,6 +120,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
     };
     let p = &world.settings.pmcer;
     let mixture = match p.alpha {
+        _ if p.kernels == sweep_core::KernelSpace::Pss => "uniform over the primary-sample-space kernels (state-independent; every kernel applies to every path, algorithm.md §15.1)",
         AlphaMode::Adaptive => "adaptive: α_h per (frame, 32-px tile, kernel), learned in the preprocess from pilot proposals and frozen for the render; the acceptance includes α_h(Y')/α_h(Y) (algorithm.md §5, §6 strict)",
         AlphaMode::Uniform => "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
     };
@@ -137,7 +140,10 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
     };
     let direct = match p.direct {
         sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
-        sweep_core::DirectMode::Separate => "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains (algorithm.md §15.2)".to_string(),
+        sweep_core::DirectMode::Separate => format!(
+            "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
+            p.direct_samples
+        ),
     };
     let max_chains = if p.max_chains == 0 {
         "no cap: a seed runs E/Ẽ chains in expectation".to_string()
@@ -153,6 +159,10 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         }
     );
     json!({
+        "state_space": match p.kernels {
+            sweep_core::KernelSpace::Path => "path: perturbations of the path's vertices (perturb/)",
+            sweep_core::KernelSpace::Pss => "pss: perturbations of the seed path tracer's random numbers, image point and frame (pss/, algorithm.md §15.1)",
+        },
         "radii": radii,
         "direct": direct,
         "max_chains": max_chains,
@@ -199,6 +209,7 @@ mod tests {
             direct_energy: 0.5,
             capped_seeds: 2,
             chains_over_cap: 0,
+            direct_positions: 6,
         };
         assert_eq!(ChainStats::from_counters(&s.to_counters()), s);
         let mut twice = s.to_counters();

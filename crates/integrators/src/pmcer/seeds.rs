@@ -4,12 +4,15 @@
 use sweep_math::{Rgb, Vec3A};
 
 use sweep_core::path::{Path, Vertex};
+use crate::pss::target::Technique;
 use crate::pt::Recorder;
 
 pub struct Seed {
     pub path: Path,
     /// w·f/p in RGB (a 1-spp pixel estimate's share).
     pub contrib: Rgb,
+    /// The path tracer event it is (for primary-sample-space chains).
+    pub technique: Technique,
 }
 
 pub struct SeedRecorder {
@@ -26,22 +29,23 @@ impl SeedRecorder {
     pub fn new(eye: Vec3A, pixel: [f32; 2], time: f32, frame: Option<u32>) -> Self {
         SeedRecorder { prefix: vec![Vertex::eye(eye)], pixel, time, frame, seeds: Vec::new() }
     }
-    fn push(&mut self, tail: &[Vertex], contrib: Rgb) {
+    fn push(&mut self, tail: &[Vertex], contrib: Rgb, nee: bool) {
         if !(contrib.luminance() > 0.0) || !contrib.is_valid_radiance() {
             return;
         }
         let mut v = self.prefix.clone();
         v.extend_from_slice(tail);
-        self.seeds.push(Seed { path: Path { v, pixel: self.pixel, time: self.time, frame: self.frame }, contrib });
+        let technique = Technique { depth: self.prefix.len() as u32 - 1, nee };
+        self.seeds.push(Seed { path: Path { v, pixel: self.pixel, time: self.time, frame: self.frame }, contrib, technique });
     }
 }
 
 impl Recorder for SeedRecorder {
     fn emitter_hit(&mut self, v: &Vertex, contrib: Rgb) {
-        self.push(&[*v], contrib);
+        self.push(&[*v], contrib, false);
     }
     fn nee(&mut self, v: &Vertex, light: &Vertex, contrib: Rgb) {
-        self.push(&[*v, *light], contrib);
+        self.push(&[*v, *light], contrib, true);
     }
     fn scattered(&mut self, v: Vertex) {
         self.prefix.push(v);

@@ -1,0 +1,107 @@
+//! The path tracer as a primary-sample-space target: F_k(u, frame), the
+//! contribution of one technique k of `pt::trace` run on the coordinates u
+//! (algorithm.md §15.1).
+//!
+//! A technique is the depth and kind of a path tracer event: the emitter
+//! hit by the ray leaving bounce d (`nee: false`) or next-event estimation
+//! at bounce d (`nee: true`). Each sample has at most one event of each
+//! technique and their contributions sum to the sample's estimate, so
+//! Σ_k ∫ F_k(u) du = I: splitting a sample into its techniques' seeds (as
+//! PMC-ER's seeds are split, pmcer/seeds.rs) keeps every seed's E = f_k(u).
+
+use sweep_core::path::{Vertex, VertexKind};
+use sweep_core::task::PathCounters;
+use sweep_core::world::FrameViews;
+use sweep_math::Rgb;
+use sweep_sampling::{PathSampler, Stream};
+
+use super::replay::Replay;
+use super::{State, Target};
+use crate::pt::{self, Recorder};
+
+/// Depth (bounces before the event) and kind of a path tracer event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Technique {
+    pub depth: u32,
+    pub nee: bool,
+}
+
+/// Keeps the contribution of one technique and stops the trace after it.
+pub struct TechniqueRecorder {
+    want: Technique,
+    /// Bounces so far.
+    depth: u32,
+    /// Whether the first bounce was a delta lobe (for the direct class).
+    first_delta: Option<bool>,
+    found: Option<(Rgb, bool)>,
+}
+
+impl TechniqueRecorder {
+    pub fn new(want: Technique) -> Self {
+        TechniqueRecorder { want, depth: 0, first_delta: None, found: None }
+    }
+    /// The event's contribution and whether its path is of the direct class
+    /// of pmcer/direct.rs ([Eye, Light] or [Eye, Diffuse, area Light]).
+    pub fn found(&self) -> Option<(Rgb, bool)> {
+        self.found
+    }
+}
+
+impl Recorder for TechniqueRecorder {
+    fn emitter_hit(&mut self, _v: &Vertex, contrib: Rgb) {
+        if !self.want.nee && self.depth == self.want.depth {
+            let direct = match self.depth {
+                0 => true,
+                1 => self.first_delta == Some(false),
+                _ => false,
+            };
+            self.found = Some((contrib, direct));
+        }
+    }
+    fn nee(&mut self, _v: &Vertex, light: &Vertex, contrib: Rgb) {
+        if self.want.nee && self.depth == self.want.depth {
+            self.found = Some((contrib, self.depth == 0 && light.kind == VertexKind::Light));
+        }
+    }
+    fn scattered(&mut self, v: Vertex) {
+        if self.depth == 0 {
+            self.first_delta = Some(v.is_specular());
+        }
+        self.depth += 1;
+    }
+    fn done(&self) -> bool {
+        self.found.is_some() || self.depth > self.want.depth
+    }
+    fn wants_nee(&self) -> bool {
+        self.want.nee && self.depth == self.want.depth
+    }
+}
+
+/// F_k of one technique through the world's frames.
+pub struct PathTarget<'a> {
+    pub sv: &'a FrameViews<'a>,
+    pub technique: Technique,
+    /// Zero on the direct class (`pmcer.direct = separate`: those paths are
+    /// the path tracer's, and the chains' target is f restricted to the rest).
+    pub rest_only: bool,
+}
+
+impl Target for PathTarget<'_> {
+    fn eval(&self, x: &mut State, fresh: &mut Stream, rc: &mut PathCounters) -> Option<Rgb> {
+        let world = self.sv.world;
+        let tl = world.settings.timeline();
+        let mut r = Replay::new(&mut x.coords, 0, fresh);
+        // coords[0] is the place in the shutter (read even at a zero
+        // shutter, so the layout never depends on the settings).
+        let ut = r.next_f32();
+        let time = tl.sample_time(x.frame, || ut);
+        let ray = world.camera.ray(x.film[0], x.film[1], time);
+        let mut rec = TechniqueRecorder::new(self.technique);
+        pt::trace(self.sv.frame(x.frame), ray, &mut r, rc, &mut rec);
+        let (c, direct) = rec.found()?;
+        if self.rest_only && direct {
+            return None;
+        }
+        (c.luminance() > 0.0 && c.is_valid_radiance()).then_some(c)
+    }
+}
