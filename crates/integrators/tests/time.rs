@@ -209,6 +209,22 @@ fn records_carry_every_deposit_outside_the_window() {
 fn pmcer_time_is_unbiased_in_every_frame() {
     // A fast dolly and pan: the camera term and every edge change between
     // frames, so a wrong Φ would bias the frames.
+    assert_unbiased_in_every_frame(|_| {});
+}
+
+/// The same with the primary-sample-space chains (pss/): frame moves that
+/// re-trace the seed's random numbers through the moved camera and ball,
+/// with direct lighting separate and pooled with direct-only positions.
+#[test]
+fn pss_time_is_unbiased_in_every_frame() {
+    assert_unbiased_in_every_frame(|s| {
+        s.pmcer.kernels = sweep_core::KernelSpace::Pss;
+        s.pmcer.direct = sweep_core::DirectMode::Separate;
+        s.pmcer.direct_samples = 2;
+    });
+}
+
+fn assert_unbiased_in_every_frame(tweak: impl Fn(&mut RenderSettings)) {
     let scene = Arc::new(animated_box_with(true, Interpolation::Linear, Vec3::new(-0.9, 1.4, 1.6)));
     let frames = 5;
     let reps = 16;
@@ -220,6 +236,7 @@ fn pmcer_time_is_unbiased_in_every_frame() {
         let mut s = settings(Integrator::PmcerTime, 16, frames, 900 + rep);
         s.pmcer.n_equal = 100;
         s.pmcer.window = 2;
+        tweak(&mut s);
         let w = World::new(scene.clone(), s);
         pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
     }
