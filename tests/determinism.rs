@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::sync::Arc;
 use sweep_coordinator::embedded::{Options, Progress};
-use sweep_core::{IntegratorKind, PmcerSettings, RenderSettings};
+use sweep_core::{DirectMode, IntegratorKind, PmcerSettings, RenderSettings};
 
 fn settings(seed: u64) -> RenderSettings {
     RenderSettings {
@@ -82,7 +82,9 @@ fn a_different_seed_gives_different_bytes() {
 fn pmcer_time(seed: u64) -> RenderSettings {
     RenderSettings {
         integrator: IntegratorKind::PmcerTime,
-        pmcer: PmcerSettings { population: 200, n_equal: 4, preprocess_spp: 2, n_uniform: 1, ..PmcerSettings::default() },
+        // `chains`, the default when these digests were recorded (the
+        // default is `separate` now: its own case below).
+        pmcer: PmcerSettings { population: 200, n_equal: 4, preprocess_spp: 2, n_uniform: 1, direct: DirectMode::Chains, ..PmcerSettings::default() },
         ..settings(seed)
     }
 }
@@ -103,11 +105,28 @@ fn default_integrator_same_seed_same_bytes_for_any_thread_and_worker_count() {
     assert!((0..3).all(|f| one[f] != other[f]), "pmcer-time: seeds 9 and 10 give the same bytes");
 }
 
+/// The new defaults (direct lighting separate, with direct-only positions)
+/// and the primary-sample-space chains: the same bytes for 1 thread and 1
+/// worker as for 2 threads and 2 workers.
+#[test]
+fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, k) in [("separate", sweep_core::KernelSpace::Path), ("pss", sweep_core::KernelSpace::Pss)] {
+        let s = RenderSettings { pmcer: PmcerSettings { direct: DirectMode::Separate, direct_samples: 1, kernels: k, ..pmcer_time(9).pmcer }, ..pmcer_time(9) };
+        let one = render_with(&dir.path().join(format!("{name}-w1t1")), s.clone(), 1, 1);
+        let many = render_with(&dir.path().join(format!("{name}-w2t2")), s, 2, 2);
+        for f in 0..3 {
+            assert!(one[f] == many[f], "{name} frame {f}: 1 worker × 1 thread and 2 workers × 2 threads give different EXR bytes");
+        }
+    }
+}
+
 /// Digests of small renders of every integrator, recorded on commit `0988b59`
 /// (before the rendering core and the integrators became separate crates)
 /// and re-recorded by the commit "pt: Russian roulette on β·η², rolled only
 /// below 1, from Mitsuba's rr_depth 5" (issue 11: a new estimator rule for pt
-/// and PMC-ER's seeds): a change of structure must leave every byte of every
+/// and PMC-ER's seeds); the `separate` and `pss` cases added when `separate`
+/// became the default (the older cases pin `chains`): a change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
@@ -127,6 +146,8 @@ fn every_integrator_renders_the_recorded_bytes() {
         ),
         ("pmcer-time", pmcer_time(5)),
         ("pmcer-time-shutter", RenderSettings { shutter: 0.01, ..pmcer_time(5) }),
+        ("pmcer-time-separate", RenderSettings { pmcer: PmcerSettings { direct: DirectMode::Separate, direct_samples: 1, ..pmcer_time(5).pmcer }, ..pmcer_time(5) }),
+        ("pmcer-time-pss", RenderSettings { pmcer: PmcerSettings { kernels: sweep_core::KernelSpace::Pss, ..pmcer_time(5).pmcer }, ..pmcer_time(5) }),
     ];
     let dir = tempfile::tempdir().unwrap();
     let mut got = Vec::new();
@@ -147,6 +168,8 @@ fn every_integrator_renders_the_recorded_bytes() {
         ("pmcer-uniform-caustics", "7cc4be15b881997a61a4f06677c63e146bc1a3b743e909b03d22f60c455d403b"),
         ("pmcer-time", "9e20a72835dd1fecd8837cc7b7838534038b1034103cc7c875795083ac348ae4"),
         ("pmcer-time-shutter", "bbef532a154716c006e8d11134ee08d00981121fe15ad0886afe0cb9787a5f0c"),
+        ("pmcer-time-separate", "f5405954ff3648e11dca4a7efcaf5c2392d9aaab66c584c721fcbb0f46e6151b"),
+        ("pmcer-time-pss", "bb351596f26fde97c78986b5930a33b08b916523755be1c710bff35817c6bca0"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

@@ -6,7 +6,7 @@
 //!   epsilon. A family of `m` comparisons is tested at
 //!   [`z_crit`]`(m)` (Bonferroni at a family-wise false-alarm rate of 1e-4,
 //!   and never below 4σ); seeds are fixed, so nothing flakes.
-//! * [`render_runs`]: render a frame of a [`World`] with `pt::run_task` as
+//! * [`render_runs`]: render a frame of a [`World`] with the integrator its settings name as
 //!   `k` independent iterations (different sample streams), which gives an
 //!   unbiased per-pixel variance estimate with `k − 1` degrees of freedom.
 //! * [`analytic`]: closed forms (irradiance from a parallel rectangle).
@@ -92,7 +92,8 @@ pub fn world(scene: Scene, settings: RenderSettings) -> World {
 }
 
 /// `k` independent renders (iterations 0..k, so different sample streams)
-/// of one frame, with `pt::run_task`.
+/// of one frame, with the integrator the settings name (`pt::run_task` for
+/// `pt`; PMC-ER prepares its preprocess for every run).
 pub struct Runs {
     pub width: u32,
     pub height: u32,
@@ -105,7 +106,7 @@ pub fn render_runs(world: &World, frame: u32, k: u32) -> Runs {
     let mut stats = TaskStats::default();
     let iters = (0..k)
         .map(|iteration| {
-            let r = pt::run_task(world, TaskKey { iteration, frame });
+            let r = sweep_integrators::run_task(world, TaskKey { iteration, frame });
             stats.add(&r.stats);
             r.buffer
         })

@@ -211,10 +211,12 @@ fn default_max_chains() -> u32 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DirectMode {
-    /// Direct seeds run chains like every other seed.
-    #[default]
+    /// Direct seeds run chains like every other seed (the paper's reading).
     Chains,
-    /// Direct seeds deposit their own estimate at their pixel, no chains.
+    /// Direct seeds deposit their own estimate at their pixel, no chains:
+    /// the default since it halves a seed position's rays at equal or
+    /// better error (docs/benchmarks.md §6, §8).
+    #[default]
     Separate,
 }
 
@@ -267,7 +269,7 @@ impl Default for PmcerSettings {
             window: 20,
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
-            direct: DirectMode::Chains,
+            direct: DirectMode::Separate,
             max_chains: 0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],

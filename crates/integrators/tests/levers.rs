@@ -53,6 +53,7 @@ fn direct_separate_keeps_the_energy_bookkeeping() {
         frame: 0,
     };
     let mut s = settings(Integrator::Pmcer, 16, 3);
+    s.pmcer.direct = DirectMode::Chains;
     let (_, st_chains) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.direct = DirectMode::Separate;
     let world = World::new(scene, s);
@@ -107,9 +108,12 @@ fn direct_separate_keeps_the_energy_bookkeeping() {
 fn capped_chains_are_unbiased_with_a_tiny_bright_light() {
     let scene = Arc::new(box_with_light(0.1, 12.0 * 9.0));
     let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
+    // `chains`: the seeds of E ≫ Ẽ here are the light seen directly, which
+    // `separate` (the default) deposits without chains.
     let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| {
         s.pmcer.n_equal = 200;
         s.pmcer.max_chains = 8;
+        s.pmcer.direct = DirectMode::Chains;
     });
     assert_agree("tiny bright light, C = 8", &pm, &pt, 5.0);
 
@@ -117,6 +121,7 @@ fn capped_chains_are_unbiased_with_a_tiny_bright_light() {
     let mut s = settings(Integrator::Pmcer, 16, 5);
     // 16 positions per pixel, so that several land on the light.
     s.pmcer.n_uniform = 16;
+    s.pmcer.direct = DirectMode::Chains;
     let (_, free) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.max_chains = 8;
     let world = World::new(scene, s);

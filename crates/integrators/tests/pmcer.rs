@@ -100,11 +100,15 @@ fn deposited_energy_equals_seed_energy() {
 fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) {
     let e_t = pmcer::preprocess::run(world).e_tilde;
     let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
+    // Direct seeds (`separate`, the default) deposit exactly R·E, no
+    // chains: only the other seeds' fractional remainders are random.
+    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
+    let total = st.deposited + st.direct_energy;
     assert!(
-        (st.deposited - st.seed_energy).abs() < 4.0 * se,
-        "deposited {} vs seed energy {} (se {se})",
+        (total - st.seed_energy).abs() < 4.0 * se,
+        "deposited {} + direct {} vs seed energy {} (se {se})",
         st.deposited,
+        st.direct_energy,
         st.seed_energy
     );
 }
@@ -443,9 +447,16 @@ fn skewed_alpha_table_is_unbiased_and_the_literal_variant_is_not() {
         }
     };
     let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |_| {});
-    let pm = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200, install(false));
+    // `chains`: with direct lighting separate the skewed chains carry only
+    // the indirect fifth of the energy, and the literal variant's bias
+    // falls below what 16 replicas can see.
+    let tweak = |s: &mut sweep_core::RenderSettings| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.direct = sweep_core::DirectMode::Chains;
+    };
+    let pm = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, tweak, install(false));
     assert_agree("skewed α", &pm, &pt, 5.0);
-    let lit = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200, install(true));
+    let lit = replicas_with(&scene, Integrator::Pmcer, 16, 16, 4, tweak, install(true));
     let z = z_values(&lit, &pt);
     if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
         eprintln!("literal variant z: {z:.2?}");

@@ -115,10 +115,15 @@ fn pss_chains_keep_the_energy_bookkeeping() {
     assert!(st.chains > 50 && st.proposed.keys().all(|k| k.starts_with("pss_")), "{st:?}");
     let accepted: u64 = st.accepted.values().sum();
     assert!(accepted * 4 > st.steps, "chains hardly move: {accepted} of {} steps", st.steps);
+    // The image is the chains' deposits plus the direct seeds' own
+    // estimates (`separate`, the default), and together they spend the seed
+    // energy up to the fractional remainders of the chains' seeds.
     let image: f64 = r.buffer.px.iter().map(|p| sweep_math::Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64).sum();
-    assert!((image - st.deposited).abs() < 1e-4 * st.deposited, "image {image} vs deposited {}", st.deposited);
+    let total = st.deposited + st.direct_energy;
+    assert!(st.direct_seeds > 0 && st.deposited > 0.0, "{st:?}");
+    assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposited {total}");
     let e_t = sweep_integrators::pmcer::preprocess::run(&world).e_tilde;
     let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
-    assert!((st.deposited - st.seed_energy).abs() < 4.0 * se, "deposited {} vs seed energy {} (se {se})", st.deposited, st.seed_energy);
+    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
+    assert!((total - st.seed_energy).abs() < 4.0 * se, "deposited {total} vs seed energy {} (se {se})", st.seed_energy);
 }

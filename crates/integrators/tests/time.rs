@@ -196,6 +196,8 @@ fn records_carry_every_deposit_outside_the_window() {
     let scene = Arc::new(animated_box(true, Interpolation::Linear));
     let mut s = settings(Integrator::PmcerTime, 16, 7, 5);
     s.pmcer.window = 1;
+    // Every deposit is a chain's (`chains`), so the total is `deposited`.
+    s.pmcer.direct = sweep_core::DirectMode::Chains;
     let world = World::new(scene, s);
     let (acc, deposited, records) = render_frames(&world);
     assert!(records > 0, "chains must reach beyond ±1 frame");
