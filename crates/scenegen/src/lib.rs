@@ -12,7 +12,7 @@ use anyhow::{Context, Result, bail, ensure};
 use serde_json::{Map, Value, json};
 use std::path::Path;
 use sweep_math::{Affine3A, Interpolation, NodeMotion, Quat, Rgb, Track, Vec3};
-use sweep_scene::{MaterialKind, Mesh, RenderHints, Scene};
+use sweep_scene::{MaterialKind, Mesh, Pbr, RenderHints, Scene};
 
 const FLOAT: u32 = 5126;
 const UNSIGNED_INT: u32 = 5125;
@@ -23,6 +23,7 @@ const EXT_TRANSMISSION: &str = "KHR_materials_transmission";
 const EXT_IOR: &str = "KHR_materials_ior";
 const EXT_VOLUME: &str = "KHR_materials_volume";
 const EXT_EMISSIVE_STRENGTH: &str = "KHR_materials_emissive_strength";
+const EXT_SPECULAR: &str = "KHR_materials_specular";
 
 /// Write `scene` to `path` (a `.gltf` file) and its binary data to the
 /// sibling `<stem>.bin`, each through a temporary file renamed into place
@@ -56,51 +57,82 @@ pub fn encode(scene: &Scene, bin_uri: &str) -> Result<(Value, Vec<u8>)> {
     let mut materials = Vec::new();
     for (i, m) in scene.materials.iter().enumerate() {
         let ctx = || format!("material {i} ({:?})", m.name);
-        let (base, metallic, roughness) = match &m.kind {
-            MaterialKind::Diffuse { albedo } => (*albedo, 0.0, 1.0),
-            MaterialKind::Mirror { reflectance } => (*reflectance, 1.0, 0.0),
-            MaterialKind::Glass { tint, .. } => (*tint, 0.0, 0.0),
-            MaterialKind::Pbr(p) => {
-                // Only the core factors are written so far: refuse what would be lost.
-                let core = p.transmission == 0.0 && p.ior == 1.5 && p.specular == 1.0 && p.specular_color.to_array() == [1.0; 3];
-                ensure!(core, "{}: transmission, ior and specular of a metallic-roughness material are not written yet", ctx());
-                (p.base_color, p.metallic, p.roughness)
+        // Each kind as the glTF material that is exactly it (the loader's
+        // `exact_kind` reads the same kind back; a Pbr is written as it is).
+        let p = match &m.kind {
+            MaterialKind::Diffuse { albedo } => {
+                // specularFactor 0 removes the dielectric's specular layer.
+                Pbr { base_color: *albedo, metallic: 0.0, roughness: 1.0, specular: 0.0, ..Pbr::default() }
             }
+            MaterialKind::Mirror { reflectance: r } => {
+                if *r == Rgb::WHITE {
+                    Pbr { metallic: 1.0, roughness: 0.0, ..Pbr::default() }
+                } else {
+                    // A metal's Schlick F rises to 1 at grazing angles; a
+                    // constant reflectance is a dielectric with ior 0
+                    // (F₀ = f90 = specularFactor) over a black base.
+                    ensure!(r.r == r.g && r.g == r.b, "{}: a coloured mirror {r:?} has no exact glTF encoding", ctx());
+                    Pbr { base_color: Rgb::BLACK, metallic: 0.0, roughness: 0.0, ior: 0.0, specular: r.r, ..Pbr::default() }
+                }
+            }
+            MaterialKind::Glass { ior, tint, thin } => {
+                ensure!(ior.is_finite() && *ior >= 1.0, "{}: ior {ior} is not a finite number >= 1", ctx());
+                Pbr { base_color: *tint, metallic: 0.0, roughness: 0.0, ior: *ior, transmission: 1.0, thin: *thin, ..Pbr::default() }
+            }
+            MaterialKind::Pbr(p) => *p,
         };
+        let base = p.base_color;
         let base_arr = base.to_array();
         ensure!(base_arr.iter().all(|c| (0.0..=1.0).contains(c)), "{}: colour {base_arr:?} outside [0, 1]", ctx());
+        ensure!(
+            [p.metallic, p.roughness, p.specular, p.transmission].iter().all(|c| (0.0..=1.0).contains(c)),
+            "{}: metallic, roughness, specular or transmission outside [0, 1]",
+            ctx()
+        );
+        ensure!(p.ior.is_finite() && (p.ior == 0.0 || p.ior >= 1.0), "{}: ior {} is neither 0 nor >= 1", ctx(), p.ior);
+        let sc = p.specular_color.to_array();
+        ensure!(sc.iter().all(|c| c.is_finite() && *c >= 0.0), "{}: specular colour {sc:?} is not finite and non-negative", ctx());
         let mut mat = Map::new();
         mat.insert("name".into(), m.name.clone().into());
         mat.insert(
             "pbrMetallicRoughness".into(),
             json!({
                 "baseColorFactor": nums(&[base.r, base.g, base.b, 1.0]).with_context(ctx)?,
-                "metallicFactor": num(metallic)?,
-                "roughnessFactor": num(roughness)?,
+                "metallicFactor": num(p.metallic)?,
+                "roughnessFactor": num(p.roughness)?,
             }),
         );
         let mut ext = Map::new();
-        if let MaterialKind::Glass { ior, thin, .. } = &m.kind {
-            ensure!(ior.is_finite() && *ior >= 1.0, "{}: ior {ior} is not a finite number >= 1", ctx());
-            ext.insert(EXT_TRANSMISSION.into(), json!({ "transmissionFactor": 1.0 }));
-            ext.insert(EXT_IOR.into(), json!({ "ior": num(*ior)? }));
-            if !thin {
-                // glTF reads thicknessFactor 0 as thin-walled, so a solid
-                // needs a positive one: the largest object-space extent of
-                // the meshes using it (only rasterisers' attenuation uses it).
-                let thickness = scene
-                    .meshes
-                    .iter()
-                    .filter(|mesh| mesh.material as usize == i)
-                    .map(|mesh| {
-                        let (lo, hi) = bounds(&mesh.positions);
-                        (hi - lo).max_element()
-                    })
-                    .filter(|e| e.is_finite() && *e > 0.0)
-                    .fold(None, |a: Option<f32>, e| Some(a.map_or(e, |a| a.max(e))))
-                    .unwrap_or(1.0);
-                ext.insert(EXT_VOLUME.into(), json!({ "thicknessFactor": num(thickness)? }));
+        if p.transmission > 0.0 {
+            ext.insert(EXT_TRANSMISSION.into(), json!({ "transmissionFactor": num(p.transmission)? }));
+        }
+        if p.transmission > 0.0 || p.ior != 1.5 {
+            ext.insert(EXT_IOR.into(), json!({ "ior": num(p.ior)? }));
+        }
+        if p.specular != 1.0 || p.specular_color != Rgb::WHITE {
+            let mut e = Map::new();
+            e.insert("specularFactor".into(), num(p.specular)?);
+            if p.specular_color != Rgb::WHITE {
+                e.insert("specularColorFactor".into(), nums(&sc)?);
             }
+            ext.insert(EXT_SPECULAR.into(), Value::Object(e));
+        }
+        if !p.thin {
+            // glTF reads thicknessFactor 0 as thin-walled, so a solid
+            // needs a positive one: the largest object-space extent of
+            // the meshes using it (only rasterisers' attenuation uses it).
+            let thickness = scene
+                .meshes
+                .iter()
+                .filter(|mesh| mesh.material as usize == i)
+                .map(|mesh| {
+                    let (lo, hi) = bounds(&mesh.positions);
+                    (hi - lo).max_element()
+                })
+                .filter(|e| e.is_finite() && *e > 0.0)
+                .fold(None, |a: Option<f32>, e| Some(a.map_or(e, |a| a.max(e))))
+                .unwrap_or(1.0);
+            ext.insert(EXT_VOLUME.into(), json!({ "thicknessFactor": num(thickness)? }));
         }
         if m.is_emissive() {
             let e = m.emission;
@@ -115,7 +147,7 @@ pub fn encode(scene: &Scene, bin_uri: &str) -> Result<(Value, Vec<u8>)> {
             mat.insert("doubleSided".into(), true.into());
         }
         for k in ext.keys() {
-            if let Some(&name) = [EXT_TRANSMISSION, EXT_IOR, EXT_VOLUME, EXT_EMISSIVE_STRENGTH].iter().find(|n| *n == k)
+            if let Some(&name) = [EXT_TRANSMISSION, EXT_IOR, EXT_VOLUME, EXT_EMISSIVE_STRENGTH, EXT_SPECULAR].iter().find(|n| *n == k)
                 && !ext_used.contains(&name)
             {
                 ext_used.push(name);

@@ -6,7 +6,7 @@ use serde_json::Value;
 use std::path::Path;
 use sweep_math::{Affine3A, AnimatedTransform, Interpolation, Mat3A, NodeMotion, Quat, Rgb, Vec3, Vec3A};
 use sweep_scene::builder::{rotate_keys, scale_keys, track, translate_keys};
-use sweep_scene::{Camera, Material, MaterialKind, RenderHints, Scene, SceneBuilder, shapes};
+use sweep_scene::{Camera, Material, MaterialKind, Pbr, RenderHints, Scene, SceneBuilder, shapes};
 use sweep_scenegen::{demos, write_gltf};
 
 fn write(scene: &Scene, dir: &Path, name: &str) -> (Value, Vec<u8>) {
@@ -189,6 +189,32 @@ fn kitchen_sink() -> Scene {
         emission: Rgb::BLACK,
         double_sided: false,
     });
+    // The metallic-roughness BRDF with every extension the writer knows:
+    // round-trips as it is (scenes_round_trip_through_the_loader).
+    let gold = b.material(Material {
+        name: "gold".into(),
+        kind: MaterialKind::Pbr(Pbr {
+            base_color: Rgb::new(1.0, 0.78, 0.34),
+            metallic: 0.8,
+            roughness: 0.3,
+            ior: 1.45,
+            specular: 0.6,
+            specular_color: Rgb::new(1.0, 0.9, 1.5),
+            ..Pbr::default()
+        }),
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let frost = b.material(Material {
+        name: "frost".into(),
+        kind: MaterialKind::Pbr(Pbr { metallic: 0.0, roughness: 0.2, ior: 1.33, transmission: 0.9, thin: false, ..Pbr::default() }),
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let g = b.mesh(shapes::quad("gold", Vec3::ZERO, Vec3::X, Vec3::Y, gold));
+    b.instance("gold", g, AnimatedTransform::identity());
+    let fr = b.mesh(shapes::cuboid("frost", Vec3::splat(-0.2), Vec3::splat(0.2), frost));
+    b.instance("frost", fr, AnimatedTransform::identity());
     let cube = b.mesh(shapes::cuboid("cube", Vec3::splat(-0.5), Vec3::splat(0.5), white));
     let q = b.mesh(shapes::quad("lamp", Vec3::ZERO, Vec3::X, Vec3::Z, lamp));
     let d = b.mesh(shapes::quad("dim", Vec3::ZERO, Vec3::Z, Vec3::X, dim));
@@ -271,17 +297,24 @@ fn caustics_materials_follow_the_conventions() {
     assert_eq!(glass["extensions"]["KHR_materials_ior"]["ior"], 1.5);
     assert!(glass["extensions"]["KHR_materials_volume"]["thicknessFactor"].as_f64().unwrap() > 0.0);
     let mirror = by_name("mirror");
-    assert_eq!(mirror["pbrMetallicRoughness"]["metallicFactor"], 1.0);
+    // A constant 0.9 mirror: a smooth dielectric with ior 0 (F₀ = f90 =
+    // specularFactor) over a black base, not a metal (whose Schlick F
+    // would rise to 1 at grazing angles).
+    assert_eq!(mirror["pbrMetallicRoughness"]["metallicFactor"], 0.0);
     assert_eq!(mirror["pbrMetallicRoughness"]["roughnessFactor"], 0.0);
-    assert_eq!(mirror["pbrMetallicRoughness"]["baseColorFactor"], serde_json::json!([0.9, 0.9, 0.9, 1.0]));
+    assert_eq!(mirror["pbrMetallicRoughness"]["baseColorFactor"], serde_json::json!([0.0, 0.0, 0.0, 1.0]));
+    assert_eq!(mirror["extensions"]["KHR_materials_ior"]["ior"], 0.0);
+    assert_eq!(mirror["extensions"]["KHR_materials_specular"]["specularFactor"], 0.9);
     let white = by_name("white");
     assert_eq!(white["pbrMetallicRoughness"]["metallicFactor"], 0.0);
     assert_eq!(white["pbrMetallicRoughness"]["roughnessFactor"], 1.0);
+    // Lambertian: no specular layer.
+    assert_eq!(white["extensions"]["KHR_materials_specular"]["specularFactor"], 0.0);
     let light = by_name("light");
     assert_eq!(light["emissiveFactor"], serde_json::json!([1.0, 1.0, 1.0]));
     assert_eq!(light["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"], 20.0);
     let used: Vec<&str> = doc["extensionsUsed"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
-    for e in ["KHR_materials_emissive_strength", "KHR_materials_ior", "KHR_materials_transmission", "KHR_materials_volume"] {
+    for e in ["KHR_materials_emissive_strength", "KHR_materials_ior", "KHR_materials_specular", "KHR_materials_transmission", "KHR_materials_volume"] {
         assert!(used.contains(&e), "{e} missing from {used:?}");
     }
     assert!(doc.get("extensionsRequired").is_none());

@@ -1,5 +1,8 @@
-//! glTF materials → the renderer's material kinds (the "nearest kind"
-//! rule of the module docs).
+//! glTF materials → the renderer's materials: the glTF 2.0
+//! metallic-roughness BRDF ([`MaterialKind::Pbr`]) with the factors of
+//! `pbrMetallicRoughness`, `KHR_materials_ior`, `_specular`,
+//! `_transmission`, `_volume` and `_emissive_strength`, or one of the three
+//! older kinds where the glTF material is exactly that BSDF ([`exact_kind`]).
 
 use ::gltf::json;
 use ::gltf::json::validation::Checked;
@@ -8,7 +11,7 @@ use sweep_math::Rgb;
 
 use super::{Loader, default_material, label};
 use crate::error::SceneError;
-use crate::model::{Material, MaterialKind};
+use crate::model::{Material, MaterialKind, Pbr};
 
 impl Loader<'_> {
     /// Index in `Scene::materials` of glTF material `m` (None: the default
@@ -60,76 +63,35 @@ impl Loader<'_> {
             &mut notes,
         );
 
-        let kind = if transmission >= 0.5 {
-            if transmission != 1.0 {
-                notes.push(format!("transmissionFactor {transmission} treated as 1"));
-            }
-            if roughness != 0.0 {
-                notes.push(format!("roughness {roughness} treated as 0 (rough transmission)"));
-            }
-            if metallic != 0.0 {
-                notes.push(format!("metallic {metallic} treated as 0"));
-            }
-            let mut ior = ext.and_then(|e| e.ior.as_ref()).map_or(1.5, |x| x.ior.0);
-            if !(ior.is_finite() && ior >= 1.0) {
-                notes.push(format!("ior {ior} is not ≥ 1: 1.5 used"));
-                ior = 1.5;
-            }
-            let volume = ext.and_then(|e| e.volume.as_ref());
-            if let Some(v) = volume
-                && v.attenuation_distance.0.is_finite()
-                && v.attenuation_color.0 != [1.0, 1.0, 1.0]
-            {
-                notes.push("volume attenuation ignored".into());
-            }
-            MaterialKind::Glass { ior, tint: base, thin: volume.is_none() }
-        } else if metallic >= 0.5 {
-            if metallic != 1.0 {
-                notes.push(format!("metallic {metallic} treated as 1"));
-            }
-            if roughness != 0.0 {
-                notes.push(format!("roughness {roughness} treated as 0"));
-            }
-            if transmission != 0.0 {
-                notes.push(format!("transmissionFactor {transmission} treated as 0"));
-            }
-            MaterialKind::Mirror { reflectance: base }
-        } else {
-            if metallic != 0.0 {
-                notes.push(format!("metallic {metallic} treated as 0"));
-            }
-            if roughness != 1.0 {
-                notes.push(format!("roughness {roughness} treated as 1"));
-            }
-            if transmission != 0.0 {
-                notes.push(format!("transmissionFactor {transmission} treated as 0"));
-            }
-            MaterialKind::Diffuse { albedo: base }
-        };
-
-        // KHR_materials_specular: fine when it restates the kind (metals ignore
-        // it; factor 0 on diffuse; the defaults anywhere).
-        if let Some(spec) = self
-            .raw
-            .get("materials")
-            .and_then(|x| x.get(i))
-            .and_then(|x| x.get("extensions"))
-            .and_then(|x| x.get("KHR_materials_specular"))
-        {
-            let f = spec.get("specularFactor").and_then(Value::as_f64).unwrap_or(1.0);
-            let col: Vec<f64> = spec
-                .get("specularColorFactor")
-                .and_then(Value::as_array)
-                .map(|a| a.iter().filter_map(Value::as_f64).collect())
-                .unwrap_or_else(|| vec![1.0, 1.0, 1.0]);
-            let defaults = f == 1.0 && col == [1.0, 1.0, 1.0];
-            let restates = defaults
-                || matches!(kind, MaterialKind::Mirror { .. })
-                || (matches!(kind, MaterialKind::Diffuse { .. }) && f == 0.0);
-            if !restates {
-                notes.push(format!("KHR_materials_specular (specularFactor {f}) ignored"));
-            }
+        let mut ior = ext.and_then(|e| e.ior.as_ref()).map_or(1.5, |x| x.ior.0);
+        // KHR_materials_ior: ior ≥ 1, or exactly 0 (F₀ = 1, the
+        // specular-glossiness conversion).
+        if !(ior.is_finite() && (ior >= 1.0 || ior == 0.0)) {
+            notes.push(format!("ior {ior} is neither 0 nor ≥ 1: 1.5 used"));
+            ior = 1.5;
         }
+        let (specular, specular_color) = self.specular_ext(i, &mut notes);
+        // KHR_materials_volume: present with thicknessFactor > 0 makes a
+        // solid; absent, or thickness 0, is thin-walled (the extension's
+        // own reading of thickness 0).
+        let volume = ext.and_then(|e| e.volume.as_ref());
+        let thin = volume.is_none_or(|v| !(v.thickness_factor.0 > 0.0));
+        if let Some(v) = volume
+            && v.attenuation_distance.0.is_finite()
+            && v.attenuation_color.0 != [1.0, 1.0, 1.0]
+        {
+            notes.push("volume attenuation ignored".into());
+        }
+        let p = Pbr { base_color: base, metallic, roughness, ior, specular, specular_color, transmission, thin };
+        if transmission > 0.0 && metallic < 1.0 && (specular != 1.0 || specular_color != Rgb::WHITE) {
+            // metallic_roughness.rs applies the specular layer's
+            // parameters to the opaque part only.
+            notes.push(format!("KHR_materials_specular on the transmissive part (specularFactor {specular}) ignored"));
+        }
+        if transmission > 0.0 && metallic < 1.0 && ior == 0.0 {
+            notes.push("ior 0 on a transmissive material: 1.5 used for refraction".into());
+        }
+        let kind = exact_kind(&p).unwrap_or(MaterialKind::Pbr(p));
 
         match m.alpha_mode {
             Checked::Valid(AlphaMode::Mask) => notes.push("alphaMode MASK ignored (opaque)".into()),
@@ -194,4 +156,81 @@ impl Loader<'_> {
             double_sided: m.double_sided,
         })
     }
+}
+
+impl Loader<'_> {
+    /// `KHR_materials_specular` of material `i` (read from the raw JSON:
+    /// the `gltf` crate's typed extension is behind a feature we do not
+    /// need): (specularFactor, specularColorFactor), the extension's
+    /// defaults (1, white) when absent. The factor lies in [0, 1]; the
+    /// colour factor is non-negative and may exceed 1 (the extension's
+    /// schema).
+    fn specular_ext(&self, i: usize, notes: &mut Vec<String>) -> (f32, Rgb) {
+        let Some(spec) = self
+            .raw
+            .get("materials")
+            .and_then(|x| x.get(i))
+            .and_then(|x| x.get("extensions"))
+            .and_then(|x| x.get("KHR_materials_specular"))
+        else {
+            return (1.0, Rgb::WHITE);
+        };
+        let f = spec.get("specularFactor").and_then(Value::as_f64).unwrap_or(1.0) as f32;
+        let fc = if f.is_nan() { 1.0 } else { f.clamp(0.0, 1.0) };
+        if fc != f {
+            notes.push(format!("specularFactor {f} clamped to [0,1]"));
+        }
+        let col = match spec.get("specularColorFactor") {
+            None => Rgb::WHITE,
+            Some(v) => {
+                let c: Vec<f32> = v.as_array().map(|a| a.iter().filter_map(Value::as_f64).map(|x| x as f32).collect()).unwrap_or_default();
+                if c.len() == 3 && c.iter().all(|x| x.is_finite() && *x >= 0.0) {
+                    Rgb::new(c[0], c[1], c[2])
+                } else {
+                    notes.push(format!("specularColorFactor {v} is not three finite non-negative numbers: white used"));
+                    Rgb::WHITE
+                }
+            }
+        };
+        (fc, col)
+    }
+}
+
+/// The older kind a glTF material is *exactly* (the same BSDF, by the glTF
+/// specification's appendix B and its extensions), else None:
+///
+/// * **Diffuse**: metallic 0, transmission 0 and `specularFactor` 0 — the
+///   specular layer's Fresnel factor is then 0 at every angle, so
+///   fresnel_mix leaves the Lambertian base alone (roughness only shapes
+///   the layer, so it does not matter). Without `KHR_materials_specular`
+///   a dielectric keeps its 4% layer and is not Lambertian.
+/// * **Mirror**, two ways: a smooth metal whose base colour is white
+///   (Schlick's F with F₀ = 1 is 1 at every angle); or a smooth dielectric
+///   with ior 0 (F₀ = 1: f0 = f90 = specularFactor s, a constant), white
+///   specular colour, black base and no transmission — a mirror of
+///   reflectance s, the one way glTF writes a grey mirror below 1 exactly
+///   (sweep's scene writer uses it).
+/// * **Glass**: metallic 0, transmission 1, smooth, ior ≥ 1 and the
+///   specular extension's defaults: the smooth dielectric with the base
+///   colour tinting transmission, thin when there is no volume.
+///
+/// "Smooth" is [`Pbr::is_smooth`] (α < `SMOOTH_ALPHA`), where the shading
+/// renders the lobe as a delta lobe anyway, so the mapping changes nothing
+/// the Pbr BSDF would render — it picks the cheaper code path that the
+/// path-space kernels classify without evaluating a mixture.
+pub fn exact_kind(p: &Pbr) -> Option<MaterialKind> {
+    let white_spec = p.specular_color == Rgb::WHITE;
+    if p.metallic == 0.0 && p.transmission == 0.0 && p.specular == 0.0 {
+        return Some(MaterialKind::Diffuse { albedo: p.base_color });
+    }
+    if p.metallic == 1.0 && p.is_smooth() && p.base_color == Rgb::WHITE {
+        return Some(MaterialKind::Mirror { reflectance: Rgb::WHITE });
+    }
+    if p.metallic == 0.0 && p.transmission == 0.0 && p.is_smooth() && p.ior == 0.0 && white_spec && p.base_color.is_black() {
+        return Some(MaterialKind::Mirror { reflectance: Rgb::splat(p.specular) });
+    }
+    if p.metallic == 0.0 && p.transmission == 1.0 && p.is_smooth() && p.ior >= 1.0 && white_spec && p.specular == 1.0 {
+        return Some(MaterialKind::Glass { ior: p.ior, tint: p.base_color, thin: p.thin });
+    }
+    None
 }

@@ -11,15 +11,18 @@
 //! * **Default material.** A primitive without a material gets
 //!   [`default_material`]: Lambertian, albedo 0.8 grey, no emission, and no
 //!   warning (glTF's own default, a rough white metal, is "in between").
-//! * **Nearest kind.** A material that is not exactly one of the table's cases
-//!   becomes glass when `transmissionFactor ≥ 0.5`, else a mirror when
-//!   `metallicFactor ≥ 0.5`, else diffuse; one warning per material lists
-//!   every value that was snapped (so a plain glTF material with only a
-//!   `baseColorFactor`, metallic 1 roughness 1 by glTF's defaults, becomes a
-//!   mirror with a warning). Colour factors outside [0,1], `alphaMode`
-//!   MASK/BLEND, volume attenuation, an invalid `ior` (< 1: 1.5 is used) and
-//!   a `KHR_materials_specular` that changes anything are listed in the same
-//!   warning. Textures are not supported yet: one further warning per material
+//! * **Materials.** Every glTF material becomes the glTF 2.0
+//!   metallic-roughness BRDF ([`crate::Pbr`]: base colour, metallic,
+//!   roughness, `KHR_materials_ior`, `_specular`, `_transmission`, thin
+//!   unless `KHR_materials_volume` gives a positive thickness), or Lambert,
+//!   mirror or smooth glass where it is exactly that BSDF
+//!   (`material::exact_kind`: e.g. Lambert needs `specularFactor` 0, since a
+//!   plain dielectric keeps its 4% specular layer). What is still
+//!   approximated gets one warning per material listing every value
+//!   changed: factors outside their range (clamped), `alphaMode` MASK/BLEND
+//!   (opaque), volume attenuation, an invalid `ior` (neither 0 nor ≥ 1:
+//!   1.5 is used), `KHR_materials_specular` on the transmissive part.
+//!   Textures are not supported yet: one further warning per material
 //!   lists the ignored textures (occlusion textures are ignored silently: they
 //!   mean nothing to a path tracer).
 //! * **Materials list.** `Scene::materials` holds only the materials used by
