@@ -17,16 +17,20 @@
 use sweep_accel::SurfacePoint;
 use sweep_math::{Rgb, Vec3A};
 use sweep_scene::{MaterialKind, Scene};
-use sweep_shading::{Lobe, fresnel::fr_dielectric};
+use sweep_shading::{Bsdf, Lobe, bsdf::Mode, fresnel::fr_dielectric};
 
 /// What a vertex does in its path (Heckbert notation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VertexKind {
     /// The pinhole.
     Eye,
-    /// Connectable (Lambertian) scattering vertex: "D".
+    /// Connectable scattering vertex, "D": the path took a non-delta lobe
+    /// (Lambertian or glossy) here, so the vertex can be linked to any
+    /// other and its colour is the full BSDF (`vertex_color`).
     Diffuse,
-    /// Ideal specular vertex with the lobe the path took: "S".
+    /// The path took a delta lobe here (a mirror, smooth glass, or the
+    /// delta lobe of a material that also has others, such as a smooth
+    /// plastic's mirror layer), with that lobe: "S".
     Specular(Lobe),
     /// The emitting end of the path: "L".
     Light,
@@ -217,9 +221,14 @@ impl Path {
 }
 
 /// Colour factor of one scattering vertex for light arriving from
-/// `to_light` and leaving toward `to_eye`: the albedo of a diffuse vertex
-/// (its 1/π is a scalar), ρ of a specular one. Zero where the geometric
-/// normal says the pair is impossible (no leaks through shading normals).
+/// `to_light` and leaving toward `to_eye`: π·f_s of a connectable vertex —
+/// the albedo of a Lambertian one (its 1/π is a scalar), the full BSDF of a
+/// glossy one (a rough metal, plastic or glass: f depends on both
+/// directions, so every perturbation that turns an edge at the vertex sees
+/// its change here; the π is the same constant per connectable vertex as
+/// for Lambert, so it cancels in every ratio and in the deposit colour) —
+/// and ρ of a specular one. Zero where the geometric normal says the pair
+/// is impossible (no leaks through shading normals).
 pub fn vertex_color(scene: &Scene, v: &Vertex, to_eye: Vec3A, to_light: Vec3A) -> Rgb {
     let mat = scene.material_of(v.instance);
     let (ge, gl) = (to_eye.dot(v.ng), to_light.dot(v.ng));
@@ -227,9 +236,22 @@ pub fn vertex_color(scene: &Scene, v: &Vertex, to_eye: Vec3A, to_light: Vec3A) -
         (MaterialKind::Diffuse { albedo }, VertexKind::Diffuse) => {
             if ge * gl > 0.0 { *albedo } else { Rgb::BLACK }
         }
+        (MaterialKind::Pbr(_), VertexKind::Diffuse) => glossy_f(&mat.kind, v.ns, v.ng, to_eye, to_light) * std::f32::consts::PI,
         (_, VertexKind::Specular(lobe)) => specular_rho(&mat.kind, lobe, v.ns, v.ng, to_eye, to_light),
         _ => Rgb::BLACK,
     }
+}
+
+/// f_s(to_eye, to_light) of the non-delta lobes of `kind` (radiance
+/// transport), without the cosine: the BSDF's f·|n_s·ω_i| divided by
+/// |n_s·ω_i|, the cosine the perturbations' edge terms carry (`edge_terms`).
+pub fn glossy_f(kind: &MaterialKind, ns: Vec3A, ng: Vec3A, to_eye: Vec3A, to_light: Vec3A) -> Rgb {
+    let cos = ns.dot(to_light).abs();
+    if !(cos > 0.0) {
+        return Rgb::BLACK;
+    }
+    let f = Bsdf::new(kind, ns, ng).eval_cos_mode(to_eye, to_light, Mode::Radiance) / cos;
+    if f.is_valid_radiance() { f } else { Rgb::BLACK }
 }
 
 /// Weight ρ of a delta lobe, as the radiance-transport BSDF (Veach 1997
@@ -262,6 +284,17 @@ pub fn specular_rho(kind: &MaterialKind, lobe: Lobe, ns: Vec3A, ng: Vec3A, to_ey
             let f = fr_dielectric(c, e);
             let scale = if *thin { 1.0 } else { 1.0 / (e * e) };
             *tint * ((1.0 - f) * scale)
+        }
+        (MaterialKind::Pbr(_), Lobe::Reflect | Lobe::Transmit) => {
+            // The metallic-roughness mixture's delta lobe (a smooth metal,
+            // the mirror layer of a smooth plastic, smooth glass): its ρ as
+            // the BSDF re-traces it (the sum over the components sharing
+            // the direction), on the side the lobe names.
+            let reflect = lobe == Lobe::Reflect;
+            if (ge * gl > 0.0) != reflect || ge * gl == 0.0 {
+                return Rgb::BLACK;
+            }
+            Bsdf::new(kind, ns, ng).follow(to_eye, lobe, Mode::Radiance).map_or(Rgb::BLACK, |(_, rho, _)| rho)
         }
         _ => Rgb::BLACK,
     }

@@ -4,6 +4,7 @@
 
 mod common;
 
+use common::agree::{lum_blocks, render_frames};
 use common::close;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -156,39 +157,6 @@ fn static_scene_time_moves_keep_f_and_pixel_and_always_accept() {
         }
     }
     assert!(n > 300);
-}
-
-/// Render every frame of one iteration, merging tasks as the coordinator does.
-fn render_frames(world: &World) -> (BTreeMap<u32, FrameBuffer>, f64, usize) {
-    let s = &world.settings;
-    let mut acc: BTreeMap<u32, FrameBuffer> = s.frames().map(|k| (k, FrameBuffer::new(s.width, s.height))).collect();
-    let (mut deposited, mut records) = (0.0, 0);
-    let integrator = sweep_integrators::for_settings(&world.settings);
-    for k in s.frames() {
-        let r = integrator.run_task(world, TaskKey { iteration: 0, frame: k });
-        assert_eq!(r.stats.non_finite, 0);
-        deposited += r.counters.get("deposited").copied().unwrap_or(0.0);
-        records += r.records.len();
-        for rec in &r.records {
-            assert!((rec.frame as i64 - k as i64).abs() > s.pmcer.window as i64, "a record inside the window");
-        }
-        r.merge_into(&mut acc);
-    }
-    (acc, deposited, records)
-}
-
-fn lum_blocks(b: &FrameBuffer, bs: u32) -> Vec<f64> {
-    let nb = b.width / bs;
-    let mut m = vec![0.0; (nb * nb) as usize + 1];
-    for y in 0..nb * bs {
-        for x in 0..nb * bs {
-            let p = b.px[(y * b.width + x) as usize];
-            let l = 0.212_671 * p[0] + 0.715_160 * p[1] + 0.072_169 * p[2];
-            m[((y / bs) * nb + x / bs) as usize] += l / (bs * bs) as f64;
-            *m.last_mut().unwrap() += l / (b.width * b.height) as f64;
-        }
-    }
-    m
 }
 
 #[test]

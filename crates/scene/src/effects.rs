@@ -33,9 +33,15 @@ pub struct Effects {
     pub light_motion: Decision,
     /// Motion blur: shutter > 0 and something (object or camera) moves.
     pub motion_blur: Decision,
-    /// Mirror or glass anywhere: specular chains, caustics.
+    /// A delta lobe anywhere (mirror, smooth glass, a metallic-roughness
+    /// material with roughness < 0.032): specular chains, caustics — the
+    /// caustic kernel and pool run only then.
     pub specular: Decision,
-    /// Glass anywhere: refraction and total internal reflection.
+    /// A glossy lobe anywhere (a rough metal, plastic or glass): reported;
+    /// such vertices are connectable and need no kernel of their own.
+    pub glossy: Decision,
+    /// Glass or a transmissive material anywhere: refraction and total
+    /// internal reflection.
     pub transmission: Decision,
     /// Some moving object's scale changes: not rigid, area is not preserved.
     pub nonrigid_scale: Decision,
@@ -80,18 +86,49 @@ pub fn analyze(scene: &Scene, window: (f32, f32), shutter: f32) -> Effects {
         }
         scene.materials.iter().zip(seen).filter(|(_, s)| *s).map(|(m, _)| m).collect()
     };
-    let spec: Vec<&str> = used.iter().filter(|m| m.kind.is_specular()).map(|m| m.name.as_str()).collect();
+    // Specular = some lobe is a delta lobe (α < SMOOTH_ALPHA, roughness
+    // < 0.032, or a mirror / smooth glass): a path can take an S vertex
+    // there, so the caustic class E D S+ (D|L) exists and the caustic
+    // kernel and pool have something to do. That is the one roughness
+    // threshold: a glossy lobe above it is connectable (a D vertex), lit by
+    // next-event estimation with MIS and moved by the lens and time
+    // kernels with the full BSDF in their Φ; no glossy-only path is in the
+    // caustic class, so the caustic machinery would add nothing there.
+    let spec: Vec<&str> = used.iter().filter(|m| m.kind.has_delta_lobe()).map(|m| m.name.as_str()).collect();
     let specular = if spec.is_empty() {
-        Decision::no("every material in use is diffuse")
+        Decision::no("no material in use has a delta lobe (mirror, smooth glass, or roughness < 0.032)")
     } else {
-        Decision::yes(format!("specular material(s): {}", list(&spec)))
+        Decision::yes(format!("material(s) with a delta lobe: {}", list(&spec)))
     };
-    let glass: Vec<&str> =
-        used.iter().filter(|m| matches!(m.kind, MaterialKind::Glass { .. })).map(|m| m.name.as_str()).collect();
-    let transmission = if glass.is_empty() {
-        Decision::no("no glass in use")
+    let gloss: Vec<String> = used
+        .iter()
+        .filter_map(|m| match &m.kind {
+            MaterialKind::Pbr(p) if m.kind.is_glossy() => Some(format!("{} (roughness {})", name_or_unnamed(&m.name), p.roughness)),
+            _ => None,
+        })
+        .collect();
+    let gloss_ref: Vec<&str> = gloss.iter().map(String::as_str).collect();
+    let glossy = if gloss.is_empty() {
+        Decision::no("no glossy lobe in use (every non-delta lobe is Lambertian)")
     } else {
-        Decision::yes(format!("glass material(s): {}", list(&glass)))
+        Decision::yes(format!(
+            "glossy material(s), connectable vertices evaluated with the full BSDF (caustic kernels only where a delta lobe is): {}",
+            list(&gloss_ref)
+        ))
+    };
+    let glass: Vec<&str> = used
+        .iter()
+        .filter(|m| match &m.kind {
+            MaterialKind::Glass { .. } => true,
+            MaterialKind::Pbr(p) => p.transmission > 0.0 && p.metallic < 1.0,
+            _ => false,
+        })
+        .map(|m| m.name.as_str())
+        .collect();
+    let transmission = if glass.is_empty() {
+        Decision::no("no transmissive material in use")
+    } else {
+        Decision::yes(format!("transmissive material(s): {}", list(&glass)))
     };
     let scaling: Vec<&str> = scene
         .instances
@@ -104,12 +141,16 @@ pub fn analyze(scene: &Scene, window: (f32, f32), shutter: f32) -> Effects {
     } else {
         Decision::yes(format!("animated scale on: {}", list(&scaling)))
     };
-    Effects { object_motion, camera_motion, light_motion, motion_blur, specular, transmission, nonrigid_scale }
+    Effects { object_motion, camera_motion, light_motion, motion_blur, specular, glossy, transmission, nonrigid_scale }
+}
+
+fn name_or_unnamed(n: &str) -> &str {
+    if n.is_empty() { "(unnamed)" } else { n }
 }
 
 fn list(names: &[&str]) -> String {
     const MAX: usize = 6;
-    let mut s = names.iter().take(MAX).map(|n| if n.is_empty() { "(unnamed)" } else { n }).collect::<Vec<_>>().join(", ");
+    let mut s = names.iter().take(MAX).map(|n| name_or_unnamed(n)).collect::<Vec<_>>().join(", ");
     if names.len() > MAX {
         s.push_str(&format!(" and {} more", names.len() - MAX));
     }

@@ -27,7 +27,9 @@ pub fn retrace(
         c.rays += 1;
         let Some((hit, sp)) = view.intersect(&ray) else { return Err(Reject::Miss) };
         let mat = scene.material_of(hit.instance);
-        if !mat.kind.is_specular() || hit.instance != t.instance {
+        // The template vertex took a delta lobe: the surface must still
+        // have one (a smooth plastic has one beside its diffuse base).
+        if !mat.kind.has_delta_lobe() || hit.instance != t.instance {
             return Err(Reject::ConfigChange);
         }
         let VertexKind::Specular(lobe) = t.kind else { return Err(Reject::ConfigChange) };

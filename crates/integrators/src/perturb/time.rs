@@ -133,7 +133,9 @@ impl TimeShift {
                 let (hit, sp) = view.intersect(&ray).ok_or(Reject::Miss)?;
                 let m = scene.material_of(hit.instance);
                 let ok = match xi.kind {
-                    VertexKind::Specular(_) => m.kind.is_specular() && hit.instance == xi.instance,
+                    // S needs a delta lobe, D a non-delta one (a smooth
+                    // plastic has both; a glossy surface is D).
+                    VertexKind::Specular(_) => m.kind.has_delta_lobe() && hit.instance == xi.instance,
                     VertexKind::Diffuse => !m.kind.is_specular(),
                     VertexKind::Light => m.is_emissive(),
                     VertexKind::Eye | VertexKind::DeltaLight => false,
