@@ -183,12 +183,21 @@ fn pt_matches_the_single_bounce_quadrature_on_rough_metal_plastic_and_glass() {
 /// gold block (moving when `block_keys` is given) and a frosted sheet,
 /// under the ceiling light.
 fn glossy_room(block_keys: Option<[Vec3; 2]>) -> Scene {
+    room_with(block_keys, None)
+}
+
+/// The glossy room with every metallic-roughness material at roughness
+/// `r` when given (0: delta lobes of the mixture — a smooth plastic floor
+/// with a mirror layer over its base, a smooth gold block whose Schlick F
+/// varies with angle, a smooth thin sheet).
+fn room_with(block_keys: Option<[Vec3; 2]>, r: Option<f32>) -> Scene {
+    let rough = |p: Pbr| Pbr { roughness: r.unwrap_or(p.roughness), ..p };
     let mut b = SceneBuilder::new();
     let white = b.material(Material::diffuse("white", Rgb::splat(0.7)));
     let red = b.material(Material::diffuse("red", Rgb::new(0.7, 0.1, 0.1)));
-    let floor = b.material(pbr("floor", rough_plastic()));
-    let gold = b.material(pbr("gold", Pbr { roughness: 0.25, ..rough_gold() }));
-    let sheet = b.material(pbr("sheet", frosted_sheet()));
+    let floor = b.material(pbr("floor", rough(rough_plastic())));
+    let gold = b.material(pbr("gold", rough(Pbr { roughness: 0.25, ..rough_gold() })));
+    let sheet = b.material(pbr("sheet", rough(frosted_sheet())));
     let light = b.material(Material::emitter("light", Rgb::splat(12.0)));
     let id = AnimatedTransform::identity;
     for (name, m) in [
@@ -232,6 +241,45 @@ fn pmcer_is_unbiased_on_a_glossy_room() {
     let pt = replicas(&scene, Integrator::Pt, 16, 16, 4, |s| s.spp = 32);
     let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200);
     assert_agree("glossy room", &pm, &pt, 5.0);
+}
+
+#[test]
+fn pmcer_and_pmcer_time_are_unbiased_with_delta_lobes_of_the_mixture() {
+    // Roughness 0: S vertices on Pbr materials (ρ from Bsdf::follow, the
+    // plastic's mirror layer next to its diffuse base, re-traced by the
+    // lens, caustic and time kernels), and the caustic machinery is on.
+    let still = Arc::new(room_with(None, Some(0.0)));
+    let world = World::new(still.clone(), settings(Integrator::Pmcer, 16, 0));
+    assert!(world.effects.specular.enabled && !world.effects.glossy.enabled, "{:?}", world.effects);
+    let pt = replicas(&still, Integrator::Pt, 16, 16, 4, |s| s.spp = 32);
+    let pm = replicas(&still, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 200);
+    assert_agree("smooth room", &pm, &pt, 5.0);
+    // Not trivially: caustic moves through the Pbr delta lobes (E D S+ X
+    // with S on the gold or the floor's mirror layer) are accepted, which
+    // a ρ of 0 or a re-trace refusing a plastic's mirror layer would stop.
+    let mut s = settings(Integrator::Pmcer, 16, 7);
+    s.pmcer.n_equal = 50;
+    let (_, st) = task_with_stats(&World::new(still.clone(), s), TaskKey { iteration: 0, frame: 0 });
+    let caustic_accepted: u64 = st.accepted.iter().filter(|(k, _)| k.starts_with("caustic")).map(|(_, &n)| n).sum();
+    assert!(caustic_accepted > 100, "{st:?}");
+
+    let moving = Arc::new(room_with(Some([Vec3::new(0.45, 0.0, -0.4), Vec3::new(0.1, 0.0, -0.2)]), Some(0.0)));
+    let frames = 3u32;
+    let run = |integ: Integrator, seed: u64| -> Vec<Vec<f64>> {
+        let mut s = settings(integ, 16, seed);
+        s.end_frame = frames;
+        s.pmcer.n_equal = 100;
+        s.pmcer.window = 2;
+        let world = World::new(moving.clone(), s);
+        render_frames(&world).0.values().map(|b| lum_blocks(b, 8)).collect()
+    };
+    let pt: Vec<_> = (0..16).map(|r| run(Integrator::Pt, 500 + r)).collect();
+    let pm: Vec<_> = (0..16).map(|r| run(Integrator::PmcerTime, 900 + r)).collect();
+    // 3 frames × 5 blocks = 15 tests: Bonferroni at family-wise 1e-3 ⇒ 5.0.
+    for k in 0..frames as usize {
+        let per = |r: &Vec<Vec<Vec<f64>>>| mean_se(&r.iter().map(|x| x[k].clone()).collect::<Vec<_>>());
+        assert_agree(&format!("smooth room, frame {k}"), &per(&pm), &per(&pt), 5.0);
+    }
 }
 
 #[test]
