@@ -264,21 +264,26 @@ fn pmcer_and_pmcer_time_are_unbiased_with_delta_lobes_of_the_mixture() {
     assert!(caustic_accepted > 100, "{st:?}");
 
     let moving = Arc::new(room_with(Some([Vec3::new(0.45, 0.0, -0.4), Vec3::new(0.1, 0.0, -0.2)]), Some(0.0)));
-    let frames = 3u32;
+    // 3 frames × 5 blocks = 15 tests: Bonferroni at family-wise 1e-3 ⇒ 5.0.
+    assert_time_agrees("smooth room", &moving, 3, 5.0);
+}
+
+/// pmcer-time against pt in every frame of `frames` (16 replicas each,
+/// 8×8-pixel blocks of a 16² image and the whole image), at |z| < `crit`.
+fn assert_time_agrees(name: &str, scene: &Arc<Scene>, frames: u32, crit: f64) {
     let run = |integ: Integrator, seed: u64| -> Vec<Vec<f64>> {
         let mut s = settings(integ, 16, seed);
         s.end_frame = frames;
         s.pmcer.n_equal = 100;
         s.pmcer.window = 2;
-        let world = World::new(moving.clone(), s);
+        let world = World::new(scene.clone(), s);
         render_frames(&world).0.values().map(|b| lum_blocks(b, 8)).collect()
     };
     let pt: Vec<_> = (0..16).map(|r| run(Integrator::Pt, 500 + r)).collect();
     let pm: Vec<_> = (0..16).map(|r| run(Integrator::PmcerTime, 900 + r)).collect();
-    // 3 frames × 5 blocks = 15 tests: Bonferroni at family-wise 1e-3 ⇒ 5.0.
     for k in 0..frames as usize {
         let per = |r: &Vec<Vec<Vec<f64>>>| mean_se(&r.iter().map(|x| x[k].clone()).collect::<Vec<_>>());
-        assert_agree(&format!("smooth room, frame {k}"), &per(&pm), &per(&pt), 5.0);
+        assert_agree(&format!("{name}, frame {k}"), &per(&pm), &per(&pt), crit);
     }
 }
 
@@ -303,23 +308,8 @@ fn chains_through_glossy_vertices_move() {
 #[test]
 fn pmcer_time_is_unbiased_on_a_glossy_room_with_a_moving_gold_block() {
     let scene = Arc::new(glossy_room(Some([Vec3::new(0.45, 0.0, -0.4), Vec3::new(0.1, 0.0, -0.2)])));
-    let frames = 4u32;
-    let reps = 16u64;
-    let run = |integ: Integrator, seed: u64| -> Vec<Vec<f64>> {
-        let mut s = settings(integ, 16, seed);
-        s.end_frame = frames;
-        s.pmcer.n_equal = 100;
-        s.pmcer.window = 2;
-        let world = World::new(scene.clone(), s);
-        render_frames(&world).0.values().map(|b| lum_blocks(b, 8)).collect()
-    };
-    let pt: Vec<_> = (0..reps).map(|r| run(Integrator::Pt, 500 + r)).collect();
-    let pm: Vec<_> = (0..reps).map(|r| run(Integrator::PmcerTime, 900 + r)).collect();
     // 4 frames × 5 blocks = 20 tests: Bonferroni at family-wise 1e-3 ⇒ 5.1.
-    for k in 0..frames as usize {
-        let per = |r: &Vec<Vec<Vec<f64>>>| mean_se(&r.iter().map(|x| x[k].clone()).collect::<Vec<_>>());
-        assert_agree(&format!("glossy room, frame {k}"), &per(&pm), &per(&pt), 5.1);
-    }
+    assert_time_agrees("glossy room", &scene, 4, 5.1);
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! What the perturbation tests share: path-traced seed paths to perturb,
 //! and comparing two paths vertex by vertex.
+#![allow(dead_code)] // each test crate uses its own subset
 
 pub mod agree;
 
