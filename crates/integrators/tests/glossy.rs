@@ -297,6 +297,9 @@ fn chains_through_glossy_vertices_move() {
     let (scene, _) = one_bounce(rough_gold(), false);
     let mut s = settings(Integrator::Pmcer, 16, 7);
     s.pmcer.n_equal = 50;
+    // E G L is direct lighting, which the default (`separate`) deposits
+    // without chains: run chains on it.
+    s.pmcer.direct = sweep_core::DirectMode::Chains;
     let world = World::new(Arc::new(scene), s);
     let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
     let proposed: u64 = st.proposed.values().sum();
