@@ -8,8 +8,8 @@ use sweep_math::{AnimatedTransform, Interpolation, Quat, Rgb, Vec3};
 use sweep_core::RenderSettings;
 use sweep_scene::{Material, Mesh, Scene, SceneBuilder, builder, shapes};
 use sweep_tests::{
-    Runs, Stats, add, analytic, ceiling_light, compare_blocks, emissive_diffuse, floor, floor_pixel_expectation, glass, render_runs,
-    residual_z, settings, world, z_crit,
+    Runs, Stats, add, analytic, ceiling_light, compare_blocks, emissive_diffuse, floor, floor_pixel_expectation, glass, grazing_plane,
+    light_over_floor, render_runs, residual_z, settings, world, z_crit,
 };
 
 /// Pixels are independent estimates of one value `expected`: z-test their mean
@@ -72,13 +72,7 @@ fn grazing_camera_rays_over_a_huge_plane() {
     // incidence, out to the plane's edge 10 km away; the upper half sees sky.
     let (rho, le, h) = (0.8f32, 10.0f32, 1.0f32);
     let rect = [-1.0f32, 1.0, -6.0, -4.0];
-    let mut b = SceneBuilder::new();
-    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
-    let li = b.material(Material::emitter("light", Rgb::splat(le)));
-    add(&mut b, floor("floor", 1e4, fl));
-    add(&mut b, ceiling_light("light", rect[0], rect[1], rect[2], rect[3], h, li));
-    b.camera_look_at(Vec3::new(0.0, 0.05, 0.0), Vec3::new(0.0, 0.05, -1.0), Vec3::Y, 0.04);
-    let w = world(b.build(), settings(32, 32, 16, 11));
+    let w = world(grazing_plane(rho, le, h, rect), settings(32, 32, 16, 11));
     let runs = render_runs(&w, 0, 4);
     runs.assert_clean("grazing");
     let expected = floor_pixel_expectation(&w, 16, 0.0, |x, z| {
@@ -118,13 +112,7 @@ fn tiny_bright_light_gives_the_irradiance_of_a_normal_one() {
     let mut runs = Vec::new();
     let mut expect = Vec::new();
     for (half, le, seed) in lights {
-        let mut b = SceneBuilder::new();
-        let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
-        let li = b.material(Material::emitter("light", Rgb::splat(le)));
-        add(&mut b, floor("floor", 50.0, fl));
-        add(&mut b, ceiling_light("light", -half, half, -half, half, h, li));
-        b.camera_look_at(Vec3::new(0.1, 0.6, 0.0), Vec3::new(0.3, 0.0, 0.0), -Vec3::Z, 0.8);
-        let w = world(b.build(), settings(32, 32, 16, seed));
+        let w = world(light_over_floor(rho, le, half, h), settings(32, 32, 16, seed));
         let r = render_runs(&w, 0, 4);
         r.assert_clean(&format!("light of half-size {half}"));
         let e = floor_pixel_expectation(&w, 8, 0.0, |x, z| {

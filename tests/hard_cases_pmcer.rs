@@ -6,9 +6,7 @@
 //! estimate agrees with the closed form within the measured variance.
 
 use sweep_core::{DirectMode, IntegratorKind, KernelSpace, RenderSettings};
-use sweep_math::{Rgb, Vec3};
-use sweep_scene::{Material, SceneBuilder};
-use sweep_tests::{add, analytic, ceiling_light, floor, floor_pixel_expectation, render_runs, residual_z, settings, world, z_crit};
+use sweep_tests::{analytic, floor_pixel_expectation, grazing_plane, light_over_floor, render_runs, residual_z, settings, world, z_crit};
 
 fn variants(base: RenderSettings) -> Vec<(&'static str, RenderSettings)> {
     let mut v = Vec::new();
@@ -31,13 +29,7 @@ fn variants(base: RenderSettings) -> Vec<(&'static str, RenderSettings)> {
 #[test]
 fn pmcer_with_a_tiny_bright_light_gives_its_irradiance() {
     let (rho, h, half, le) = (0.8f32, 1.0f32, 5e-4f32, 1e6f32);
-    let mut b = SceneBuilder::new();
-    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
-    let li = b.material(Material::emitter("light", Rgb::splat(le)));
-    add(&mut b, floor("floor", 50.0, fl));
-    add(&mut b, ceiling_light("light", -half, half, -half, half, h, li));
-    b.camera_look_at(Vec3::new(0.1, 0.6, 0.0), Vec3::new(0.3, 0.0, 0.0), -Vec3::Z, 0.8);
-    let scene = b.build();
+    let scene = light_over_floor(rho, le, half, h);
     let vs = variants(settings(32, 32, 16, 21));
     for (name, s) in &vs {
         let w = world(scene.clone(), s.clone());
@@ -60,13 +52,7 @@ fn pmcer_with_a_tiny_bright_light_gives_its_irradiance() {
 fn pmcer_on_grazing_rays_over_a_huge_plane() {
     let (rho, le, h) = (0.8f32, 10.0f32, 1.0f32);
     let rect = [-1.0f32, 1.0, -6.0, -4.0];
-    let mut b = SceneBuilder::new();
-    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
-    let li = b.material(Material::emitter("light", Rgb::splat(le)));
-    add(&mut b, floor("floor", 1e4, fl));
-    add(&mut b, ceiling_light("light", rect[0], rect[1], rect[2], rect[3], h, li));
-    b.camera_look_at(Vec3::new(0.0, 0.05, 0.0), Vec3::new(0.0, 0.05, -1.0), Vec3::Y, 0.04);
-    let scene = b.build();
+    let scene = grazing_plane(rho, le, h, rect);
     let vs = variants(settings(32, 32, 16, 11));
     for (name, s) in &vs {
         let w = world(scene.clone(), s.clone());

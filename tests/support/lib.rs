@@ -532,3 +532,29 @@ pub mod coordinator {
         String::from_utf8_lossy(&o.stderr).lines().map(str::to_string).collect()
     }
 }
+
+/// The hard case of camera rays grazing a 20 km floor: the camera 5 cm
+/// above it looking at the horizon, lit by an emitter of radiance `le` over
+/// `rect` = [x0, x1, z0, z1] at height `h` (tests/hard_cases.rs and
+/// hard_cases_pmcer.rs).
+pub fn grazing_plane(rho: f32, le: f32, h: f32, rect: [f32; 4]) -> Scene {
+    let mut b = SceneBuilder::new();
+    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
+    let li = b.material(Material::emitter("light", Rgb::splat(le)));
+    add(&mut b, floor("floor", 1e4, fl));
+    add(&mut b, ceiling_light("light", rect[0], rect[1], rect[2], rect[3], h, li));
+    b.camera_look_at(Vec3::new(0.0, 0.05, 0.0), Vec3::new(0.0, 0.05, -1.0), Vec3::Y, 0.04);
+    b.build()
+}
+
+/// A square light of half-size `half` and radiance `le` at height `h` over
+/// a 50 m floor of albedo `rho`, seen obliquely (the tiny-light hard case).
+pub fn light_over_floor(rho: f32, le: f32, half: f32, h: f32) -> Scene {
+    let mut b = SceneBuilder::new();
+    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
+    let li = b.material(Material::emitter("light", Rgb::splat(le)));
+    add(&mut b, floor("floor", 50.0, fl));
+    add(&mut b, ceiling_light("light", -half, half, -half, half, h, li));
+    b.camera_look_at(Vec3::new(0.1, 0.6, 0.0), Vec3::new(0.3, 0.0, 0.0), -Vec3::Z, 0.8);
+    b.build()
+}
