@@ -48,7 +48,6 @@ pub struct Accel {
     /// Per instance: its transform when fixed in the window (None if moving),
     /// with what hit shading derives from it.
     fixed_xf: Vec<Option<SurfaceFrame>>,
-    window: (f32, f32),
 }
 
 impl Accel {
@@ -102,12 +101,9 @@ impl Accel {
         } else {
             Some(obvhs::bvh2::builder::build_bvh2(&bounds, BvhBuildParams::fast_build(), &mut Duration::default()))
         };
-        Accel { fixed, mesh_blas, moving, tlas, fixed_xf, window }
+        Accel { fixed, mesh_blas, moving, tlas, fixed_xf }
     }
 
-    pub fn window(&self) -> (f32, f32) {
-        self.window
-    }
     /// True when nothing needs per-ray transforms.
     pub fn is_static(&self) -> bool {
         self.moving.is_empty()

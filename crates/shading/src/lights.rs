@@ -209,10 +209,6 @@ impl LightSet {
         }
     }
 
-    pub fn emission_of(&self, instance: u32) -> (Rgb, bool) {
-        self.emission[instance as usize]
-    }
-
     /// Pick a light for the receiver at `x` (its position matters only to
     /// delta lights): an area light gives a point on it, a delta light its
     /// direction and arriving intensity (`None` when the pick is degenerate).
