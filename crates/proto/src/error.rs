@@ -42,6 +42,11 @@ pub enum ApiError {
 
 pub const RETRY_AFTER: &str = "sweep-retry-after-ms";
 pub const REASON: &str = "sweep-reason";
+/// The numbers a variant carries besides its message, so that decoding a
+/// status gives back the very error that was encoded (not a placeholder).
+pub const VERSION_GOT: &str = "sweep-version-got";
+pub const VERSION_WANT: &str = "sweep-version-want";
+pub const WORKER_ID: &str = "sweep-worker-id";
 
 impl ApiError {
     pub fn code(&self) -> Code {
@@ -88,9 +93,15 @@ impl From<ApiError> for Status {
         if let Ok(v) = e.reason().parse() {
             s.metadata_mut().insert(REASON, v);
         }
-        if let ApiError::Busy { retry_after_ms } = e {
-            if let Ok(v) = retry_after_ms.to_string().parse() {
-                s.metadata_mut().insert(RETRY_AFTER, v);
+        let numbers: Vec<(&'static str, u64)> = match e {
+            ApiError::Busy { retry_after_ms } => vec![(RETRY_AFTER, retry_after_ms as u64)],
+            ApiError::Version { got, want } => vec![(VERSION_GOT, got as u64), (VERSION_WANT, want as u64)],
+            ApiError::UnknownWorker(id) => vec![(WORKER_ID, id)],
+            _ => Vec::new(),
+        };
+        for (k, n) in numbers {
+            if let Ok(v) = n.to_string().parse() {
+                s.metadata_mut().insert(k, v);
             }
         }
         s
@@ -101,23 +112,22 @@ impl From<&Status> for ApiError {
     fn from(s: &Status) -> ApiError {
         let msg = s.message().to_string();
         let reason = s.metadata().get(REASON).and_then(|v| v.to_str().ok()).unwrap_or("");
+        let number = |k: &str| -> Option<u64> { s.metadata().get(k)?.to_str().ok()?.parse().ok() };
+        let narrow = |k: &str| number(k).and_then(|n| u32::try_from(n).ok());
         match (s.code(), reason) {
             (Code::Unauthenticated, _) => ApiError::Unauthenticated(msg),
             (Code::PermissionDenied, _) => ApiError::Forbidden(msg),
-            (Code::FailedPrecondition, "version") => ApiError::Version { got: 0, want: crate::PROTOCOL_VERSION },
+            (Code::FailedPrecondition, "version") => ApiError::Version {
+                got: narrow(VERSION_GOT).unwrap_or(0),
+                want: narrow(VERSION_WANT).unwrap_or(crate::PROTOCOL_VERSION),
+            },
             (Code::FailedPrecondition, "held") => ApiError::Held(msg),
             (Code::FailedPrecondition, _) => ApiError::StaleLease(msg),
-            (Code::NotFound, "unknown-worker") => ApiError::UnknownWorker(0),
+            (Code::NotFound, "unknown-worker") => ApiError::UnknownWorker(number(WORKER_ID).unwrap_or(0)),
             (Code::NotFound, _) => ApiError::NotFound(msg),
             (Code::InvalidArgument, _) | (Code::OutOfRange, _) => ApiError::Invalid(msg),
             (Code::DataLoss, _) => ApiError::DataLoss(msg),
-            (Code::ResourceExhausted, _) => ApiError::Busy {
-                retry_after_ms: s
-                    .metadata()
-                    .get(RETRY_AFTER)
-                    .and_then(|v| v.to_str().ok()?.parse().ok())
-                    .unwrap_or(1000),
-            },
+            (Code::ResourceExhausted, _) => ApiError::Busy { retry_after_ms: narrow(RETRY_AFTER).unwrap_or(1000) },
             (Code::Unavailable, _) | (Code::Cancelled, _) | (Code::DeadlineExceeded, _) | (Code::Unknown, _) => {
                 ApiError::Unavailable(msg)
             }
@@ -145,23 +155,73 @@ impl From<sweep_job::Refusal> for ApiError {
 mod tests {
     use super::*;
 
-    #[test]
-    fn round_trips_through_status() {
-        for e in [
-            ApiError::Unauthenticated("no".into()),
+    /// One value of every variant. The match makes a new variant a compile
+    /// error here until it is added to the list (and so to the round trip).
+    fn every_variant() -> Vec<ApiError> {
+        let all = vec![
+            ApiError::Unauthenticated("no token".into()),
             ApiError::Forbidden("operators only".into()),
+            ApiError::Version { got: 7, want: 2 },
             ApiError::StaleLease("late".into()),
+            ApiError::UnknownWorker(0x0000_0003_0000_0005),
             ApiError::Invalid("bad".into()),
             ApiError::DataLoss("flip".into()),
+            ApiError::NotFound("no blob".into()),
             ApiError::Held("why".into()),
             ApiError::Busy { retry_after_ms: 250 },
             ApiError::Unavailable("down".into()),
-        ] {
-            let s: Status = e.clone().into();
-            assert_eq!(ApiError::from(&s), e, "{s:?}");
+            ApiError::Internal("panicked".into()),
+        ];
+        let mut seen = std::collections::BTreeSet::new();
+        for e in &all {
+            let i = match e {
+                ApiError::Unauthenticated(_) => 0,
+                ApiError::Forbidden(_) => 1,
+                ApiError::Version { .. } => 2,
+                ApiError::StaleLease(_) => 3,
+                ApiError::UnknownWorker(_) => 4,
+                ApiError::Invalid(_) => 5,
+                ApiError::DataLoss(_) => 6,
+                ApiError::NotFound(_) => 7,
+                ApiError::Held(_) => 8,
+                ApiError::Busy { .. } => 9,
+                ApiError::Unavailable(_) => 10,
+                ApiError::Internal(_) => 11,
+            };
+            seen.insert(i);
         }
-        let s: Status = ApiError::UnknownWorker(5).into();
-        assert_eq!(s.code(), Code::NotFound);
+        assert_eq!(seen.len(), 12, "every variant once");
+        all
+    }
+
+    /// Every variant survives error → Status → error with its code, its
+    /// message and every field (the numbers travel as metadata).
+    #[test]
+    fn every_variant_round_trips_losslessly() {
+        for e in every_variant() {
+            let s: Status = e.clone().into();
+            assert_eq!(s.code(), e.code(), "{e:?}");
+            assert_eq!(s.message(), e.to_string(), "{e:?}");
+            let back = ApiError::from(&s);
+            assert_eq!(back, e, "{s:?}");
+            assert_eq!(back.to_string(), s.message());
+            // And through the owned conversion the clients use.
+            assert_eq!(ApiError::from(s), e);
+        }
+    }
+
+    /// A status from something that is not this mapping (a proxy, tonic
+    /// itself) still decodes to the variant its code means, with defaults
+    /// for numbers it does not carry.
+    #[test]
+    fn foreign_statuses_decode_by_code() {
+        assert_eq!(ApiError::from(&Status::unavailable("x")), ApiError::Unavailable("x".into()));
+        assert_eq!(ApiError::from(&Status::deadline_exceeded("t")), ApiError::Unavailable("t".into()));
+        assert_eq!(ApiError::from(&Status::resource_exhausted("r")), ApiError::Busy { retry_after_ms: 1000 });
+        assert_eq!(ApiError::from(&Status::failed_precondition("p")), ApiError::StaleLease("p".into()));
+        assert_eq!(ApiError::from(&Status::aborted("a")), ApiError::Internal("a".into()));
+        let mut s = Status::not_found("w");
+        s.metadata_mut().insert(REASON, "unknown-worker".parse().unwrap());
         assert_eq!(ApiError::from(&s), ApiError::UnknownWorker(0));
     }
 }
