@@ -116,7 +116,7 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     let t = Instant::now();
     let loaded: sweep_core::TaskResult = postcard::from_bytes(&std::fs::read(&file)?)?;
     let mut touched: Vec<u32> = std::iter::once(loaded.key.frame)
-        .chain(loaded.others.iter().map(|(k, _)| *k))
+        .chain(loaded.others.iter().map(|o| o.frame))
         .chain(loaded.records.iter().map(|rec| rec.frame))
         .collect();
     touched.sort_unstable();
@@ -133,9 +133,11 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     let steps = sweep_integrators::pmcer::ChainStats::from_counters(&r.counters).steps;
     // Buffers only: frame-by-frame keeps one full-size accumulator per row
     // block plus the result; time perturbation keeps its deposit lists
-    // (frame, pixel, rgb: 20 B per step) and the window frames it touched.
+    // (frame, pixel, rgb: 20 B per step), its centre frame and the sparse
+    // window frames (28 B per pixel that received deposits).
+    let sparse_px: u64 = r.others.iter().map(|o| o.len() as u64).sum();
     let estimate = match s.integrator {
-        IntegratorKind::PmcerTime => (1 + r.others.len() as u64) * px * 24 + steps * 20 + positions * 12,
+        IntegratorKind::PmcerTime => px * 24 + sparse_px * 28 + steps * 20 + positions * 12,
         _ => (1 + sweep_integrators::pmcer::BLOCKS as u64) * px * 24 + positions * 12,
     };
     let _ = std::fs::remove_file(&file);
@@ -198,6 +200,20 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
             row.clt_s, row.preprocess_s, row.dt_s, row.dk_bytes, row.mk_bytes, sci(row.tvi_err), row.animation_s
         );
         rows.push(row);
+    }
+    // Issue 14's measure of a windowed task's cost on the wire: its result's
+    // bytes over a frame-by-frame task's (target ≤ 5× at 256² × 45 frames).
+    if let [a, b] = &rows[..] {
+        if a.dk_bytes > 0 && b.dk_bytes > 0 {
+            eprintln!(
+                "table1 {name}: Dk {} / {} = {:.2}× ({} frames touched, {} records)",
+                b.method,
+                a.method,
+                b.dk_bytes as f64 / a.dk_bytes as f64,
+                b.frames_touched,
+                b.records
+            );
+        }
     }
     machine.load_end = common::load_average();
     let mut md = String::new();

@@ -8,15 +8,17 @@
 //!   the integrators drop negative and non-finite samples and count them in
 //!   `non_finite`), and ≤ [`value_bound`];
 //! - `others` (pmcer-time only): frames of its window, f ± `pmcer.window`,
-//!   inside the job's frames, f itself excluded, ascending, each checked as
-//!   `buffer`;
+//!   inside the job's frames, f itself excluded, ascending; each a sparse
+//!   frame (its pixel indices ascending by construction of the decoder)
+//!   whose pixels are inside the image and whose values are checked as
+//!   `buffer`'s;
 //! - `records` (pmcer-time only): deposits outside the window, in the job's
 //!   frames, at a pixel of the image, each value finite and ≥ 0, and per
 //!   channel their sum ≤ [`value_bound`];
 //! - `counters`: a bounded number of short names, finite values;
 //! - `stats.seconds` finite and ≥ 0.
 
-use sweep_core::{IntegratorKind as Integrator, RenderSettings, TaskResult};
+use sweep_core::{IntegratorKind as Integrator, RenderSettings, SparseFrame, TaskResult};
 use sweep_film::FrameBuffer;
 use sweep_job::TaskKey;
 use sweep_proto::ApiError;
@@ -51,6 +53,43 @@ fn invalid(m: String) -> ApiError {
     ApiError::Invalid(m)
 }
 
+/// What is wrong with a pixel value, if anything: finite, ≥ 0, ≤ `bound`.
+fn bad_value(p: &[f64; 3], bound: f64) -> Option<String> {
+    if p.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= bound) {
+        None
+    } else if p.iter().any(|v| !v.is_finite()) {
+        Some("non-finite".to_string())
+    } else if p.iter().any(|v| *v < 0.0) {
+        Some("negative".to_string())
+    } else {
+        Some(format!("above the bound {bound:.3e}"))
+    }
+}
+
+fn check_sparse(s: &RenderSettings, key: TaskKey, o: &SparseFrame, bound: f64) -> Result<(), ApiError> {
+    let n = s.width as u64 * s.height as u64;
+    let f = o.frame;
+    if o.pixels.len() != o.rgb.len() || o.pixels.windows(2).any(|p| p[0] >= p[1]) {
+        return Err(invalid(format!("the pixels of frame {f} in the result of {key} are not ascending, once each: refused")));
+    }
+    if let Some(&i) = o.pixels.last().filter(|&&i| i as u64 >= n) {
+        return Err(invalid(format!(
+            "pixel {i} of frame {f} in the result of {key} is outside the {}x{} image: refused",
+            s.width, s.height
+        )));
+    }
+    for (i, p) in o.iter() {
+        if let Some(what) = bad_value(&p, bound) {
+            return Err(invalid(format!(
+                "{what} value {p:?} at pixel ({}, {}) of frame {f} in the result of {key}: refused",
+                i % s.width,
+                i / s.width
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn check_buffer(s: &RenderSettings, key: TaskKey, f: u32, b: &FrameBuffer, bound: f64) -> Result<(), ApiError> {
     let (w, h) = (s.width, s.height);
     if (b.width, b.height) != (w, h) || b.px.len() != (w as usize) * (h as usize) {
@@ -61,15 +100,8 @@ fn check_buffer(s: &RenderSettings, key: TaskKey, f: u32, b: &FrameBuffer, bound
             b.px.len()
         )));
     }
-    if let Some(i) = b.px.iter().position(|p| p.iter().any(|v| !(v.is_finite() && *v >= 0.0 && *v <= bound))) {
+    if let Some((i, what)) = b.px.iter().enumerate().find_map(|(i, p)| bad_value(p, bound).map(|w| (i, w))) {
         let p = b.px[i];
-        let what = if p.iter().any(|v| !v.is_finite()) {
-            "non-finite".to_string()
-        } else if p.iter().any(|v| *v < 0.0) {
-            "negative".to_string()
-        } else {
-            format!("above the bound {bound:.3e}")
-        };
         return Err(invalid(format!(
             "{what} value {p:?} at pixel ({}, {}) of frame {f} in the result of {key}: refused",
             i % w as usize,
@@ -102,8 +134,8 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
     let half = s.pmcer.window as i64;
     let in_window = |f: u32| (f as i64 - key.frame as i64).abs() <= half;
     let mut last: Option<u32> = None;
-    for (f, b) in &r.others {
-        let f = *f;
+    for o in &r.others {
+        let f = o.frame;
         if !frames.contains(&f) || f == key.frame || !in_window(f) || last.is_some_and(|l| f <= l) {
             return Err(invalid(format!(
                 "the result of {key} carries frame {f}, not a frame of its window ({}±{half} within {frames:?}, ascending, once each): refused",
@@ -111,7 +143,7 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
             )));
         }
         last = Some(f);
-        check_buffer(s, key, f, b, bound)?;
+        check_sparse(s, key, o, bound)?;
     }
     let n = s.width as u64 * s.height as u64;
     let mut sum = [0.0f64; 3];
@@ -175,6 +207,10 @@ mod tests {
         }
     }
 
+    fn sparse(frame: u32, px: &[(u32, [f64; 3])]) -> SparseFrame {
+        SparseFrame { frame, pixels: px.iter().map(|p| p.0).collect(), rgb: px.iter().map(|p| p.1).collect() }
+    }
+
     fn k(r: &TaskResult) -> TaskKey {
         TaskKey { iteration: r.key.iteration, frame: r.key.frame }
     }
@@ -203,7 +239,7 @@ mod tests {
     fn others_and_records_only_where_the_integrator_makes_them() {
         let pt = settings(Integrator::Pt);
         let mut r = good(&pt, 5);
-        r.others.push((6, FrameBuffer::new(4, 2)));
+        r.others.push(SparseFrame { frame: 6, ..SparseFrame::default() });
         assert!(err(&pt, &r).contains("pt never makes"));
         let mut r = good(&pt, 5);
         r.records.push(OffCenterRecord { frame: 29, pixel: 0, rgb: [1.0; 3] });
@@ -212,14 +248,27 @@ mod tests {
         let mut t = settings(Integrator::PmcerTime);
         t.pmcer.window = 2;
         let mut r = good(&t, 5);
-        r.others = vec![(3, FrameBuffer::new(4, 2)), (7, FrameBuffer::new(4, 2))];
+        r.others = vec![sparse(3, &[(0, [0.5; 3]), (7, [1.0; 3])]), sparse(7, &[(2, [0.25; 3])])];
         r.records = vec![OffCenterRecord { frame: 20, pixel: 7, rgb: [0.25; 3] }];
         assert!(result(&t, k(&r), &r).is_ok());
         // A frame outside the window, the centre itself, out of order, or outside the job.
         for others in [vec![8], vec![5], vec![7, 6], vec![9999]] {
             let mut r = good(&t, 5);
-            r.others = others.iter().map(|&f| (f, FrameBuffer::new(4, 2))).collect();
+            r.others = others.iter().map(|&f| sparse(f, &[(1, [1.0; 3])])).collect();
             assert!(err(&t, &r).contains("not a frame of its window"), "{others:?}");
+        }
+        // A sparse frame's pixels: past the image, repeated, or with a bad value.
+        for (px, word) in [
+            (vec![(8, [1.0; 3])], "outside the 4x2 image"),
+            (vec![(2, [1.0; 3]), (2, [1.0; 3])], "not ascending"),
+            (vec![(3, [1.0, f64::NAN, 0.0])], "non-finite value"),
+            (vec![(5, [1.0, -1.0, 0.0])], "negative value"),
+            (vec![(5, [1e39, 0.0, 0.0])], "above the bound"),
+        ] {
+            let mut r = good(&t, 5);
+            r.others = vec![sparse(4, &px)];
+            let e = err(&t, &r);
+            assert!(e.contains(word) && e.contains("frame 4"), "{px:?}: {e}");
         }
         // Records: frame 9999 (outside the job), inside the window, a pixel past the image, negative.
         for rec in [(9999, 0, 1.0), (6, 0, 1.0), (20, 8, 1.0), (20, 0, -1.0)] {

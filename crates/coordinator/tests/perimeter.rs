@@ -543,7 +543,7 @@ fn hostile_fields_roles_and_impossible_results_are_refused() {
         neg.buffer.px[5][1] = -0.5;
         bad.push((neg, "negative"));
         let mut others = good.clone();
-        others.others.push((1 - key.frame, sweep_film::FrameBuffer::new(16, 16)));
+        others.others.push(sweep_core::SparseFrame { frame: 1 - key.frame, pixels: vec![0], rgb: vec![[0.5; 3]] });
         bad.push((others, "never makes"));
         let mut far = good.clone();
         far.records.push(sweep_core::task::OffCenterRecord { frame: 9999, pixel: 0, rgb: [1.0; 3] });

@@ -10,12 +10,14 @@
 //! * [`world`]: scene + acceleration + lights + camera, and its per-window views;
 //! * [`path`]: light paths as the Markov chains see them;
 //! * [`task`]: task keys, task results and their merge;
+//! * [`sparse`]: a frame's deposits where they landed (window frames of a task result);
 //! * [`integrator`]: prepare once per job, run a task, describe its statistics.
 
 pub mod camera;
 pub mod integrator;
 pub mod path;
 pub mod settings;
+pub mod sparse;
 pub mod task;
 pub mod timeline;
 pub mod world;
@@ -23,6 +25,7 @@ pub mod world;
 pub use camera::CameraModel;
 pub use integrator::{Integrator, PrepareError, PreparedSummary};
 pub use settings::{AlphaMode, DirectMode, IntegratorKind, PmcerSettings, RadiiUnit, RenderSettings};
+pub use sparse::SparseFrame;
 pub use task::{Counters, TaskKey, TaskResult, TaskStats};
 pub use timeline::Timeline;
 pub use world::World;

@@ -4,6 +4,8 @@
 use serde::{Deserialize, Serialize};
 use sweep_film::FrameBuffer;
 
+use crate::sparse::SparseFrame;
+
 /// A task: one frame of one iteration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct TaskKey {
@@ -55,10 +57,12 @@ pub struct TaskResult {
     pub buffer: FrameBuffer,
     /// Samples, rays, non-finite samples, time.
     pub stats: TaskStats,
-    /// Other frames of the task's window that received deposits, in frame
-    /// order (integrators that move paths between frames only).
+    /// Other frames of the task's window that received deposits, ascending
+    /// by frame, each as only the pixels that received energy (integrators
+    /// that move paths between frames only; sparse.rs says why this form and
+    /// why merging it gives the bits dense buffers gave).
     #[serde(default)]
-    pub others: Vec<(u32, FrameBuffer)>,
+    pub others: Vec<SparseFrame>,
     /// Deposits outside the window (integrators that move paths between
     /// frames only). Nothing deposited is dropped.
     #[serde(default)]
@@ -99,9 +103,9 @@ impl TaskResult {
         if let Some(a) = acc.get_mut(&self.key.frame) {
             a.merge(&self.buffer);
         }
-        for (k, b) in &self.others {
-            if let Some(a) = acc.get_mut(k) {
-                a.merge(b);
+        for o in &self.others {
+            if let Some(a) = acc.get_mut(&o.frame) {
+                o.merge_into(a);
             }
         }
         for r in &self.records {

@@ -176,7 +176,7 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
     assert!(st.direct_seeds > 100 && st.chains > 10, "{st:?}");
     let lum = |p: &[f64; 3]| Rgb::new(p[0] as f32, p[1] as f32, p[2] as f32).luminance() as f64;
     let mut image: f64 = r.buffer.px.iter().map(lum).sum();
-    image += r.others.iter().flat_map(|(_, b)| b.px.iter()).map(lum).sum::<f64>();
+    image += r.others.iter().flat_map(|o| o.rgb.iter()).map(lum).sum::<f64>();
     image += r.records.iter().map(|o| lum(&o.rgb.map(|v| v as f64))).sum::<f64>();
     let total = st.deposited + st.direct_energy;
     assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposits {total}");

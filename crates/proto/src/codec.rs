@@ -9,6 +9,13 @@ use crate::pb;
 
 pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 
+/// Results travel as the postcard encoding of `sweep_core::TaskResult`
+/// (f64 buffers bit for bit: the coordinator sums exactly what the worker
+/// computed). Version 2: window frames as sparse frames
+/// (`sweep_core::sparse`) instead of dense buffers; a coordinator refuses
+/// another version by name before receiving any data.
+pub const CODEC_TASK_RESULT: &str = "postcard-task-result-2";
+
 pub fn sha256(bytes: &[u8]) -> [u8; 32] {
     Sha256::digest(bytes).into()
 }

@@ -18,8 +18,8 @@ use tokio::sync::watch;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 
-/// Results travel as the postcard encoding of `sweep_core::TaskResult`.
-pub const CODEC_TASK_RESULT: &str = "postcard-task-result-1";
+/// The result codec (defined with the wire, in `sweep_proto::codec`).
+pub use sweep_proto::codec::CODEC_TASK_RESULT;
 
 pub type Chan = InterceptedService<Channel, ClientMeta>;
 pub type Client = CoordinatorClient<Chan>;

@@ -12,9 +12,8 @@ use tonic::{Request, Response, Status, Streaming};
 
 use super::{Job, lock};
 
-/// Results travel as the postcard encoding of `sweep_core::TaskResult`
-/// (f64 buffers bit for bit: the coordinator sums exactly what the worker computed).
-pub const CODEC_TASK_RESULT: &str = sweep_worker::CODEC_TASK_RESULT;
+/// The result codec this coordinator accepts (sweep_proto::codec).
+pub use sweep_proto::codec::CODEC_TASK_RESULT;
 /// Largest result accepted (the centre frame ±20 frames at 1024² is ~1 GiB; refuse beyond 2 GiB).
 pub const MAX_RESULT_BYTES: u64 = 2 << 30;
 

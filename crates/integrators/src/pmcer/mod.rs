@@ -387,10 +387,12 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         })
         .collect();
     // Fixed merge order (block order, then deposit order): the bytes never
-    // depend on threads. Deposits in frames within ±window of the centre go
-    // to in-memory buffers; the rest become off-center records (§9).
+    // depend on threads. Deposits in frames within ±window of the centre are
+    // summed per pixel where they landed (sparse, sweep_core::sparse: the
+    // memory and bytes of what was deposited, not of frames × pixels); the
+    // rest become off-center records (§9).
     let half = s.pmcer.window as i64;
-    let mut others: BTreeMap<u32, FrameBuffer> = BTreeMap::new();
+    let mut window = Vec::new();
     let mut records = Vec::new();
     for (b, ts, cs) in parts {
         match b {
@@ -401,7 +403,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
                     if k == key.frame {
                         buffer.add_f64(i as usize, c);
                     } else if (k as i64 - key.frame as i64).abs() <= half {
-                        others.entry(k).or_insert_with(|| FrameBuffer::new(s.width, s.height)).add_f64(i as usize, c);
+                        window.push((k, i, rgb));
                     } else {
                         records.push(OffCenterRecord { frame: k, pixel: i, rgb });
                     }
@@ -412,7 +414,8 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         cstats.add(&cs);
     }
     stats.seconds = t.elapsed().as_secs_f64();
-    (TaskResult { key, buffer, stats, counters: Default::default(), others: others.into_iter().collect(), records }, cstats)
+    let others = sweep_core::sparse::gather(window);
+    (TaskResult { key, buffer, stats, counters: Default::default(), others, records }, cstats)
 }
 
 fn run_block(
