@@ -6,7 +6,7 @@
 //! (issue 14: 21× a frame-by-frame task at 256² × 45 frames); this form
 //! costs what was deposited.
 //!
-//! **Exactness.** [`gather`] sums each pixel's deposits from +0.0 in
+//! **Exactness.** [`Gather`] sums each pixel's deposits from +0.0 in
 //! deposit order, which is exactly what a dense buffer filled by
 //! `FrameBuffer::add_f64` in that order holds; [`SparseFrame::merge_into`]
 //! then adds each sum once, as `FrameBuffer::merge` did. A pixel the dense
@@ -75,31 +75,72 @@ pub enum SparseError {
     Trailing(usize),
 }
 
-/// Group deposits (frame, pixel, rgb) into one [`SparseFrame`] per frame,
-/// ascending by frame: each pixel's deposits summed in the order given.
-/// Memory: the deposits themselves (sorted in place; the sort is stable,
-/// so a pixel's deposits keep their order) plus the frames it returns.
-pub fn gather(mut deposits: Vec<(u32, u32, [f32; 3])>) -> Vec<SparseFrame> {
-    deposits.sort_by_key(|&(f, i, _)| (f, i));
-    let mut out: Vec<SparseFrame> = Vec::new();
-    let mut last: Option<(u32, u32)> = None;
-    for (f, i, c) in deposits {
-        if out.last().is_none_or(|s| s.frame != f) {
-            out.push(SparseFrame { frame: f, ..SparseFrame::default() });
-        }
-        let s = out.last_mut().expect("pushed above");
-        if last != Some((f, i)) {
-            s.pixels.push(i);
-            s.rgb.push([0.0; 3]);
-            last = Some((f, i));
-        }
-        // Exactly FrameBuffer::add_f64 of the widened deposit.
-        let p = s.rgb.last_mut().expect("pushed above");
+/// Per-pixel sums of deposits as they come, for frames kept sparse: the
+/// memory of the pixels that received energy (a hash map entry each), not
+/// of the deposits nor of frames × pixels. Each deposit is added to its
+/// pixel's running sum at once, so a pixel's sum is its deposits added in
+/// the order given, from +0.0: exactly what `FrameBuffer::add_f64` built.
+#[derive(Default)]
+pub struct Gather {
+    sums: std::collections::HashMap<u64, [f64; 3], std::hash::BuildHasherDefault<KeyHasher>>,
+}
+
+impl Gather {
+    /// Add one deposit (widened from f32, as a dense buffer's `add_f64` of it).
+    pub fn add(&mut self, frame: u32, pixel: u32, c: [f32; 3]) {
+        let p = self.sums.entry(((frame as u64) << 32) | pixel as u64).or_insert([0.0; 3]);
         p[0] += c[0] as f64;
         p[1] += c[1] as f64;
         p[2] += c[2] as f64;
     }
-    out
+
+    /// One [`SparseFrame`] per frame that received deposits, ascending by
+    /// frame, pixels ascending (sorting after the sums changes no sum).
+    pub fn finish(self) -> Vec<SparseFrame> {
+        let mut all: Vec<(u64, [f64; 3])> = self.sums.into_iter().collect();
+        all.sort_unstable_by_key(|e| e.0);
+        let mut out: Vec<SparseFrame> = Vec::new();
+        for (k, c) in all {
+            let (f, i) = ((k >> 32) as u32, k as u32);
+            if out.last().is_none_or(|s| s.frame != f) {
+                out.push(SparseFrame { frame: f, ..SparseFrame::default() });
+            }
+            let s = out.last_mut().expect("pushed above");
+            s.pixels.push(i);
+            s.rgb.push(c);
+        }
+        out
+    }
+}
+
+/// The keys are (frame, pixel) packed in a u64: one multiply and a shift
+/// mix them well enough for a hash table, far faster than SipHash (no
+/// adversary chooses these keys).
+#[derive(Default)]
+pub struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u64(&mut self, k: u64) {
+        let h = k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        self.0 = h ^ (h >> 29);
+    }
+}
+
+/// [`Gather`] over a list of deposits (frame, pixel, rgb), in its order.
+pub fn gather(deposits: Vec<(u32, u32, [f32; 3])>) -> Vec<SparseFrame> {
+    let mut g = Gather::default();
+    for (f, i, c) in deposits {
+        g.add(f, i, c);
+    }
+    g.finish()
 }
 
 impl SparseFrame {

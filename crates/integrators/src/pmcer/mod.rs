@@ -392,7 +392,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
     // memory and bytes of what was deposited, not of frames × pixels); the
     // rest become off-center records (§9).
     let half = s.pmcer.window as i64;
-    let mut window = Vec::new();
+    let mut window = sweep_core::sparse::Gather::default();
     let mut records = Vec::new();
     for (b, ts, cs) in parts {
         match b {
@@ -403,7 +403,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
                     if k == key.frame {
                         buffer.add_f64(i as usize, c);
                     } else if (k as i64 - key.frame as i64).abs() <= half {
-                        window.push((k, i, rgb));
+                        window.add(k, i, rgb);
                     } else {
                         records.push(OffCenterRecord { frame: k, pixel: i, rgb });
                     }
@@ -414,7 +414,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         cstats.add(&cs);
     }
     stats.seconds = t.elapsed().as_secs_f64();
-    let others = sweep_core::sparse::gather(window);
+    let others = window.finish();
     (TaskResult { key, buffer, stats, counters: Default::default(), others, records }, cstats)
 }
 
