@@ -49,6 +49,10 @@ pub struct ServeArgs {
     /// Open connections at most; further ones wait in the listen backlog.
     #[arg(long, default_value_t = crate::limits::MAX_CONNECTIONS)]
     pub max_connections: usize,
+    /// Worker records kept for the status at most; past it, departed workers
+    /// are pruned and then a new registration is told to retry later.
+    #[arg(long, default_value_t = crate::limits::MAX_WORKERS)]
+    pub max_workers: usize,
     /// Heartbeat period asked of workers, in milliseconds.
     #[arg(long, default_value_t = 1000)]
     pub heartbeat_ms: u64,

@@ -141,7 +141,11 @@ impl MemoryEstimate {
 }
 
 /// Bytes of one task's result: its centre frame, plus (pmcer-time) the
-/// other frames of its window, each an f64 RGB buffer.
+/// other frames of its window, each counted as an f64 RGB buffer. Window
+/// frames travel sparse (`sweep_core::sparse`: only pixels that received
+/// deposits, ≤ 25 B each on the wire, 28 B decoded), so this is the worst
+/// case of a window every pixel of which received energy, within 17%;
+/// typical results are several times smaller (docs/benchmarks.md §8).
 pub fn result_bytes(s: &RenderSettings) -> u64 {
     let frames = s.frames().len() as u64;
     let buffer = s.width as u64 * s.height as u64 * 24;

@@ -205,6 +205,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         token: args.token.clone().filter(|t| !t.is_empty()),
         operator_token: args.operator_token.clone().filter(|t| !t.is_empty()),
         max_connections: args.max_connections.max(1),
+        max_workers: args.max_workers.max(1),
         linger_ms: args.linger_ms,
         ..ServeConfig::default()
     };
