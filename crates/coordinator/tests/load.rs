@@ -8,7 +8,7 @@
 //! memory.
 //!
 //! ```sh
-//! cargo test --release -p sweep-coordinator --test load -- --ignored --nocapture
+//! cargo test -p sweep-coordinator --test load -- --ignored --nocapture
 //! # knobs: SWEEP_LOAD_WORKERS (1000) SWEEP_LOAD_FRAMES (400) SWEEP_LOAD_ITERATIONS (20)
 //! #        SWEEP_LOAD_TASK_MS (300, the simulated render time of a task)
 //! ```
@@ -145,6 +145,9 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
     };
     let (id, job) = loop {
         let t = Instant::now();
+        if local.retried[1] > GIVE_UP as u64 {
+            return Err("register: refused too often".into());
+        }
         match c.register(req.clone()).await {
             Ok(r) => {
                 local.register.push(t.elapsed().as_secs_f64() * 1e3);
@@ -159,13 +162,26 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
         }
     };
     let mut done = 0u32;
+    // Transient errors in a row: past this many (10 s) the coordinator is
+    // taken to be gone (it exits once every frame is final and its linger
+    // is over, which a worker still asking may miss); the caller's
+    // exactly-once check says whether the job really was complete.
+    const GIVE_UP: u32 = 50;
+    let mut failing = 0u32;
     loop {
+        if failing > GIVE_UP {
+            break;
+        }
         let t = Instant::now();
         // wait_ms 0: the coordinator answers at once (no long-poll), so the
         // latency is its service time; the worker then sleeps the retry-after.
         let r = match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 0 }).await {
-            Ok(r) => r.into_inner(),
+            Ok(r) => {
+                failing = 0;
+                r.into_inner()
+            }
             Err(s) if is_transient(&s) => {
+                failing += 1;
                 local.retried[2] += 1;
                 tokio::time::sleep(Duration::from_millis(200)).await;
                 continue;
@@ -218,7 +234,12 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
             lease_tag: g.lease_tag.clone(),
         };
         let first = Instant::now();
+        let mut tries = 0u32;
         loop {
+            tries += 1;
+            if tries > 20 * GIVE_UP {
+                return Err(format!("submit {k:?}: still refused after {tries} tries"));
+            }
             let msgs = codec::result_messages(h.clone(), &data, 1 << 20);
             let t = Instant::now();
             match c.submit_result(tokio_stream::iter(msgs)).await {
@@ -281,7 +302,7 @@ fn run(load: Load, dir: &Path) -> Report {
         .arg(&out)
         .args(["--integrator", "pt", "--spp", "1", "--seed", "3", "--resolution", &format!("{SIZE}x{SIZE}")])
         .args(["--frames", &format!("0..{}", load.frames), "--iterations", &load.iterations.to_string()])
-        .args(["--listen", "127.0.0.1:0", "--linger-ms", "500"])
+        .args(["--listen", "127.0.0.1:0", "--linger-ms", "2000"])
         .args(["--max-connections", &(load.workers + 64).to_string(), "--max-workers", &(load.workers + 64).to_string()])
         .env_remove("SWEEP_TOKEN")
         .env_remove("SWEEP_FAULT")
@@ -317,7 +338,7 @@ fn run(load: Load, dir: &Path) -> Report {
         total
     });
     let wall_s = t0.elapsed().as_secs_f64();
-    // Read before the process exits (it lingers 0.5 s after the last frame).
+    // Read before the process exits (it lingers 2 s after the last frame).
     let cpu_s = cpu_seconds(pid).map(|c| c - cpu0).unwrap_or(f64::NAN);
     let peak_rss = status_bytes(pid, "VmHWM:").unwrap_or(0);
     let mut child = serve.0.take().expect("the coordinator");
@@ -373,7 +394,7 @@ fn the_load_harness_commits_every_task_once() {
 }
 
 #[test]
-#[ignore = "a load bench (minutes): cargo test --release -p sweep-coordinator --test load -- --ignored --nocapture"]
+#[ignore = "a load bench: cargo test -p sweep-coordinator --test load -- --ignored --nocapture"]
 fn a_thousand_workers() {
     let d = tempfile::tempdir().expect("tempdir");
     let load = Load {
