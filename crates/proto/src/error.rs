@@ -36,6 +36,10 @@ pub enum ApiError {
     Busy { retry_after_ms: u32 },
     #[error("{0}")]
     Unavailable(String),
+    /// The job is being prepared (the coordinator runs the preprocess): an
+    /// expected wait at the start of every PMC-ER job, not a fault.
+    #[error("{0}")]
+    Preparing(String),
     #[error("{0}")]
     Internal(String),
 }
@@ -61,7 +65,7 @@ impl ApiError {
             ApiError::NotFound(_) => Code::NotFound,
             ApiError::Held(_) => Code::FailedPrecondition,
             ApiError::Busy { .. } => Code::ResourceExhausted,
-            ApiError::Unavailable(_) => Code::Unavailable,
+            ApiError::Unavailable(_) | ApiError::Preparing(_) => Code::Unavailable,
             ApiError::Internal(_) => Code::Internal,
         }
     }
@@ -78,12 +82,13 @@ impl ApiError {
             ApiError::Held(_) => "held",
             ApiError::Busy { .. } => "busy",
             ApiError::Unavailable(_) => "unavailable",
+            ApiError::Preparing(_) => "preparing",
             ApiError::Internal(_) => "internal",
         }
     }
     /// Worth retrying the same call later (the coordinator restarting, busy).
     pub fn is_transient(&self) -> bool {
-        matches!(self, ApiError::Unavailable(_) | ApiError::Busy { .. } | ApiError::Internal(_))
+        matches!(self, ApiError::Unavailable(_) | ApiError::Preparing(_) | ApiError::Busy { .. } | ApiError::Internal(_))
     }
 }
 
@@ -128,6 +133,7 @@ impl From<&Status> for ApiError {
             (Code::InvalidArgument, _) | (Code::OutOfRange, _) => ApiError::Invalid(msg),
             (Code::DataLoss, _) => ApiError::DataLoss(msg),
             (Code::ResourceExhausted, _) => ApiError::Busy { retry_after_ms: narrow(RETRY_AFTER).unwrap_or(1000) },
+            (Code::Unavailable, "preparing") => ApiError::Preparing(msg),
             (Code::Unavailable, _) | (Code::Cancelled, _) | (Code::DeadlineExceeded, _) | (Code::Unknown, _) => {
                 ApiError::Unavailable(msg)
             }
@@ -170,6 +176,7 @@ mod tests {
             ApiError::Held("why".into()),
             ApiError::Busy { retry_after_ms: 250 },
             ApiError::Unavailable("down".into()),
+            ApiError::Preparing("preprocess".into()),
             ApiError::Internal("panicked".into()),
         ];
         let mut seen = std::collections::BTreeSet::new();
@@ -187,10 +194,11 @@ mod tests {
                 ApiError::Busy { .. } => 9,
                 ApiError::Unavailable(_) => 10,
                 ApiError::Internal(_) => 11,
+                ApiError::Preparing(_) => 12,
             };
             seen.insert(i);
         }
-        assert_eq!(seen.len(), 12, "every variant once");
+        assert_eq!(seen.len(), 13, "every variant once");
         all
     }
 

@@ -261,7 +261,12 @@ impl Worker {
                     if matches!(e, ApiError::Unauthenticated(_) | ApiError::Version { .. }) {
                         bail!("the coordinator refused this worker: {} ({:?})", s.message(), s.code());
                     }
-                    tracing::warn!("register: {}; retrying", s.message());
+                    if matches!(e, ApiError::Preparing(_)) {
+                        // Every PMC-ER job starts this way: not a warning.
+                        tracing::info!("register: {}; waiting", s.message());
+                    } else {
+                        tracing::warn!("register: {}; retrying", s.message());
+                    }
                     self.sleep(backoff.step()).await;
                     continue;
                 }

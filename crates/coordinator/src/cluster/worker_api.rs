@@ -53,7 +53,7 @@ impl pb::coordinator_server::Coordinator for Svc {
         if !*ready.borrow() {
             let wait = tokio::time::timeout(Duration::from_secs(20), ready.wait_for(|r| *r)).await;
             if !matches!(wait, Ok(Ok(_))) {
-                return Err(ApiError::Unavailable("the coordinator is running the preprocess; retry".into()).into());
+                return Err(ApiError::Preparing("the coordinator is running the preprocess; retry".into()).into());
             }
         }
         let id = ((j.epoch as u64) << 32) | j.next_worker.fetch_add(1, Ordering::Relaxed);
