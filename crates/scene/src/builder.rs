@@ -134,6 +134,8 @@ impl SceneBuilder {
             aspect_ratio: None,
             lights: self.lights,
             light_units: Default::default(),
+            glass_mode: Default::default(),
+            glass: Vec::new(),
             animation_end,
             warnings: Vec::new(),
         }

@@ -4,14 +4,17 @@
 pub mod builder;
 pub mod effects;
 pub mod error;
+pub mod glass;
 pub mod gltf;
 pub mod model;
 pub mod punctual;
 pub mod shapes;
+pub mod watertight;
 
 pub use builder::SceneBuilder;
 pub use effects::{Decision, Effects};
 pub use error::SceneError;
+pub use glass::{GlassDecision, GlassMode};
 pub use crate::gltf::{SceneFile, load, scene_files};
 pub use model::*;
 pub use punctual::{LightKind, LightUnits, PunctualLight};

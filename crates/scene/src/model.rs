@@ -9,6 +9,7 @@
 use std::path::PathBuf;
 use sweep_math::{AnimatedTransform, Rgb, Vec3};
 
+use crate::glass::{GlassDecision, GlassMode};
 use crate::punctual::{LightUnits, PunctualLight};
 
 /// What a surface does to light. The four kinds of conventions.md,
@@ -202,6 +203,14 @@ pub struct Scene {
     /// file's `light_units` hint, else Blender's convention; the renderer
     /// replaces it with the setting in force (`RenderSettings::light_units`).
     pub light_units: LightUnits,
+    /// How glass without `KHR_materials_volume` is read in `materials`
+    /// (the loader's reading is [`GlassMode::Auto`]); the renderer applies
+    /// the setting in force (`RenderSettings::glass`) with
+    /// [`Scene::set_glass_mode`].
+    pub glass_mode: GlassMode,
+    /// The materials whose solidity the file leaves open, with the
+    /// loader's finding for each ([`crate::glass`]).
+    pub glass: Vec<GlassDecision>,
     /// Latest key time of any animation channel (0 for a static scene); the
     /// default frame count covers [0, end].
     pub animation_end: f32,

@@ -11,26 +11,83 @@ use sweep_math::Rgb;
 
 use super::{Loader, default_material, label};
 use crate::error::SceneError;
+use crate::glass::{GlassDecision, GlassMode, set_thin};
 use crate::model::{Material, MaterialKind, Pbr};
+use crate::watertight::Watertight;
 
 impl Loader<'_> {
     /// Index in `Scene::materials` of glTF material `m` (None: the default
-    /// material), converting it on first use.
-    pub(super) fn material(&mut self, m: Option<usize>) -> Result<u32, SceneError> {
-        if let Some(&i) = self.material_map.get(&m) {
+    /// material) for the primitive `mesh` whose shape `shape` classifies,
+    /// converting it on first use. A transmissive material without
+    /// `KHR_materials_volume` gets one variant for closed meshes (solid)
+    /// and one for open ones (thin-walled), each recorded in `glass`
+    /// (crate::glass); `shape` is only evaluated for those.
+    pub(super) fn material(&mut self, m: Option<usize>, mesh: &str, shape: impl FnOnce() -> Watertight) -> Result<u32, SceneError> {
+        if let Some(&i) = self.material_map.get(&(m, None)) {
             return Ok(i);
         }
-        let mat = match m {
+        let base = match m {
             None => default_material(),
-            Some(i) => self.convert_material(i)?,
+            Some(gi) => match self.undecided.get(&gi) {
+                Some(base) => base.clone(),
+                None => {
+                    let (mat, undecided) = self.convert_material(gi)?;
+                    if undecided {
+                        self.undecided.insert(gi, mat.clone());
+                        mat
+                    } else {
+                        self.materials.push(mat);
+                        let i = (self.materials.len() - 1) as u32;
+                        self.material_map.insert((m, None), i);
+                        return Ok(i);
+                    }
+                }
+            },
         };
+        if m.is_none() {
+            self.materials.push(base);
+            let i = (self.materials.len() - 1) as u32;
+            self.material_map.insert((m, None), i);
+            return Ok(i);
+        }
+        let w = shape();
+        if let Some(&i) = self.material_map.get(&(m, Some(w.closed))) {
+            if let Some(d) = self.glass.iter_mut().find(|d| d.material == i) {
+                d.meshes.push(mesh.to_string());
+                d.consistently_oriented &= w.consistently_oriented;
+            }
+            return Ok(i);
+        }
+        let mut mat = base;
+        let d = GlassDecision {
+            material: self.materials.len() as u32,
+            name: mat.name.clone(),
+            closed: w.closed,
+            consistently_oriented: w.consistently_oriented,
+            meshes: vec![mesh.to_string()],
+        };
+        set_thin(&mut mat.kind, d.thin(GlassMode::Auto));
+        let i = d.material;
         self.materials.push(mat);
-        let i = (self.materials.len() - 1) as u32;
-        self.material_map.insert(m, i);
+        self.glass.push(d);
+        self.material_map.insert((m, Some(w.closed)), i);
+        if let Some(&other) = self.material_map.get(&(m, Some(!w.closed))) {
+            // Used by closed and open meshes: name the two variants apart.
+            for (j, closed) in [(i, w.closed), (other, !w.closed)] {
+                let suffix = if closed { " (solid)" } else { " (thin)" };
+                self.materials[j as usize].name.push_str(suffix);
+                if let Some(d) = self.glass.iter_mut().find(|d| d.material == j) {
+                    d.name.push_str(suffix);
+                }
+            }
+        }
         Ok(i)
     }
 
-    fn convert_material(&mut self, i: usize) -> Result<Material, SceneError> {
+    /// Material `i` and whether its solidity is undecided: transmissive
+    /// (transmission > 0 on a non-metal, so the thin flag matters) without
+    /// `KHR_materials_volume`.
+    fn convert_material(&mut self, i: usize) -> Result<(Material, bool), SceneError> {
         use json::material::AlphaMode;
         let root = self.root;
         let m = root.materials.get(i).ok_or_else(|| self.malformed(format!("material {i} does not exist")))?;
@@ -74,8 +131,11 @@ impl Loader<'_> {
         // KHR_materials_volume: present with thicknessFactor > 0 makes a
         // solid; absent, or thickness 0, is thin-walled (the extension's
         // own reading of thickness 0).
+        // Without it the reading depends on the mesh (crate::glass): the
+        // loader's `material` sets the flag per variant.
         let volume = ext.and_then(|e| e.volume.as_ref());
         let thin = volume.is_none_or(|v| !(v.thickness_factor.0 > 0.0));
+        let undecided = volume.is_none() && transmission > 0.0 && metallic < 1.0;
         if let Some(v) = volume
             && v.attenuation_distance.0.is_finite()
             && v.attenuation_color.0 != [1.0, 1.0, 1.0]
@@ -149,12 +209,13 @@ impl Loader<'_> {
             ));
         }
 
-        Ok(Material {
+        let mat = Material {
             name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
             kind,
             emission,
             double_sided: m.double_sided,
-        })
+        };
+        Ok((mat, undecided))
     }
 }
 

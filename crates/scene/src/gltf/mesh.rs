@@ -9,6 +9,7 @@ use sweep_math::{AnimatedTransform, NodeMotion};
 use super::{Loader, plural};
 use crate::error::SceneError;
 use crate::model::{Instance, Mesh};
+use crate::watertight;
 
 impl Loader<'_> {
     pub(super) fn visit_mesh(&mut self, n: usize, m: usize, chain: &[NodeMotion]) -> Result<(), SceneError> {
@@ -191,9 +192,9 @@ impl Loader<'_> {
             self.warn(format!("{plabel}: {}", notes.join("; ")));
         }
 
-        let material = self.material(prim.material.map(|i| i.value()))?;
         let mesh_name = mesh.name.clone().unwrap_or_else(|| format!("mesh{m}"));
         let name = if mesh.primitives.len() > 1 { format!("{mesh_name}/{p}") } else { mesh_name };
+        let material = self.material(prim.material.map(|i| i.value()), &name, || watertight::classify(&positions, &triangles))?;
         self.meshes.push(Mesh { name, positions, normals, triangles, material });
         Ok(Some((self.meshes.len() - 1) as u32))
     }

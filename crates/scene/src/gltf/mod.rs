@@ -14,7 +14,9 @@
 //! * **Materials.** Every glTF material becomes the glTF 2.0
 //!   metallic-roughness BRDF ([`crate::Pbr`]: base colour, metallic,
 //!   roughness, `KHR_materials_ior`, `_specular`, `_transmission`, thin
-//!   unless `KHR_materials_volume` gives a positive thickness), or Lambert,
+//!   when `KHR_materials_volume` gives thickness 0, solid when positive,
+//!   and without it solid on a closed mesh and thin on an open one
+//!   ([`crate::glass`]; one variant per reading), or Lambert,
 //!   mirror or smooth glass where it is exactly that BSDF
 //!   (`material::exact_kind`: e.g. Lambert needs `specularFactor` 0, since a
 //!   plain dielectric keeps its 4% specular layer). What is still
@@ -90,6 +92,7 @@ use serde_json::Value;
 use sweep_math::{NodeMotion, Rgb};
 
 use crate::error::SceneError;
+use crate::glass::{GlassDecision, GlassMode};
 use crate::model::{Camera, Instance, Material, Mesh, Scene};
 use crate::punctual::PunctualLight;
 
@@ -170,6 +173,8 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         materials: Vec::new(),
         instances: Vec::new(),
         material_map: HashMap::new(),
+        undecided: HashMap::new(),
+        glass: Vec::new(),
         primitive_map: HashMap::new(),
         channels: HashMap::new(),
         motions: vec![None; root.nodes.len()],
@@ -204,8 +209,14 @@ struct Loader<'a> {
     meshes: Vec<Mesh>,
     materials: Vec<Material>,
     instances: Vec<Instance>,
-    /// glTF material index (None = default material) → index in `materials`.
-    material_map: HashMap<Option<usize>, u32>,
+    /// (glTF material index (None = default material), closed mesh for an
+    /// undecided glass variant, else None) → index in `materials`.
+    material_map: HashMap<(Option<usize>, Option<bool>), u32>,
+    /// Undecided glass materials as converted, before the thin flag is set
+    /// per variant (material.rs).
+    undecided: HashMap<usize, Material>,
+    /// One entry per undecided glass variant (crate::glass).
+    glass: Vec<GlassDecision>,
     /// (glTF mesh, primitive) → index in `meshes`, or None when skipped.
     primitive_map: HashMap<(usize, usize), Option<u32>>,
     /// The channel that wins for each (node, property).
@@ -344,6 +355,8 @@ impl<'a> Loader<'a> {
             aspect_ratio: self.aspect_ratio,
             lights: self.lights,
             light_units,
+            glass_mode: GlassMode::Auto,
+            glass: self.glass,
             animation_end: self.animation_end,
             warnings: self.warnings,
         })
