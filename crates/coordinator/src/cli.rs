@@ -179,4 +179,9 @@ pub struct RenderFlags {
     /// `light_units` hint says otherwise) or literal (1 cd renders as 1 W/sr).
     #[arg(long)]
     pub light_units: Option<String>,
+    /// Glass without KHR_materials_volume (every Blender glass): auto (solid
+    /// on a closed mesh, thin-walled on an open one, as Cycles renders; the
+    /// default) or thin (the glTF specification's reading: thin-walled everywhere).
+    #[arg(long)]
+    pub glass: Option<String>,
 }

@@ -68,6 +68,22 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
                     sweep_scene::LightUnits::Literal => "W/sr = cd and W/m² = lx (the numbers taken as they are)",
                 },
             },
+            // The reading in force of each glass material the file leaves
+            // open (no KHR_materials_volume): world.scene has it applied.
+            "glass": {
+                "in_force": s.glass.name(),
+                "meaning": match s.glass {
+                    sweep_scene::GlassMode::Auto => "transmissive materials without KHR_materials_volume: solid on a closed mesh (after welding equal positions, every edge shared by two triangles), thin-walled on an open one",
+                    sweep_scene::GlassMode::Thin => "transmissive materials without KHR_materials_volume: thin-walled (the glTF specification's reading)",
+                },
+                "materials": world.scene.glass.iter().map(|d| json!({
+                    "material": d.name,
+                    "closed": d.closed,
+                    "consistently_oriented": d.consistently_oriented,
+                    "reading": if d.thin(s.glass) { "thin" } else { "solid" },
+                    "meshes": d.meshes,
+                })).collect::<Vec<_>>(),
+            },
             "animation_end_seconds": scene.animation_end,
             "warnings": scene.warnings,
         },

@@ -25,6 +25,8 @@ pub enum ResolveError {
     Kernels(String),
     #[error("--light-units '{0}': expected blender or literal")]
     LightUnits(String),
+    #[error("--glass '{0}': expected auto or thin")]
+    Glass(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -198,6 +200,10 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         None => scene.light_units,
         Some(s) => sweep_scene::LightUnits::parse(s).ok_or_else(|| ResolveError::LightUnits(s.to_string()))?,
     };
+    let glass = match f.glass.as_deref() {
+        None => scene.glass_mode,
+        Some(s) => sweep_scene::GlassMode::parse(s).ok_or_else(|| ResolveError::Glass(s.to_string()))?,
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -215,6 +221,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         rr_depth,
         pmcer,
         light_units,
+        glass,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
     settings.timeline().check()?;
@@ -292,6 +299,17 @@ mod tests {
         assert_eq!(get(&sc, None).unwrap().light_units, LightUnits::Literal);
         assert_eq!(get(&sc, Some("blender")).unwrap().light_units, LightUnits::Blender);
         assert!(get(&sc, Some("photometric")).unwrap_err().to_string().contains("--light-units"));
+    }
+
+    #[test]
+    fn glass_flag() {
+        use sweep_scene::GlassMode;
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { glass: v.map(str::to_string), ..Default::default() });
+        assert_eq!(get(None).unwrap().glass, GlassMode::Auto);
+        assert_eq!(get(Some("thin")).unwrap().glass, GlassMode::Thin);
+        assert_eq!(get(Some("auto")).unwrap().glass, GlassMode::Auto);
+        assert!(get(Some("solid")).unwrap_err().to_string().contains("--glass"));
     }
 
     #[test]

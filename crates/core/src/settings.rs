@@ -67,6 +67,17 @@ pub struct RenderSettings {
     /// default, or literally. Applied to the scene by [`crate::World::new`].
     #[serde(default)]
     pub light_units: sweep_scene::LightUnits,
+    /// How glass without `KHR_materials_volume` is read (sweep_scene::glass):
+    /// solid on closed meshes (auto, the default) or thin everywhere (the
+    /// glTF specification). Applied to the scene by [`crate::World::new`].
+    /// Not serialised when auto, so settings written before it existed
+    /// (journals, job files) read and re-serialise unchanged.
+    #[serde(default, skip_serializing_if = "is_auto_glass")]
+    pub glass: sweep_scene::GlassMode,
+}
+
+fn is_auto_glass(g: &sweep_scene::GlassMode) -> bool {
+    *g == sweep_scene::GlassMode::Auto
 }
 
 /// Parameters of PMC-ER-E (seed Fig. 2, Table 1; algorithm.md §4, §8).
@@ -326,6 +337,7 @@ impl Default for RenderSettings {
             rr_depth: 5,
             pmcer: PmcerSettings::default(),
             light_units: sweep_scene::LightUnits::Blender,
+            glass: sweep_scene::GlassMode::Auto,
         }
     }
 }

@@ -43,6 +43,10 @@ impl World {
         if scene.light_units != settings.light_units {
             Arc::make_mut(&mut scene).light_units = settings.light_units;
         }
+        // Likewise the reading of glass without KHR_materials_volume.
+        if scene.glass_mode != settings.glass {
+            Arc::make_mut(&mut scene).set_glass_mode(settings.glass);
+        }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
         let lights = LightSet::new(&scene, window.0);
@@ -113,5 +117,48 @@ impl<'w> FrameViews<'w> {
     /// in no frame's shutter: callers reject such times first).
     pub fn at(&self, time: f32) -> &WindowView<'w> {
         self.frame(self.world.settings.timeline().frame_or_nearest(time))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sweep_math::{Rgb, Vec3};
+    use sweep_scene::{GlassDecision, GlassMode, Material, MaterialKind, SceneBuilder, shapes};
+
+    /// A solid-read glass cube (as the loader leaves a closed mesh without
+    /// KHR_materials_volume) under a light panel.
+    fn scene() -> Scene {
+        let mut b = SceneBuilder::new();
+        let glass = b.material(Material {
+            name: "Glass".into(),
+            kind: MaterialKind::Glass { ior: 1.45, tint: Rgb::WHITE, thin: false },
+            emission: Rgb::BLACK,
+            double_sided: false,
+        });
+        let em = b.material(Material::emitter("light", Rgb::WHITE));
+        let cube = b.mesh(shapes::cuboid("cube", Vec3::ZERO, Vec3::ONE, glass));
+        let panel = b.mesh(shapes::quad("panel", Vec3::new(0.0, 3.0, 0.0), Vec3::X, Vec3::Z, em));
+        b.instance("cube", cube, sweep_math::AnimatedTransform::identity());
+        b.instance("panel", panel, sweep_math::AnimatedTransform::identity());
+        b.camera_look_at(Vec3::new(0.5, 0.5, 5.0), Vec3::splat(0.5), Vec3::Y, 0.8);
+        let mut s = b.build();
+        s.glass.push(GlassDecision { material: glass, name: "Glass".into(), closed: true, consistently_oriented: true, meshes: vec!["cube".into()] });
+        s
+    }
+
+    fn thin(w: &World) -> bool {
+        matches!(w.scene.materials[0].kind, MaterialKind::Glass { thin: true, .. })
+    }
+
+    #[test]
+    fn the_glass_setting_in_force_is_applied_to_the_scene() {
+        let s = Arc::new(scene());
+        let auto = World::new(s.clone(), RenderSettings::default());
+        assert!(!thin(&auto), "auto keeps the loader's solid reading");
+        let forced = World::new(s.clone(), RenderSettings { glass: GlassMode::Thin, ..RenderSettings::default() });
+        assert!(thin(&forced), "thin forces the glTF reading");
+        assert_eq!(forced.scene.glass_mode, GlassMode::Thin);
+        assert!(!matches!(s.materials[0].kind, MaterialKind::Glass { thin: true, .. }), "the shared scene is not changed");
     }
 }

@@ -133,6 +133,11 @@ pub fn encode(scene: &Scene, bin_uri: &str) -> Result<(Value, Vec<u8>)> {
                 .fold(None, |a: Option<f32>, e| Some(a.map_or(e, |a| a.max(e))))
                 .unwrap_or(1.0);
             ext.insert(EXT_VOLUME.into(), json!({ "thicknessFactor": num(thickness)? }));
+        } else if p.transmission > 0.0 && p.metallic < 1.0 {
+            // Thin-walled, said explicitly (thicknessFactor 0): without the
+            // extension the loader reads glass on a closed mesh as a solid
+            // (sweep_scene::glass), so a thin sphere would not round-trip.
+            ext.insert(EXT_VOLUME.into(), json!({ "thicknessFactor": 0.0 }));
         }
         if m.is_emissive() {
             let e = m.emission;

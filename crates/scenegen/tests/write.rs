@@ -377,7 +377,8 @@ fn kitchen_sink_round_trips_through_the_gltf_crate() {
     let pane = gdoc.materials().find(|m| m.name() == Some("pane")).unwrap();
     assert_eq!(pane.transmission().unwrap().transmission_factor(), 1.0);
     assert_eq!(pane.ior(), Some(1.33));
-    assert!(pane.volume().is_none(), "thin glass has no volume");
+    // Thin said explicitly: without the extension a closed mesh would load solid.
+    assert_eq!(pane.volume().map(|v| v.thickness_factor()), Some(0.0), "thin glass has thickness 0");
     assert_eq!(pane.pbr_metallic_roughness().base_color_factor(), [0.9, 1.0, 0.95, 1.0]);
     let cam = gdoc.cameras().next().unwrap();
     match cam.projection() {
