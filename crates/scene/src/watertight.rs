@@ -77,31 +77,10 @@ mod tests {
     use super::*;
 
     /// The unit cube as an exporter writes it: 24 vertices (each face its
-    /// own four, for split normals), two triangles per face, outward winding.
+    /// own four, for flat normals), two triangles per face, outward winding.
     fn split_cube() -> (Vec<Vec3>, Vec<[u32; 3]>) {
-        let mut pos = Vec::new();
-        let mut tris = Vec::new();
-        for axis in 0..3 {
-            for side in [0.0f32, 1.0] {
-                let base = pos.len() as u32;
-                // Corners of the face in (u, v) of the other two axes.
-                for (u, v) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
-                    let mut c = [0.0f32; 3];
-                    c[axis] = side;
-                    c[(axis + 1) % 3] = u;
-                    c[(axis + 2) % 3] = v;
-                    pos.push(Vec3::from_array(c));
-                }
-                // (u, v, axis) is right-handed, so counter-clockwise in
-                // (u, v) faces +axis: keep it on side 1, flip on side 0.
-                if side == 1.0 {
-                    tris.extend([[base, base + 1, base + 2], [base, base + 2, base + 3]]);
-                } else {
-                    tris.extend([[base, base + 2, base + 1], [base, base + 3, base + 2]]);
-                }
-            }
-        }
-        (pos, tris)
+        let m = crate::shapes::cuboid("cube", Vec3::ZERO, Vec3::ONE, 0);
+        (m.positions, m.triangles)
     }
 
     #[test]
@@ -128,6 +107,13 @@ mod tests {
         doubled.extend_from_slice(&tris[..2]);
         assert!(!classify(&pos, &doubled).closed, "a face twice: its edges have four triangles");
         assert!(!classify(&pos, &[]).closed, "no triangles");
+    }
+
+    #[test]
+    fn a_uv_sphere_is_closed_and_oriented() {
+        let m = crate::shapes::uv_sphere("ball", Vec3::ZERO, 1.0, 12, 6, 0);
+        let w = classify(&m.positions, &m.triangles);
+        assert!(w.closed && w.consistently_oriented, "{w:?}");
     }
 
     #[test]
