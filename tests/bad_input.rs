@@ -463,3 +463,58 @@ fn scene_lit_only_by_a_required_punctual_light_renders() {
     let o = c.render(&c.scene(), &c.path("out2"), &["--light-units", "lumens"]);
     assert_one_line_error(&o, &["--light-units", "lumens"]);
 }
+
+#[test]
+fn glass_without_volume_is_read_per_mesh_and_the_flag_forces_thin() {
+    // One glass material, as Blender writes it (no KHR_materials_volume),
+    // on a closed cube and on the open floor: render.json says which
+    // reading each got; --glass thin forces the glTF-spec reading.
+    let c = Case::new();
+    let mut b = SceneBuilder::new();
+    let glass = b.material(Material {
+        name: "Glass".into(),
+        kind: sweep_scene::MaterialKind::Glass { ior: 1.45, tint: Rgb::WHITE, thin: true },
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let li = b.material(Material::emitter("light", Rgb::splat(5.0)));
+    let ground = b.material(Material::diffuse("ground", Rgb::splat(0.5)));
+    // A diffuse ground below the glass pane, seen through it.
+    add(&mut b, sweep_scene::shapes::quad("ground", Vec3::new(-3.0, -0.5, -3.0), Vec3::Z * 6.0, Vec3::X * 6.0, ground));
+    add(&mut b, floor("floor", 2.0, glass));
+    add(&mut b, sweep_scene::shapes::cuboid("cube", Vec3::splat(-0.3), Vec3::splat(0.3), glass));
+    add(&mut b, ceiling_light("light", -0.5, 0.5, -0.5, 0.5, 1.5, li));
+    b.camera_look_at(Vec3::new(0.0, 1.0, 3.0), Vec3::ZERO, Vec3::Y, 0.8);
+    sweep_scenegen::write_gltf(&b.build(), &c.scene()).unwrap();
+    let mut v = c.json();
+    for m in v["materials"].as_array_mut().unwrap() {
+        if let Some(e) = m.get_mut("extensions").and_then(Value::as_object_mut) {
+            e.remove("KHR_materials_volume");
+        }
+    }
+    c.set_json(&v);
+    let glass_of = |out: &Path| -> Value {
+        let rj: Value = serde_json::from_slice(&std::fs::read(out.join("render.json")).unwrap()).unwrap();
+        rj["scene"]["glass"].clone()
+    };
+    let o = c.render(&c.scene(), &c.path("auto"), &["--spp", "8"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let g = glass_of(&c.path("auto"));
+    assert_eq!(g["in_force"], "auto", "{g}");
+    let reading = |g: &Value, mesh: &str| -> String {
+        let ms = g["materials"].as_array().unwrap();
+        let m = ms.iter().find(|m| m["meshes"].as_array().unwrap().iter().any(|x| x == mesh)).unwrap_or_else(|| panic!("{mesh}: {g}"));
+        m["reading"].as_str().unwrap().to_string()
+    };
+    assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("solid".into(), "thin".into()), "{g}");
+    let o = c.render(&c.scene(), &c.path("thin"), &["--spp", "8", "--glass", "thin"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let g = glass_of(&c.path("thin"));
+    assert_eq!(g["in_force"], "thin", "{g}");
+    assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("thin".into(), "thin".into()), "{g}");
+    // The two readings render differently (refraction through the cube).
+    assert_frame_finite(&c.path("auto/frame_0000.exr"), true);
+    assert_ne!(std::fs::read(c.path("auto/frame_0000.exr")).unwrap(), std::fs::read(c.path("thin/frame_0000.exr")).unwrap());
+    let o = c.render(&c.scene(), &c.path("bad"), &["--glass", "solid"]);
+    assert_one_line_error(&o, &["--glass", "solid"]);
+}
