@@ -295,7 +295,11 @@ fn a_late_result_after_sigstop_is_refused() {
     let mut a = worker(d.path(), &url, "A", "delay_submit_ms=1500", &[]);
     wait_until("A to hold a lease", Duration::from_secs(30), || status(&url, None).is_some_and(|s| worker_has_lease(&s, "A")), &[&s, &a]);
     a.signal("-STOP");
-    let mut b = worker(d.path(), &url, "B", "delay_submit_ms=100", &[]);
+    // B slow enough (20 tasks × 400 ms) that A's late result, at most
+    // 1.5 s after CONT, arrives while the job still runs: the final status
+    // is written when the job is done, and a refusal after it is not in it
+    // (seen under a loaded full test run with 100 ms).
+    let mut b = worker(d.path(), &url, "B", "delay_submit_ms=400", &[]);
     wait_until(
         "A's lease to expire",
         Duration::from_secs(30),

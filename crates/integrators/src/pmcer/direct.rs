@@ -35,8 +35,13 @@
 use sweep_core::path::{Path, Vertex, VertexKind};
 use sweep_math::Rgb;
 
+use sweep_core::task::{PathCounters, TaskKey, TaskStats};
+use sweep_core::world::{WindowView, World};
+use sweep_sampling::Stream;
+
 use super::seeds::{Seed, SeedRecorder};
-use crate::pt::Recorder;
+use super::{ChainStats, TAG_DIRECT};
+use crate::pt::{self, Recorder};
 
 /// [Eye, Light] or [Eye, Diffuse, Light].
 pub fn is_direct(p: &Path) -> bool {
@@ -87,6 +92,61 @@ impl Recorder for DirectRecorder {
         // Checked after the emitter test of the ray leaving the first
         // bounce: nothing later is direct.
         self.bounces >= 1
+    }
+}
+
+/// The d_kj direct-only positions of every pixel in `rows`: each is traced
+/// to its first bounce only ([`DirectRecorder`]) and its
+/// direct-class paths are deposited with R = 1/(n_kj + d_kj), pooled with
+/// the direct seeds of the n_kj ordinary positions (the same distribution:
+/// uniform in the pixel and the shutter), exactly as the caustic pool
+/// pools its extra positions (§8.3 (a)).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn direct_only_positions(
+    world: &World,
+    view: &WindowView<'_>,
+    key: TaskKey,
+    rows: std::ops::Range<u32>,
+    vcounts: &[u32],
+    dk: u32,
+    ts: &mut TaskStats,
+    st: &mut ChainStats,
+    out: &mut Vec<(Option<u32>, usize, Rgb)>,
+) {
+    let s = &world.settings;
+    let timeline = s.timeline();
+    for y in rows {
+        for x in 0..s.width {
+            let pi = y * s.width + x;
+            let n = s.pmcer.n_uniform + vcounts[pi as usize];
+            let r = 1.0 / (n + dk) as f64;
+            for j in 0..dk {
+                let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, key.frame as u64, key.iteration as u64, pi as u64, j as u64]);
+                let u = [x as f32 + (j as f32 + rng.next_f32()) / dk as f32, y as f32 + rng.next_f32()];
+                let time = timeline.sample_time(key.frame, || rng.next_f32());
+                let ray = world.camera.ray(u[0], u[1], time);
+                let mut rec = DirectRecorder::new(SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)));
+                let mut pc = PathCounters::default();
+                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
+                ts.rays += pc.rays;
+                st.direct_positions += 1;
+                if !l.is_valid_radiance() {
+                    ts.non_finite += 1;
+                    continue;
+                }
+                for sd in rec.into_seeds() {
+                    if !is_direct(&sd.path) {
+                        continue;
+                    }
+                    let e = sd.contrib.luminance() as f64;
+                    st.seeds += 1;
+                    st.direct_seeds += 1;
+                    st.seed_energy += r * e;
+                    st.direct_energy += r * e;
+                    out.push((sd.path.frame, pi as usize, sd.contrib * r as f32));
+                }
+            }
+        }
     }
 }
 

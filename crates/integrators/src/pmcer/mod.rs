@@ -40,12 +40,12 @@ pub mod preprocess;
 pub mod report;
 mod integrator;
 pub mod seeds;
+mod stats;
 
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::Serialize;
 use sweep_film::FrameBuffer;
 use sweep_math::Rgb;
 use sweep_sampling::Stream;
@@ -63,6 +63,7 @@ use seeds::SeedRecorder;
 
 pub use integrator::Pmcer;
 pub use preprocess::Preprocess;
+pub use stats::ChainStats;
 
 const TAG_POOL: u64 = 0x504f_4f4c;
 const TAG_POS: u64 = 0x504f_5349;
@@ -71,7 +72,7 @@ const TAG_VAR: u64 = 0x5641_5249;
 /// Streams of the caustic regeneration pool's extra positions.
 const TAG_CAUS: u64 = 0x4341_5553;
 /// Streams of the direct-only positions (`pmcer.direct_samples`).
-const TAG_DIRECT: u64 = 0x4449_5245;
+pub(crate) const TAG_DIRECT: u64 = 0x4449_5245;
 /// Fills for the coordinates a seed's path did not read (pss/replay.rs).
 const TAG_FILL: u64 = 0x4649_4c4c;
 /// Row blocks per task: fixed, so results never depend on the thread count.
@@ -152,83 +153,6 @@ impl Sink {
                 }
             }
         }
-    }
-}
-
-/// Per-kernel and per-cause counters, summed over tasks into `render.json`.
-#[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
-pub struct ChainStats {
-    pub seeds: u64,
-    pub chains: u64,
-    pub steps: u64,
-    /// Steps of seeds no perturbation applies to (they stay put).
-    pub frozen_steps: u64,
-    pub proposed: BTreeMap<String, u64>,
-    /// Σ a over proposals that produced a candidate (mean acceptance = sum / proposed).
-    pub acceptance_sum: BTreeMap<String, f64>,
-    pub accepted: BTreeMap<String, u64>,
-    pub rejected: BTreeMap<Reject, u64>,
-    /// Energy deposited in total (Σ R·e_d over steps), for bookkeeping tests.
-    pub deposited: f64,
-    /// Σ R·E over seeds: what the deposits must equal in expectation.
-    pub seed_energy: f64,
-    /// Extra positions traced for the caustic regeneration pool
-    /// (S_caustics, algorithm.md §8.3 (a)); their non-caustic paths are
-    /// discarded.
-    #[serde(default)]
-    pub caustic_pool_positions: u64,
-    /// Caustic-class seed paths kept from those extra positions (also
-    /// counted in `seeds`).
-    #[serde(default)]
-    pub caustic_pool_seeds: u64,
-    /// Direct-lighting seeds deposited without chains (`pmcer.direct =
-    /// separate`, algorithm.md §15.2; also counted in `seeds`).
-    #[serde(default)]
-    pub direct_seeds: u64,
-    /// Σ R·E of those seeds, deposited at their own pixel (part of
-    /// `seed_energy`, not of `deposited`).
-    #[serde(default)]
-    pub direct_energy: f64,
-    /// Seeds with E > C·Ẽ that ran C chains with the raised deposit
-    /// (`pmcer.max_chains` = C > 0, algorithm.md §15.3).
-    #[serde(default)]
-    pub capped_seeds: u64,
-    /// Chains a seed ran beyond its C-th (0 unless the cap is broken).
-    #[serde(default)]
-    pub chains_over_cap: u64,
-    /// Direct-only positions traced (`pmcer.direct_samples`); their
-    /// direct seeds are counted in `direct_seeds`.
-    #[serde(default)]
-    pub direct_positions: u64,
-}
-
-impl ChainStats {
-    pub fn add(&mut self, o: &ChainStats) {
-        self.seeds += o.seeds;
-        self.chains += o.chains;
-        self.steps += o.steps;
-        self.frozen_steps += o.frozen_steps;
-        for (k, v) in &o.proposed {
-            *self.proposed.entry(k.clone()).or_default() += v;
-        }
-        for (k, v) in &o.acceptance_sum {
-            *self.acceptance_sum.entry(k.clone()).or_default() += v;
-        }
-        for (k, v) in &o.accepted {
-            *self.accepted.entry(k.clone()).or_default() += v;
-        }
-        for (k, v) in &o.rejected {
-            *self.rejected.entry(*k).or_default() += v;
-        }
-        self.deposited += o.deposited;
-        self.seed_energy += o.seed_energy;
-        self.caustic_pool_positions += o.caustic_pool_positions;
-        self.caustic_pool_seeds += o.caustic_pool_seeds;
-        self.direct_seeds += o.direct_seeds;
-        self.direct_energy += o.direct_energy;
-        self.capped_seeds += o.capped_seeds;
-        self.chains_over_cap += o.chains_over_cap;
-        self.direct_positions += o.direct_positions;
     }
 }
 
@@ -409,61 +333,6 @@ impl Ctx<'_> {
             let c = x.color;
             buf.add(Some(x.state.frame), i, [c.r as f64 * e, c.g as f64 * e, c.b as f64 * e]);
             st.deposited += e;
-        }
-    }
-}
-
-/// The d_kj direct-only positions of every pixel in `rows`: each is traced
-/// to its first bounce only ([`direct::DirectRecorder`]) and its
-/// direct-class paths are deposited with R = 1/(n_kj + d_kj), pooled with
-/// the direct seeds of the n_kj ordinary positions (the same distribution:
-/// uniform in the pixel and the shutter), exactly as the caustic pool
-/// pools its extra positions (§8.3 (a)).
-#[allow(clippy::too_many_arguments)]
-fn direct_only_positions(
-    world: &World,
-    view: &sweep_core::world::WindowView<'_>,
-    key: TaskKey,
-    rows: std::ops::Range<u32>,
-    vcounts: &[u32],
-    dk: u32,
-    ts: &mut TaskStats,
-    st: &mut ChainStats,
-    out: &mut Vec<(Option<u32>, usize, Rgb)>,
-) {
-    let s = &world.settings;
-    let timeline = s.timeline();
-    for y in rows {
-        for x in 0..s.width {
-            let pi = y * s.width + x;
-            let n = s.pmcer.n_uniform + vcounts[pi as usize];
-            let r = 1.0 / (n + dk) as f64;
-            for j in 0..dk {
-                let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, key.frame as u64, key.iteration as u64, pi as u64, j as u64]);
-                let u = [x as f32 + (j as f32 + rng.next_f32()) / dk as f32, y as f32 + rng.next_f32()];
-                let time = timeline.sample_time(key.frame, || rng.next_f32());
-                let ray = world.camera.ray(u[0], u[1], time);
-                let mut rec = direct::DirectRecorder::new(SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)));
-                let mut pc = PathCounters::default();
-                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
-                ts.rays += pc.rays;
-                st.direct_positions += 1;
-                if !l.is_valid_radiance() {
-                    ts.non_finite += 1;
-                    continue;
-                }
-                for sd in rec.into_seeds() {
-                    if !direct::is_direct(&sd.path) {
-                        continue;
-                    }
-                    let e = sd.contrib.luminance() as f64;
-                    st.seeds += 1;
-                    st.direct_seeds += 1;
-                    st.seed_energy += r * e;
-                    st.direct_energy += r * e;
-                    out.push((sd.path.frame, pi as usize, sd.contrib * r as f32));
-                }
-            }
         }
     }
 }
@@ -767,7 +636,7 @@ fn run_block(
     });
     drop(draw);
     if dk > 0 {
-        direct_only_positions(world, view, key, rows.clone(), vcounts, dk, &mut ts, &mut seed_stats, &mut direct_deposits);
+        direct::direct_only_positions(world, view, key, rows.clone(), vcounts, dk, &mut ts, &mut seed_stats, &mut direct_deposits);
     }
     for (frame, i, rgb) in direct_deposits {
         buf.add(frame, i, [rgb.r as f64, rgb.g as f64, rgb.b as f64]);

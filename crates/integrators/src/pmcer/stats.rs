@@ -1,0 +1,86 @@
+//! PMC-ER's chain statistics: per-kernel and per-cause counters of a task,
+//! summed over tasks into `render.json` (their named-counter form is in
+//! report.rs).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::perturb::Reject;
+
+/// Per-kernel and per-cause counters, summed over tasks into `render.json`.
+#[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
+pub struct ChainStats {
+    pub seeds: u64,
+    pub chains: u64,
+    pub steps: u64,
+    /// Steps of seeds no perturbation applies to (they stay put).
+    pub frozen_steps: u64,
+    pub proposed: BTreeMap<String, u64>,
+    /// Σ a over proposals that produced a candidate (mean acceptance = sum / proposed).
+    pub acceptance_sum: BTreeMap<String, f64>,
+    pub accepted: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<Reject, u64>,
+    /// Energy deposited in total (Σ R·e_d over steps), for bookkeeping tests.
+    pub deposited: f64,
+    /// Σ R·E over seeds: what the deposits must equal in expectation.
+    pub seed_energy: f64,
+    /// Extra positions traced for the caustic regeneration pool
+    /// (S_caustics, algorithm.md §8.3 (a)); their non-caustic paths are
+    /// discarded.
+    #[serde(default)]
+    pub caustic_pool_positions: u64,
+    /// Caustic-class seed paths kept from those extra positions (also
+    /// counted in `seeds`).
+    #[serde(default)]
+    pub caustic_pool_seeds: u64,
+    /// Direct-lighting seeds deposited without chains (`pmcer.direct =
+    /// separate`, algorithm.md §15.2; also counted in `seeds`).
+    #[serde(default)]
+    pub direct_seeds: u64,
+    /// Σ R·E of those seeds, deposited at their own pixel (part of
+    /// `seed_energy`, not of `deposited`).
+    #[serde(default)]
+    pub direct_energy: f64,
+    /// Seeds with E > C·Ẽ that ran C chains with the raised deposit
+    /// (`pmcer.max_chains` = C > 0, algorithm.md §15.3).
+    #[serde(default)]
+    pub capped_seeds: u64,
+    /// Chains a seed ran beyond its C-th (0 unless the cap is broken).
+    #[serde(default)]
+    pub chains_over_cap: u64,
+    /// Direct-only positions traced (`pmcer.direct_samples`); their
+    /// direct seeds are counted in `direct_seeds`.
+    #[serde(default)]
+    pub direct_positions: u64,
+}
+
+impl ChainStats {
+    pub fn add(&mut self, o: &ChainStats) {
+        self.seeds += o.seeds;
+        self.chains += o.chains;
+        self.steps += o.steps;
+        self.frozen_steps += o.frozen_steps;
+        for (k, v) in &o.proposed {
+            *self.proposed.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.acceptance_sum {
+            *self.acceptance_sum.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.accepted {
+            *self.accepted.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &o.rejected {
+            *self.rejected.entry(*k).or_default() += v;
+        }
+        self.deposited += o.deposited;
+        self.seed_energy += o.seed_energy;
+        self.caustic_pool_positions += o.caustic_pool_positions;
+        self.caustic_pool_seeds += o.caustic_pool_seeds;
+        self.direct_seeds += o.direct_seeds;
+        self.direct_energy += o.direct_energy;
+        self.capped_seeds += o.capped_seeds;
+        self.chains_over_cap += o.chains_over_cap;
+        self.direct_positions += o.direct_positions;
+    }
+}
