@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use sweep_core::{IntegratorKind as Integrator, RenderSettings};
+use sweep_core::RenderSettings;
 
 /// Frames per job. `JobStatus` lists every frame (≤ 14 bytes each on the
 /// wire), so 100 000 frames stay below 1.4 MiB of the 4 MiB message limit.
@@ -149,9 +149,9 @@ impl MemoryEstimate {
 pub fn result_bytes(s: &RenderSettings) -> u64 {
     let frames = s.frames().len() as u64;
     let buffer = s.width as u64 * s.height as u64 * 24;
-    let per_task = match s.integrator {
-        Integrator::PmcerTime => 1 + 2 * (s.pmcer.window as u64).min(frames.saturating_sub(1)),
-        _ => 1,
+    let per_task = match sweep_integrators::for_settings(s).sweep_window(s) {
+        Some(w) => 1 + 2 * (w as u64).min(frames.saturating_sub(1)),
+        None => 1,
     };
     buffer.saturating_mul(per_task)
 }
@@ -252,6 +252,7 @@ pub fn scene_files(path: &Path) -> Result<u64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sweep_core::IntegratorKind as Integrator;
 
     #[test]
     fn sizes_parse() {

@@ -18,7 +18,7 @@
 //! - `counters`: a bounded number of short names, finite values;
 //! - `stats.seconds` finite and ≥ 0.
 
-use sweep_core::{IntegratorKind as Integrator, RenderSettings, SparseFrame, TaskResult};
+use sweep_core::{RenderSettings, SparseFrame, TaskResult};
 use sweep_film::FrameBuffer;
 use sweep_job::TaskKey;
 use sweep_proto::ApiError;
@@ -38,9 +38,9 @@ pub fn value_bound(s: &RenderSettings) -> f64 {
 /// off-center records, bounded only by the protocol's cap.
 pub fn max_payload_bytes(s: &RenderSettings) -> u64 {
     let cap = crate::cluster::MAX_RESULT_BYTES;
-    match s.integrator {
-        Integrator::PmcerTime => cap,
-        _ => crate::limits::result_bytes(s).saturating_add(1 << 20).min(cap),
+    match sweep_integrators::for_settings(s).sweep_window(s) {
+        Some(_) => cap,
+        None => crate::limits::result_bytes(s).saturating_add(1 << 20).min(cap),
     }
 }
 
@@ -121,8 +121,8 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
     }
     let bound = value_bound(s);
     check_buffer(s, key, key.frame, &r.buffer, bound)?;
-    let windowed = s.integrator == Integrator::PmcerTime;
-    if !windowed && (!r.others.is_empty() || !r.records.is_empty()) {
+    let window = sweep_integrators::for_settings(s).sweep_window(s);
+    if window.is_none() && (!r.others.is_empty() || !r.records.is_empty()) {
         return Err(invalid(format!(
             "the result of {key} carries {} other frame(s) and {} off-center record(s), which {} never makes: refused",
             r.others.len(),
@@ -131,7 +131,7 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
         )));
     }
     let frames = s.frames();
-    let half = s.pmcer.window as i64;
+    let half = window.unwrap_or(0) as i64;
     let in_window = |f: u32| (f as i64 - key.frame as i64).abs() <= half;
     let mut last: Option<u32> = None;
     for o in &r.others {
@@ -188,6 +188,7 @@ pub fn result(s: &RenderSettings, key: TaskKey, r: &TaskResult) -> Result<(), Ap
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sweep_core::IntegratorKind as Integrator;
     use sweep_core::task::OffCenterRecord;
 
     fn settings(integrator: Integrator) -> RenderSettings {

@@ -75,4 +75,13 @@ pub trait Integrator: Send + Sync {
     fn prepared_summary(&self) -> Option<PreparedSummary> {
         None
     }
+
+    /// Whether a task's result reaches beyond its centre frame (the image
+    /// sweep), and how far: `Some(w)` when it may carry the frames within ±w
+    /// of its centre (`TaskResult::others`) and off-center records beyond;
+    /// `None` when it holds its centre frame only. The coordinator sizes
+    /// and validates results by this, knowing no integrator.
+    fn sweep_window(&self, _settings: &RenderSettings) -> Option<u32> {
+        None
+    }
 }

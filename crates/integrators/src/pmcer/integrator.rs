@@ -60,6 +60,10 @@ impl Integrator for Pmcer {
     fn report(&self, world: &World, totals: &Counters) -> Option<(&'static str, serde_json::Value)> {
         Some(("pmcer", report::section(world, self.preprocess(world), totals)))
     }
+    fn sweep_window(&self, settings: &RenderSettings) -> Option<u32> {
+        // pmcer-time deposits over the whole sweep; pmcer frame by frame.
+        (self.kind == IntegratorKind::PmcerTime).then_some(settings.pmcer.window)
+    }
     fn prepared_summary(&self) -> Option<PreparedSummary> {
         self.prepared.get().map(|p| PreparedSummary {
             seconds: p.seconds,
