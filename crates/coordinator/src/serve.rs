@@ -338,14 +338,14 @@ async fn run_server(
             .tls_config(tonic::transport::ServerTlsConfig::new().identity(tonic::transport::Identity::from_pem(cert, key)))
             .context("bad TLS certificate or key")?;
     }
-    // Lease sweeper.
+    // The periodic check (Job::tick): leases, time budget, disk probe.
     let sj = job.clone();
     let period = Duration::from_millis((cfg.lease_ms / 4).max(10));
     tokio::spawn(async move {
         let mut fin = sj.finished.subscribe();
         loop {
             tokio::select! {
-                _ = tokio::time::sleep(period) => sj.sweep(),
+                _ = tokio::time::sleep(period) => sj.tick(),
                 _ = fin.changed() => break,
             }
         }

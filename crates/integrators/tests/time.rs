@@ -447,3 +447,41 @@ fn pmcer_time_is_unbiased_with_a_moving_point_light_and_a_turning_spot() {
     }
     assert!(bad.is_empty(), "{}", bad.join("; "));
 }
+
+/// The time perturbation's offset sampler through the one χ² harness: with
+/// a shutter, Δ uniform on [−r, r] (density 1/2r, `IntervalDomain`); at a
+/// zero shutter, whole frames ±1..n with n = round(r·fps), each of the 2n
+/// offsets with probability 1/2n (`chi2_discrete`). A symmetric proposal is
+/// what `TimeShift`'s acceptance assumes (algorithm.md §7.4, step 0).
+#[test]
+fn time_offsets_follow_their_density() {
+    use sweep_sampling::chi2::{Chi2Test, Draw, IntervalDomain, chi2_discrete};
+    let ts = TimeShift::new(0.165);
+    let r = ts.radius_s as f64;
+    let mut s = settings(Integrator::PmcerTime, 8, 12, 3);
+    s.shutter = 0.01;
+    let world = World::new(Arc::new(animated_box(false, Interpolation::Linear)), s);
+    let sv = FrameViews::new(&world);
+    // One row of cells: an interval has no second coordinate.
+    Chi2Test::new("time offset, shutter 0.01 s", IntervalDomain { lo: -r, hi: r })
+        .res(40, 1)
+        .seed(17)
+        .tests(2)
+        .assert(|rng: &mut Stream| Some(Draw::new(ts.sample_offset(&sv, rng) as f64, 1.0 / (2.0 * r))), |_| 1.0 / (2.0 * r));
+
+    let world = World::new(Arc::new(animated_box(false, Interpolation::Linear)), settings(Integrator::PmcerTime, 8, 12, 3));
+    let sv = FrameViews::new(&world);
+    let tl = world.settings.timeline();
+    let n = tl.frames_within(ts.radius_s) as i64;
+    assert_eq!(n, 5, "0.165 s at 30 fps");
+    // Cells: offsets −n..=n without 0, in frames.
+    let pmf: Vec<f64> = (-n..=n).map(|k| if k == 0 { 0.0 } else { 1.0 / (2 * n) as f64 }).collect();
+    let fps = world.settings.fps as f64;
+    let r = chi2_discrete("time offset, zero shutter", &pmf, 20_000, 18, 2, |rng| {
+        let k = (ts.sample_offset(&sv, rng) as f64 * fps).round() as i64;
+        (-n..=n).contains(&k).then(|| (k + n) as usize)
+    });
+    if let Err(e) = r {
+        panic!("{e}");
+    }
+}

@@ -1,6 +1,6 @@
 //! The job's shared state (everything the handlers share) and its
 //! bookkeeping: disk trouble, lease tags, the preprocess, the journal, the
-//! lease sweeper.
+//! periodic lease check (`Job::tick`).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -94,7 +94,7 @@ pub struct Job {
     /// Set while the job folder refuses writes (a full disk): LeaseTask
     /// answers "held" with it, results get RESOURCE_EXHAUSTED (workers keep
     /// them and retry), the status shows it. Cleared by the next write that
-    /// succeeds (a commit, the merger, or the sweeper's probe).
+    /// succeeds (a commit, the merger, or the periodic check's probe).
     pub disk_error: Mutex<Option<String>>,
     /// Signs every grant (leasetag.rs), so a result survives a restart.
     pub lease_key: crate::leasetag::LeaseKey,
@@ -185,7 +185,7 @@ impl Job {
         }
     }
 
-    /// While writes fail, the sweeper tries a small one (so the job resumes
+    /// While writes fail, the periodic check tries a small one (so the job resumes
     /// by itself once space is freed, even when no worker holds a result).
     fn probe_disk(&self) {
         if lock(&self.disk_error).is_none() {
@@ -288,8 +288,9 @@ impl Job {
         }
     }
 
-    /// The sweeper: expire leases, notice the time budget. Runs every lease/4.
-    pub fn sweep(&self) {
+    /// The periodic check: expire leases, notice the time budget. Runs
+    /// every lease/4.
+    pub fn tick(&self) {
         self.probe_disk();
         let now = self.now_ms();
         let (expired, held_now, stop) = {

@@ -1,6 +1,6 @@
 //! The coordinator's service: the job's shared state, the gRPC handlers
 //! (worker-facing `Coordinator`, operator-facing `Control`), the lease
-//! sweeper and the merger thread.
+//! periodic check (`Job::tick`) and the merger thread.
 //!
 //! The commit path of a result: stream checks (header, chunk order, CRC-32
 //! per chunk, size, SHA-256 of the whole, dimensions, finite values) → the
@@ -11,7 +11,7 @@
 //!
 //! One concept per file: [`config`] (the service's tunables), [`job`] (the
 //! shared state and its bookkeeping: disk trouble, the preprocess, the
-//! sweeper), [`job_status`] (the `JobStatus` snapshot), [`upload`] (the
+//! periodic check), [`job_status`] (the `JobStatus` snapshot), [`upload`] (the
 //! result stream's checks), [`commit`] (verdict, result file, journal,
 //! scheduler), [`worker_api`] and [`control_api`] (the two gRPC services)
 //! and [`merger`] (the merger thread).
