@@ -45,7 +45,8 @@ pub trait Recorder {
     #[inline]
     fn done(&self) -> bool {
         false
-    }    /// Whether next-event estimation at this vertex matters to the
+    }
+    /// Whether next-event estimation at this vertex matters to the
     /// recorder (no shadow ray otherwise; its random numbers are skipped).
     #[inline]
     fn wants_nee(&self) -> bool {
