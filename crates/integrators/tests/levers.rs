@@ -73,17 +73,8 @@ fn direct_separate_keeps_the_energy_bookkeeping() {
         st.chains,
         st_chains.chains
     );
-    let e_t = pmcer::preprocess::run(&world).e_tilde;
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
+    assert_deposits_match_seed_energy(&world, &st);
     let total = st.deposited + st.direct_energy;
-    assert!(
-        (total - st.seed_energy).abs() < 4.0 * se,
-        "deposited {} + direct {} vs seed energy {} (se {se})",
-        st.deposited,
-        st.direct_energy,
-        st.seed_energy
-    );
     // Every deposit landed in the frame: Σ lum(pixel) = deposited + direct
     // (each deposit is e·c with lum c = 1; f64 accumulation).
     let image: f64 = r
@@ -133,10 +124,7 @@ fn capped_chains_are_unbiased_with_a_tiny_bright_light() {
     assert_eq!(free.capped_seeds, 0);
     // The capped seeds' energy is still spent in full (within the
     // fractional-remainder SE of `direct_separate_keeps_the_energy_bookkeeping`).
-    let e_t = pmcer::preprocess::run(&world).e_tilde;
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * st.seeds as f64).sqrt() * r_max * e_t / 2.0;
-    assert!((st.deposited - st.seed_energy).abs() < 4.0 * se, "deposited {} vs seed energy {} (se {se})", st.deposited, st.seed_energy);
+    assert_deposits_match_seed_energy(&world, &st);
 }
 
 /// §15.4: radii as fractions of the diagonal are the paper's 5/10/50 px at
@@ -185,8 +173,5 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
     image += r.records.iter().map(|o| lum(&o.rgb.map(|v| v as f64))).sum::<f64>();
     let total = st.deposited + st.direct_energy;
     assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposits {total}");
-    let e_t = pmcer::preprocess::run(&world).e_tilde;
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
-    assert!((total - st.seed_energy).abs() < 4.0 * se, "deposited {} + direct {} vs seed energy {} (se {se})", st.deposited, st.direct_energy, st.seed_energy);
+    assert_deposits_match_seed_energy(&world, &st);
 }

@@ -93,26 +93,6 @@ fn deposited_energy_equals_seed_energy() {
     assert_deposits_match_seed_energy(&world, &st);
 }
 
-/// Σ deposits = Σ R·E over the task's seeds, within 4 standard errors.
-/// Each seed resolves at most two fractional remainders, each a Bernoulli
-/// chain of energy R·Ẽ: variance ≤ (R·Ẽ)²/4 per event, R ≤ 1/N_uniform.
-#[track_caller]
-fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) {
-    let e_t = pmcer::preprocess::run(world).e_tilde;
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    // Direct seeds (`separate`, the default) deposit exactly R·E, no
-    // chains: only the other seeds' fractional remainders are random.
-    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
-    let total = st.deposited + st.direct_energy;
-    assert!(
-        (total - st.seed_energy).abs() < 4.0 * se,
-        "deposited {} + direct {} vs seed energy {} (se {se})",
-        st.deposited,
-        st.direct_energy,
-        st.seed_energy
-    );
-}
-
 /// The caustic regeneration pool (S_caustics, algorithm.md §8.3 (a)) keeps
 /// the estimate unbiased where almost all energy is one caustic: the same
 /// reference, the same 17 tests and critical value as

@@ -122,8 +122,5 @@ fn pss_chains_keep_the_energy_bookkeeping() {
     let total = st.deposited + st.direct_energy;
     assert!(st.direct_seeds > 0 && st.deposited > 0.0, "{st:?}");
     assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposited {total}");
-    let e_t = sweep_integrators::pmcer::preprocess::run(&world).e_tilde;
-    let r_max = 1.0 / world.settings.pmcer.n_uniform as f64;
-    let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
-    assert!((total - st.seed_energy).abs() < 4.0 * se, "deposited {total} vs seed energy {} (se {se})", st.seed_energy);
+    assert_deposits_match_seed_energy(&world, &st);
 }

@@ -195,21 +195,27 @@ fn pss_time_is_unbiased_in_every_frame() {
 
 fn assert_unbiased_in_every_frame(tweak: impl Fn(&mut RenderSettings)) {
     let scene = Arc::new(animated_box_with(true, Interpolation::Linear, Vec3::new(-0.9, 1.4, 1.6)));
-    let frames = 5;
+    // 5 frames × 5 blocks = 25 tests: Bonferroni at family-wise 1e-3 ⇒ |z| < 5.2.
+    assert_frames_agree(&scene, 5, (500, 900), 5.2, tweak);
+}
+
+/// pmcer-time (n_equal 100, window 2, then `tweak`) against pt over 16
+/// replicas each (seeds `seeds.0 + rep` and `seeds.1 + rep`): every frame's
+/// 4 quadrant blocks and whole image agree within |z| < `crit`.
+fn assert_frames_agree(scene: &Arc<Scene>, frames: u32, seeds: (u64, u64), crit: f64, tweak: impl Fn(&mut RenderSettings)) {
     let reps = 16;
     let mut pt_r: Vec<Vec<Vec<f64>>> = Vec::new();
     let mut pm_r: Vec<Vec<Vec<f64>>> = Vec::new();
     for rep in 0..reps {
-        let w = World::new(scene.clone(), settings(Integrator::Pt, 16, frames, 500 + rep));
+        let w = World::new(scene.clone(), settings(Integrator::Pt, 16, frames, seeds.0 + rep));
         pt_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
-        let mut s = settings(Integrator::PmcerTime, 16, frames, 900 + rep);
+        let mut s = settings(Integrator::PmcerTime, 16, frames, seeds.1 + rep);
         s.pmcer.n_equal = 100;
         s.pmcer.window = 2;
         tweak(&mut s);
         let w = World::new(scene.clone(), s);
         pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
     }
-    // 5 frames × 5 blocks = 25 tests: Bonferroni at family-wise 1e-3 ⇒ |z| < 5.2.
     let mut bad = Vec::new();
     for k in 0..frames as usize {
         for blk in 0..5 {
@@ -221,7 +227,7 @@ fn assert_unbiased_in_every_frame(tweak: impl Fn(&mut RenderSettings)) {
             };
             let (a, b) = (ms(&pm_r), ms(&pt_r));
             let z = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
-            if z.abs() >= 5.2 {
+            if z.abs() >= crit {
                 bad.push(format!("frame {k} block {blk}: {:.4}±{:.4} vs {:.4}±{:.4} z={z:.2}", a.0, a.1, b.0, b.1));
             }
             assert!(b.0 > 0.0);
@@ -413,39 +419,8 @@ fn time_perturbation_carries_delta_lights_with_their_nodes() {
 
 #[test]
 fn pmcer_time_is_unbiased_with_a_moving_point_light_and_a_turning_spot() {
-    let scene = Arc::new(lamp_lit_room());
-    let frames = 3;
-    let reps = 16;
-    let mut pt_r: Vec<Vec<Vec<f64>>> = Vec::new();
-    let mut pm_r: Vec<Vec<Vec<f64>>> = Vec::new();
-    for rep in 0..reps {
-        let w = World::new(scene.clone(), settings(Integrator::Pt, 16, frames, 300 + rep));
-        pt_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
-        let mut s = settings(Integrator::PmcerTime, 16, frames, 600 + rep);
-        s.pmcer.n_equal = 100;
-        s.pmcer.window = 2;
-        let w = World::new(scene.clone(), s);
-        pm_r.push(render_frames(&w).0.values().map(|b| lum_blocks(b, 8)).collect());
-    }
     // 3 frames × 5 blocks = 15 tests ⇒ |z| < 5.0 (family-wise 1e-3).
-    let mut bad = Vec::new();
-    for k in 0..frames as usize {
-        for blk in 0..5 {
-            let ms = |r: &Vec<Vec<Vec<f64>>>| {
-                let v: Vec<f64> = r.iter().map(|x| x[k][blk]).collect();
-                let m = v.iter().sum::<f64>() / v.len() as f64;
-                let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-                (m, (var / v.len() as f64).sqrt())
-            };
-            let (a, b) = (ms(&pm_r), ms(&pt_r));
-            let z = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
-            if z.abs() >= 5.0 {
-                bad.push(format!("frame {k} block {blk}: {:.4}±{:.4} vs {:.4}±{:.4} z={z:.2}", a.0, a.1, b.0, b.1));
-            }
-            assert!(b.0 > 0.0);
-        }
-    }
-    assert!(bad.is_empty(), "{}", bad.join("; "));
+    assert_frames_agree(&Arc::new(lamp_lit_room()), 3, (300, 600), 5.0, |_| {});
 }
 
 /// The time perturbation's offset sampler through the one χ² harness: with
