@@ -49,6 +49,8 @@ pub struct AccuracyOptions {
     pub pmcer_kernels: Option<sweep_core::KernelSpace>,
     /// PMC-ER direct-only positions per pixel per iteration (None: the default).
     pub pmcer_direct_samples: Option<u32>,
+    /// Frame-coherent seeds B, every integrator (None: the default, 1).
+    pub coherent_frames: Option<u32>,
     pub seed: u64,
     pub reference: RefOptions,
     /// Bias-check block side, pixels.
@@ -194,6 +196,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(r) = o.pmcer_radii {
         s.pmcer.radii_unit = r;
+    }
+    if let Some(b) = o.coherent_frames {
+        s.coherent_frames = b.max(1);
     }
     s
 }
@@ -374,7 +379,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, frame-coherent seeds B = {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -386,6 +391,7 @@ fn write_markdown(
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
         o.pmcer_radii.unwrap_or(base.pmcer.radii_unit).name(),
+        o.coherent_frames.unwrap_or(base.coherent_frames),
         o.seed
     )?;
     writeln!(

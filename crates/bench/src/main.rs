@@ -147,6 +147,9 @@ struct AccuracyArgs {
     /// PMC-ER radii: pixels | diagonal (default: the settings' default).
     #[arg(long)]
     pmcer_radii: Option<String>,
+    /// Frame-coherent seeds B for every integrator of the run (default 1: independent frames).
+    #[arg(long)]
+    coherent_frames: Option<u32>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Block side in pixels of the bias check.
@@ -245,11 +248,13 @@ fn run(cli: Cli) -> Result<()> {
                 pmcer_s_caustics: a.pmcer_s_caustics,
                 pmcer_direct: match a.pmcer_direct.as_deref() {
                     None => None,
-                    Some("chains") => Some(sweep_core::DirectMode::Chains),
-                    Some("separate") => Some(sweep_core::DirectMode::Separate),
-                    Some(other) => anyhow::bail!("--pmcer-direct '{other}': expected chains or separate"),
+                    Some(name) => Some(
+                        sweep_core::DirectMode::from_name(name)
+                            .ok_or_else(|| anyhow::anyhow!("--pmcer-direct '{name}': expected chains, separate or non-specular"))?,
+                    ),
                 },
                 pmcer_max_chains: a.pmcer_max_chains,
+                coherent_frames: a.coherent_frames,
                 pmcer_direct_samples: a.pmcer_direct_samples,
                 pmcer_kernels: match a.pmcer_kernels.as_deref() {
                     None => None,

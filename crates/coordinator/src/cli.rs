@@ -143,6 +143,12 @@ pub struct RenderFlags {
     /// 1 = from the first bounce on; default 5).
     #[arg(long)]
     pub rr_depth: Option<u32>,
+    /// Frame-coherent seeds: B consecutive frames share each iteration's
+    /// random numbers (blocks shifted by one frame per iteration), so their
+    /// noise is shared, not redrawn; every frame stays unbiased with the
+    /// same variance (docs/method.md). 1 = independent frames.
+    #[arg(long)]
+    pub coherent_frames: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (>= 0; 0 = off): extra
     /// path-traced positions per pixel, round(S·n) of them, keeping only
     /// their caustic paths (algorithm.md §8.3).
@@ -156,9 +162,11 @@ pub struct RenderFlags {
     /// memory). The estimate is checked before anything is written (docs/distributed.md, "Limits").
     #[arg(long, env = "SWEEP_MAX_MEMORY")]
     pub max_memory: Option<String>,
-    /// PMC-ER direct-lighting seeds ([E,L], [E,D,L]): chains (energy
-    /// redistribution like every seed) or separate (their path-traced
-    /// estimate deposited at their pixel, no chains; algorithm.md §15.2).
+    /// PMC-ER seeds deposited without chains (algorithm.md §15.2): chains
+    /// (none: every seed redistributes), separate (direct lighting, [E,L]
+    /// and [E,D,L], deposits its path-traced estimate at its pixel) or
+    /// non-specular (every path with no specular vertex does; chains only
+    /// for caustics and what mirrors and glass show).
     #[arg(long)]
     pub direct: Option<String>,
     /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C

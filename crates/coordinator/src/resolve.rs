@@ -17,7 +17,7 @@ pub enum ResolveError {
     Resolution(String),
     #[error("--alpha '{0}': expected adaptive or uniform")]
     Alpha(String),
-    #[error("--direct '{0}': expected chains or separate")]
+    #[error("--direct '{0}': expected chains, separate or non-specular")]
     Direct(String),
     #[error("--radii '{0}': expected pixels or diagonal")]
     Radii(String),
@@ -153,6 +153,14 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
             why: "must be at least 1 (1: roulette from the first bounce)",
         });
     }
+    let coherent_frames = f.coherent_frames.unwrap_or(d.coherent_frames);
+    if coherent_frames == 0 || coherent_frames > 100_000 {
+        return Err(ResolveError::Value {
+            flag: "--coherent-frames",
+            value: coherent_frames.to_string(),
+            why: "must be in [1, 100000] (1: every frame its own random numbers)",
+        });
+    }
     let mut pmcer = d.pmcer;
     if let Some(sc) = f.s_caustics {
         // A pool of S·n_kj positions per pixel: 1000 is already a thousand
@@ -170,9 +178,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     };
     pmcer.direct = match f.direct.as_deref() {
         None => pmcer.direct,
-        Some("chains") => sweep_core::DirectMode::Chains,
-        Some("separate") => sweep_core::DirectMode::Separate,
-        Some(other) => return Err(ResolveError::Direct(other.to_string())),
+        Some(name) => sweep_core::DirectMode::from_name(name).ok_or_else(|| ResolveError::Direct(name.to_string()))?,
     };
     if let Some(c) = f.max_chains {
         pmcer.max_chains = c;
@@ -222,6 +228,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         pmcer,
         light_units,
         glass,
+        coherent_frames,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
     settings.timeline().check()?;

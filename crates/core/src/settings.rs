@@ -74,6 +74,24 @@ pub struct RenderSettings {
     /// (journals, job files) read and re-serialise unchanged.
     #[serde(default, skip_serializing_if = "is_auto_glass")]
     pub glass: sweep_scene::GlassMode,
+    /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): in
+    /// iteration k, the frames f with the same ⌊(f + k)/B⌋ draw their
+    /// samples (pt) or seed positions (PMC-ER) from the same random numbers,
+    /// so consecutive frames share B − 1 of every B iterations' numbers and
+    /// their errors are shared rather than redrawn. Each frame alone is
+    /// unchanged in distribution (unbiased, the same variance); 1 = every
+    /// frame its own numbers. Not serialised when 1, so settings written
+    /// before it existed read and re-serialise unchanged.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub coherent_frames: u32,
+}
+
+fn one() -> u32 {
+    1
+}
+
+fn is_one(b: &u32) -> bool {
+    *b == 1
 }
 
 fn is_auto_glass(g: &sweep_scene::GlassMode) -> bool {
@@ -229,6 +247,13 @@ pub enum DirectMode {
     /// better error (docs/benchmarks.md §6, §8).
     #[default]
     Separate,
+    /// Every path with no specular vertex ([E,L], E D+ L, and the same
+    /// ending on a delta light) deposits its own estimate, no chains; chains
+    /// run only on paths with a specular vertex (caustics, what is seen in a
+    /// mirror or through glass). The same split as `Separate` by a larger
+    /// class, closed under every kernel for the same reason (algorithm.md
+    /// §15.2): a scene with nothing specular runs no chain at all.
+    NonSpecular,
 }
 
 impl DirectMode {
@@ -237,7 +262,12 @@ impl DirectMode {
         match self {
             DirectMode::Chains => "chains",
             DirectMode::Separate => "separate",
+            DirectMode::NonSpecular => "non-specular",
         }
+    }
+    /// The mode a command-line name means, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular].into_iter().find(|m| m.name() == name)
     }
 }
 
@@ -316,6 +346,20 @@ impl RenderSettings {
     pub fn frames(&self) -> std::ops::Range<u32> {
         self.first_frame..self.end_frame
     }
+    /// The frame number that keys the random streams of (frame, iteration):
+    /// the frame itself, or with `coherent_frames = B > 1` the block
+    /// ⌊(frame + iteration)/B⌋ shared by B consecutive frames — the blocks
+    /// shift by one frame every iteration, so every pair of neighbours is
+    /// split in only one of B iterations. Distinct iterations stay
+    /// independent (their streams carry the iteration or sample index too).
+    #[inline]
+    pub fn stream_frame(&self, frame: u32, iteration: u32) -> u64 {
+        if self.coherent_frames <= 1 {
+            frame as u64
+        } else {
+            (frame as u64 + iteration as u64) / self.coherent_frames as u64
+        }
+    }
 }
 
 impl Default for RenderSettings {
@@ -338,6 +382,7 @@ impl Default for RenderSettings {
             pmcer: PmcerSettings::default(),
             light_units: sweep_scene::LightUnits::Blender,
             glass: sweep_scene::GlassMode::Auto,
+            coherent_frames: 1,
         }
     }
 }

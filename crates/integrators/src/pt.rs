@@ -223,14 +223,16 @@ fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut Ta
     let pixel = (y * s.width + x) as u64;
     let n = s.spp;
     let first = key.iteration as u64 * n as u64;
-    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, key.frame as u64, key.iteration as u64, pixel]);
+    // The frame the streams are keyed by (frame-coherent seeds share it).
+    let sf = s.stream_frame(key.frame, key.iteration);
+    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, sf, key.iteration as u64, pixel]);
     let py = permutation(n, &mut prng);
     let pt = permutation(n, &mut prng);
     let timeline = s.timeline();
     let mut sum = [0.0f64; 3];
     let mut c = PathCounters::default();
     for i in 0..n {
-        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, key.frame as u64, pixel, first + i as u64]);
+        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]);
         let fx = (i as f32 + rng.next_f32()) / n as f32;
         let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
         let time = timeline.sample_time_stratified(key.frame, pt[i as usize], n, || rng.next_f32());

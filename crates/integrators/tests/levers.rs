@@ -38,6 +38,48 @@ fn direct_separate_is_unbiased_with_glass_and_caustics() {
     assert_agree("glass box, direct separate", &pm, &pt, 5.0);
 }
 
+/// `non-specular` (§15.2 with the larger class: every path without a
+/// specular vertex deposits its own estimate): the chains keep only
+/// caustics and what the glass shows, and the estimate still agrees with
+/// the path tracer on the glass box, for path-space and pss chains.
+#[test]
+fn direct_non_specular_is_unbiased_with_glass_and_caustics() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 32);
+    for kernels in [sweep_core::KernelSpace::Path, sweep_core::KernelSpace::Pss] {
+        let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+            s.pmcer.n_equal = 200;
+            s.pmcer.direct = DirectMode::NonSpecular;
+            s.pmcer.kernels = kernels;
+        });
+        assert_agree(&format!("glass box, direct non-specular, {} kernels", kernels.name()), &pm, &pt, 5.0);
+    }
+}
+
+/// On a scene with nothing specular, `non-specular` runs no chain at all
+/// (every seed is its own estimate: the path tracer), and the image still
+/// holds every seed's energy; on the glass box it runs fewer chains than
+/// `separate`, all of them on paths with a specular vertex.
+#[test]
+fn direct_non_specular_runs_chains_only_where_something_is_specular() {
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 3);
+    s.pmcer.direct = DirectMode::NonSpecular;
+    let world = World::new(Arc::new(diffuse_box()), s.clone());
+    let (_, st) = task_with_stats(&world, key);
+    assert_eq!(st.chains, 0, "{st:?}");
+    assert!(st.direct_seeds == st.seeds && st.seeds > 100, "{st:?}");
+    assert_deposits_match_seed_energy(&world, &st);
+
+    let glass = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let (_, ns) = task_with_stats(&World::new(glass.clone(), s.clone()), key);
+    s.pmcer.direct = DirectMode::Separate;
+    let (_, sep) = task_with_stats(&World::new(glass, s), key);
+    assert_eq!(ns.seeds, sep.seeds, "the same positions give the same seeds");
+    assert!(ns.chains > 0 && ns.chains < sep.chains, "{} chains, {} with separate", ns.chains, sep.chains);
+    assert!(ns.direct_seeds > sep.direct_seeds);
+}
+
 /// With `separate`, the image holds the chains' deposits plus the direct
 /// seeds' own estimates, and together they equal Σ R·E over all seeds:
 /// within 4 standard errors of the fractional-remainder chains (each seed

@@ -89,7 +89,7 @@ fn a_seeds_recorded_state_reproduces_the_seed() {
         pt::trace(view, ray, &mut rs, &mut PathCounters::default(), &mut rec);
         let coords = rs.coords;
         for sd in rec.seeds {
-            let target = PathTarget { sv: &sv, technique: sd.technique, rest_only: false };
+            let target = PathTarget { sv: &sv, technique: sd.technique, direct: DirectMode::Chains };
             let mut x = State { film, frame: 0, coords: coords.clone() };
             let mut fresh = Stream::from_keys(&[43, i]);
             let c = target.eval(&mut x, &mut fresh, &mut PathCounters::default()).expect("the seed's own state has f > 0");

@@ -32,6 +32,7 @@
 //! needs no chains at all: a chain started there would only redistribute
 //! energy that next-event estimation already places well.
 
+use sweep_core::DirectMode;
 use sweep_core::path::{Path, Vertex, VertexKind};
 use sweep_math::Rgb;
 
@@ -42,6 +43,19 @@ use sweep_sampling::Stream;
 use super::seeds::{Seed, SeedRecorder};
 use super::{ChainStats, TAG_DIRECT};
 use crate::pt::{self, Recorder};
+
+/// Whether `mode` deposits the seed path `p` without chains: the direct
+/// class ([`is_direct`]) with `separate`; every path with no specular vertex
+/// with `non-specular`. Both classes are defined by the vertex kinds alone,
+/// which every path-space kernel keeps (module docs), so both are closed
+/// under the chains.
+pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
+    match mode {
+        DirectMode::Chains => false,
+        DirectMode::Separate => is_direct(p),
+        DirectMode::NonSpecular => !p.v.iter().any(|v| v.is_specular()),
+    }
+}
 
 /// [Eye, Light] or [Eye, Diffuse, Light].
 pub fn is_direct(p: &Path) -> bool {
@@ -115,13 +129,14 @@ pub(super) fn direct_only_positions(
 ) {
     let s = &world.settings;
     let timeline = s.timeline();
+    let sf = s.stream_frame(key.frame, key.iteration);
     for y in rows {
         for x in 0..s.width {
             let pi = y * s.width + x;
             let n = s.pmcer.n_uniform + vcounts[pi as usize];
             let r = 1.0 / (n + dk) as f64;
             for j in 0..dk {
-                let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, key.frame as u64, key.iteration as u64, pi as u64, j as u64]);
+                let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, sf, key.iteration as u64, pi as u64, j as u64]);
                 let u = [x as f32 + (j as f32 + rng.next_f32()) / dk as f32, y as f32 + rng.next_f32()];
                 let time = timeline.sample_time(key.frame, || rng.next_f32());
                 let ray = world.camera.ray(u[0], u[1], time);
@@ -179,5 +194,23 @@ mod tests {
         assert!(is_direct(&path(&[Eye, Diffuse, Light])));
         assert!(!is_direct(&path(&[Eye, Diffuse, Diffuse, Light])));
         assert!(!is_direct(&path(&[Eye, Diffuse])));
+    }
+
+    #[test]
+    fn each_mode_deposits_its_class() {
+        use VertexKind::*;
+        let glass = Specular(sweep_shading::Lobe::Transmit);
+        let cases: [(&[VertexKind], [bool; 3]); 6] = [
+            (&[Eye, Light], [false, true, true]),
+            (&[Eye, Diffuse, Light], [false, true, true]),
+            (&[Eye, Diffuse, DeltaLight], [false, false, true]),
+            (&[Eye, Diffuse, Diffuse, Light], [false, false, true]),
+            (&[Eye, Diffuse, glass, glass, Light], [false, false, false]),
+            (&[Eye, glass, Diffuse, Light], [false, false, false]),
+        ];
+        for (kinds, want) in cases {
+            let got = [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular].map(|m| deposits_directly(m, &path(kinds)));
+            assert_eq!(got, want, "{kinds:?}");
+        }
     }
 }

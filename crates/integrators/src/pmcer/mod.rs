@@ -238,8 +238,9 @@ struct Ctx<'a> {
     /// The primary-sample-space mixture (empty unless `kernels = pss`).
     pss: Vec<pss::Kernel>,
     space: pss::Space,
-    /// Chains' target is f without the direct class (`direct = separate`).
-    rest_only: bool,
+    /// Which seeds deposit without chains: the pss chains' target is f
+    /// without that class (zero there).
+    direct: sweep_core::DirectMode,
 }
 
 impl Ctx<'_> {
@@ -309,7 +310,7 @@ impl Ctx<'_> {
     /// and frame, exactly as the path-space chain does.
     fn run_pss_chain(&self, ps: &PssSeed, color: Rgb, e: f64, rng: &mut Stream, buf: &mut Sink, st: &mut StepCounters) {
         let (w, h) = (self.sv.world.settings.width as usize, self.sv.world.settings.height as usize);
-        let target = pss::target::PathTarget { sv: self.sv, technique: ps.technique, rest_only: self.rest_only };
+        let target = pss::target::PathTarget { sv: self.sv, technique: ps.technique, direct: self.direct };
         // f(X₀) is the seed's E: F at the seed's own numbers is the seed's
         // contribution, to the bit (tests/pss.rs).
         let mut x = pss::Current { state: ps.state.clone(), f: ps.f, color };
@@ -349,7 +350,8 @@ fn variance_counts(world: &World, pre: &Preprocess, key: TaskKey) -> Vec<u32> {
         return c;
     }
     let n = (s.pmcer.n_variance as f64 * fp.total_variance / total_v).round() as u64;
-    let mut rng = Stream::from_keys(&[s.seed, TAG_VAR, key.frame as u64, key.iteration as u64]);
+    let sf = s.stream_frame(key.frame, key.iteration);
+    let mut rng = Stream::from_keys(&[s.seed, TAG_VAR, sf, key.iteration as u64]);
     for _ in 0..n {
         if let Some((i, _)) = fp.gamma.sample(rng.next_f32()) {
             c[i] += 1;
@@ -395,7 +397,7 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         max_chains: s.pmcer.max_chains,
         pss: pks,
         space: pss::Space { width: s.width as f32, height: s.height as f32, frames: s.frames() },
-        rest_only: s.pmcer.direct == sweep_core::DirectMode::Separate,
+        direct: s.pmcer.direct,
     };
     let mut buffer = FrameBuffer::new(s.width, s.height);
     let mut stats = TaskStats::default();
@@ -488,7 +490,10 @@ fn run_block(
             }
         }
     }
-    let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, key.frame as u64, key.iteration as u64, rows.start as u64]);
+    // Frame-coherent seeds (settings.coherent_frames) key every stream of
+    // the task by the shared block rather than the frame.
+    let sf = s.stream_frame(key.frame, key.iteration);
+    let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, sf, key.iteration as u64, rows.start as u64]);
     for i in (1..pool.len()).rev() {
         let j = prng.next_below(i as u32 + 1) as usize;
         pool.swap(i, j);
@@ -497,10 +502,10 @@ fn run_block(
     let mut next = 0usize;
     let mut pending: Vec<Member<ChainSeed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
-    let separate = p.direct == sweep_core::DirectMode::Separate;
+    let separate = p.direct != sweep_core::DirectMode::Chains;
     let pss_mode = p.kernels == KernelSpace::Pss;
     // d_kj direct-only positions per pixel (algorithm.md §15.2, as Mitsuba
-    // 0.6 ERPT's directSamples): only with `direct = separate`.
+    // 0.6 ERPT's directSamples): with `direct = separate` or `non-specular`.
     let dk = if separate { p.direct_samples } else { 0 };
     // Direct seeds' own estimates (time, pixel, R·w f/p), deposited after
     // the population (the sink is the chains' while it runs).
@@ -516,9 +521,9 @@ fn run_block(
             let (x, y) = (pi % s.width, pi / s.width);
             let extra = i >= n;
             let keys = if extra {
-                [s.seed, TAG_CAUS, key.frame as u64, key.iteration as u64, pi as u64, (i - n) as u64]
+                [s.seed, TAG_CAUS, sf, key.iteration as u64, pi as u64, (i - n) as u64]
             } else {
-                [s.seed, TAG_POS, key.frame as u64, key.iteration as u64, pi as u64, i as u64]
+                [s.seed, TAG_POS, sf, key.iteration as u64, pi as u64, i as u64]
             };
             let mut rng = Stream::from_keys(&keys);
             // N_uniform positions stratified in x (Latin strata); variance
@@ -574,7 +579,7 @@ fn run_block(
                 let e = sd.contrib.luminance() as f64;
                 // Caustic seeds of pixel j pool all n_kj + s_kj positions;
                 // the other classes only the n_kj pixel positions (§8.3).
-                // Direct seeds (with `direct = separate`) pool the n_kj
+                // Direct seeds (unless `direct = chains`) pool the n_kj
                 // positions with the d_kj direct-only ones (below).
                 let r = if caustic {
                     1.0 / (n + sc) as f64
@@ -588,7 +593,7 @@ fn run_block(
                     seed_stats.caustic_pool_seeds += 1;
                 }
                 seed_stats.seed_energy += r * e;
-                if separate && direct::is_direct(&sd.path) {
+                if direct::deposits_directly(p.direct, &sd.path) {
                     // I_direct: the path tracer's estimate, no chains (§15.2).
                     if let Some(pi) = sd.path.pixel_index(s.width, s.height) {
                         seed_stats.direct_seeds += 1;

@@ -144,6 +144,10 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
+        sweep_core::DirectMode::NonSpecular => format!(
+            "non-specular: every seed path with no specular vertex deposits its path-traced estimate at its own pixel, no chains; chains only for paths with a specular vertex (caustics, mirrors, glass); direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
+            p.direct_samples
+        ),
     };
     let max_chains = if p.max_chains == 0 {
         "no cap: a seed runs E/Ẽ chains in expectation".to_string()

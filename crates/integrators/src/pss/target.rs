@@ -9,6 +9,7 @@
 //! Σ_k ∫ F_k(u) du = I: splitting a sample into its techniques' seeds (as
 //! PMC-ER's seeds are split, pmcer/seeds.rs) keeps every seed's E = f_k(u).
 
+use sweep_core::DirectMode;
 use sweep_core::path::{Vertex, VertexKind};
 use sweep_core::task::PathCounters;
 use sweep_core::world::FrameViews;
@@ -33,16 +34,39 @@ pub struct TechniqueRecorder {
     depth: u32,
     /// Whether the first bounce was a delta lobe (for the direct class).
     first_delta: Option<bool>,
-    found: Option<(Rgb, bool)>,
+    /// Whether any bounce so far took a delta lobe (for `non-specular`).
+    any_delta: bool,
+    found: Option<(Rgb, SeedClass)>,
+}
+
+/// The classes of pmcer/direct.rs a technique's path belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SeedClass {
+    /// [Eye, Light] or [Eye, Diffuse, area Light] (`direct::is_direct`).
+    pub direct: bool,
+    /// No specular vertex.
+    pub non_specular: bool,
+}
+
+impl SeedClass {
+    /// Whether `mode` deposits such a path without chains
+    /// (`direct::deposits_directly` on the path's vertex kinds).
+    pub fn deposited_directly(self, mode: DirectMode) -> bool {
+        match mode {
+            DirectMode::Chains => false,
+            DirectMode::Separate => self.direct,
+            DirectMode::NonSpecular => self.non_specular,
+        }
+    }
 }
 
 impl TechniqueRecorder {
     pub fn new(want: Technique) -> Self {
-        TechniqueRecorder { want, depth: 0, first_delta: None, found: None }
+        TechniqueRecorder { want, depth: 0, first_delta: None, any_delta: false, found: None }
     }
-    /// The event's contribution and whether its path is of the direct class
-    /// of pmcer/direct.rs ([Eye, Light] or [Eye, Diffuse, area Light]).
-    pub fn found(&self) -> Option<(Rgb, bool)> {
+    /// The event's contribution and the classes of pmcer/direct.rs its path
+    /// belongs to.
+    pub fn found(&self) -> Option<(Rgb, SeedClass)> {
         self.found
     }
 }
@@ -55,18 +79,20 @@ impl Recorder for TechniqueRecorder {
                 1 => self.first_delta == Some(false),
                 _ => false,
             };
-            self.found = Some((contrib, direct));
+            self.found = Some((contrib, SeedClass { direct, non_specular: !self.any_delta }));
         }
     }
     fn nee(&mut self, _v: &Vertex, light: &Vertex, contrib: Rgb) {
         if self.want.nee && self.depth == self.want.depth {
-            self.found = Some((contrib, self.depth == 0 && light.kind == VertexKind::Light));
+            let direct = self.depth == 0 && light.kind == VertexKind::Light;
+            self.found = Some((contrib, SeedClass { direct, non_specular: !self.any_delta }));
         }
     }
     fn scattered(&mut self, v: Vertex) {
         if self.depth == 0 {
             self.first_delta = Some(v.is_specular());
         }
+        self.any_delta |= v.is_specular();
         self.depth += 1;
     }
     fn done(&self) -> bool {
@@ -81,9 +107,9 @@ impl Recorder for TechniqueRecorder {
 pub struct PathTarget<'a> {
     pub sv: &'a FrameViews<'a>,
     pub technique: Technique,
-    /// Zero on the direct class (`pmcer.direct = separate`: those paths are
-    /// the path tracer's, and the chains' target is f restricted to the rest).
-    pub rest_only: bool,
+    /// Zero on the class `pmcer.direct` deposits without chains (those
+    /// paths are the path tracer's; the chains' target is f on the rest).
+    pub direct: DirectMode,
 }
 
 impl Target for PathTarget<'_> {
@@ -98,8 +124,8 @@ impl Target for PathTarget<'_> {
         let ray = world.camera.ray(x.film[0], x.film[1], time);
         let mut rec = TechniqueRecorder::new(self.technique);
         pt::trace(self.sv.frame(x.frame), ray, &mut r, rc, &mut rec);
-        let (c, direct) = rec.found()?;
-        if self.rest_only && direct {
+        let (c, class) = rec.found()?;
+        if class.deposited_directly(self.direct) {
             return None;
         }
         (c.luminance() > 0.0 && c.is_valid_radiance()).then_some(c)

@@ -185,8 +185,9 @@ pub fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) 
     // chains: only the other seeds' fractional remainders are random.
     let se = (2.0 * (st.seeds - st.direct_seeds) as f64).sqrt() * r_max * e_t / 2.0;
     let total = st.deposited + st.direct_energy;
+    // With no chain at all (se = 0) the sums must agree to f64 rounding.
     assert!(
-        (total - st.seed_energy).abs() < 4.0 * se,
+        (total - st.seed_energy).abs() <= 4.0 * se + 1e-12 * st.seed_energy,
         "deposited {} + direct {} vs seed energy {} (se {se})",
         st.deposited,
         st.direct_energy,
