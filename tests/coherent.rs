@@ -1,6 +1,6 @@
 //! Frame-coherent seeds (`RenderSettings::coherent_frames`, docs/method.md
-//! "Frame-coherent seeds"): in iteration k the frames with the same
-//! ⌊(f + k)/B⌋ draw from the same random numbers.
+//! "Frame-coherent seeds"): the j-th sample (seed position) of the frames
+//! with the same ⌊(f + j)/B⌋ is drawn from the same random numbers.
 //!
 //! What is claimed, and checked here through the renderers themselves:
 //! 1. the streams really are shared inside a block and nowhere else (on a
@@ -12,7 +12,8 @@
 //!    difference of K-iteration means has E[(Ī_f − Ī_{f+1})²] = 2σ²/K with
 //!    independent frames and 2σ²/(K·B) with blocks of B (the pair is split
 //!    in one iteration of every B, and a shared iteration differs by 0), so
-//!    the ratio of the two measured mean squares is 1/B — for `pt`, and for
+//!    the ratio of the two measured mean squares is 1/B (per sample: a pair
+//!    is split for one sample index in every B) — for `pt`, and for
 //!    `pmcer-time`, whose seeds are keyed the same way (on this scene every
 //!    path is direct lighting, which `separate` deposits as its seeds drew it).
 
@@ -23,12 +24,18 @@ use sweep_tests::*;
 const B: u32 = 4;
 
 fn scene_world(integrator: IntegratorKind, b: u32, seed: u64) -> World {
-    let s = RenderSettings {
+    scene_world_spp(integrator, b, seed, 4)
+}
+
+/// `spp` samples (pt) or stratified seed positions (PMC-ER) per pixel per iteration.
+fn scene_world_spp(integrator: IntegratorKind, b: u32, seed: u64, spp: u32) -> World {
+    let mut s = RenderSettings {
         integrator,
         end_frame: 8,
         coherent_frames: b,
-        ..settings(16, 16, 4, seed)
+        ..settings(16, 16, spp, seed)
     };
+    s.pmcer.n_uniform = spp;
     world(light_over_floor(0.5, 20.0, 0.3, 1.0), s)
 }
 
@@ -39,7 +46,9 @@ fn task(w: &World, frame: u32, iteration: u32) -> FrameBuffer {
 #[test]
 fn frames_in_one_block_share_their_numbers_and_no_others() {
     for integrator in [IntegratorKind::Pt, IntegratorKind::PmcerTime] {
-        let w = scene_world(integrator, B, 5);
+        // One sample (position) per pixel per iteration: iteration k is
+        // sample index k, so a pair of frames shares all or nothing.
+        let w = scene_world_spp(integrator, B, 5, 1);
         for k in 0..B {
             // pt at every pair; pmcer-time's chains see the ends of the
             // frame range (a time move past frame 0 or 7 is rejected), so
@@ -52,7 +61,7 @@ fn frames_in_one_block_share_their_numbers_and_no_others() {
             }
         }
         // B = 1: every frame its own numbers.
-        let w1 = scene_world(integrator, 1, 5);
+        let w1 = scene_world_spp(integrator, 1, 5, 1);
         assert_ne!(task(&w1, 2, 0).px, task(&w1, 3, 0).px, "{}: B = 1 shares numbers", integrator.name());
     }
 }

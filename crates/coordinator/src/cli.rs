@@ -143,9 +143,9 @@ pub struct RenderFlags {
     /// 1 = from the first bounce on; default 5).
     #[arg(long)]
     pub rr_depth: Option<u32>,
-    /// Frame-coherent seeds: B consecutive frames share each iteration's
-    /// random numbers (blocks shifted by one frame per iteration), so their
-    /// noise is shared, not redrawn; every frame stays unbiased with the
+    /// Frame-coherent seeds: B consecutive frames share each sample's
+    /// random numbers (blocks shifted by one frame from sample to sample), so
+    /// their noise is shared, not redrawn; every frame stays unbiased with the
     /// same variance (docs/method.md). 1 = independent frames.
     #[arg(long)]
     pub coherent_frames: Option<u32>,

@@ -74,11 +74,12 @@ pub struct RenderSettings {
     /// (journals, job files) read and re-serialise unchanged.
     #[serde(default, skip_serializing_if = "is_auto_glass")]
     pub glass: sweep_scene::GlassMode,
-    /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): in
-    /// iteration k, the frames f with the same ⌊(f + k)/B⌋ draw their
-    /// samples (pt) or seed positions (PMC-ER) from the same random numbers,
-    /// so consecutive frames share B − 1 of every B iterations' numbers and
-    /// their errors are shared rather than redrawn. Each frame alone is
+    /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): the
+    /// j-th sample (pt) or seed position (PMC-ER) of the frames f with the
+    /// same ⌊(f + j)/B⌋ is drawn from the same random numbers
+    /// ([`RenderSettings::stream_frame`]), so consecutive frames share B − 1
+    /// of every B samples' numbers and their errors are shared rather than
+    /// redrawn. Each frame alone is
     /// unchanged in distribution (unbiased, the same variance); 1 = every
     /// frame its own numbers. Not serialised when 1, so settings written
     /// before it existed read and re-serialise unchanged.
@@ -346,19 +347,29 @@ impl RenderSettings {
     pub fn frames(&self) -> std::ops::Range<u32> {
         self.first_frame..self.end_frame
     }
-    /// The frame number that keys the random streams of (frame, iteration):
-    /// the frame itself, or with `coherent_frames = B > 1` the block
-    /// ⌊(frame + iteration)/B⌋ shared by B consecutive frames — the blocks
-    /// shift by one frame every iteration, so every pair of neighbours is
-    /// split in only one of B iterations. Distinct iterations stay
-    /// independent (their streams carry the iteration or sample index too).
+    /// The frame number that keys the random stream of sample `index` of
+    /// `frame` (its place in the frame's sequence of samples or seed
+    /// positions; the stream's key carries the index too): the frame itself,
+    /// or with `coherent_frames = B > 1` the block ⌊(frame + index)/B⌋ shared
+    /// by B consecutive frames. The blocks shift by one frame from one index
+    /// to the next, so a pair of neighbours is split for one index in every
+    /// B — inside one iteration already when it has B samples per pixel.
     #[inline]
-    pub fn stream_frame(&self, frame: u32, iteration: u32) -> u64 {
+    pub fn stream_frame(&self, frame: u32, index: u64) -> u64 {
         if self.coherent_frames <= 1 {
             frame as u64
         } else {
-            (frame as u64 + iteration as u64) / self.coherent_frames as u64
+            (frame as u64 + index) / self.coherent_frames as u64
         }
+    }
+    /// The frame number that keys a task's per-pixel or per-task streams
+    /// that are not one sample's (strata permutations, the order of a
+    /// population): the frame, or with frame-coherent seeds one value for
+    /// every frame, so that frames sharing a sample's numbers also give it
+    /// the same stratum and the same place in the population.
+    #[inline]
+    pub fn task_stream_frame(&self, frame: u32) -> u64 {
+        if self.coherent_frames <= 1 { frame as u64 } else { u64::MAX }
     }
 }
 

@@ -223,15 +223,16 @@ fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut Ta
     let pixel = (y * s.width + x) as u64;
     let n = s.spp;
     let first = key.iteration as u64 * n as u64;
-    // The frame the streams are keyed by (frame-coherent seeds share it).
-    let sf = s.stream_frame(key.frame, key.iteration);
-    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, sf, key.iteration as u64, pixel]);
+    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, s.task_stream_frame(key.frame), key.iteration as u64, pixel]);
     let py = permutation(n, &mut prng);
     let pt = permutation(n, &mut prng);
     let timeline = s.timeline();
     let mut sum = [0.0f64; 3];
     let mut c = PathCounters::default();
     for i in 0..n {
+        // Keyed by the frame, or by the block of frames that shares this
+        // sample's numbers (frame-coherent seeds, settings.coherent_frames).
+        let sf = s.stream_frame(key.frame, first + i as u64);
         let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]);
         let fx = (i as f32 + rng.next_f32()) / n as f32;
         let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;

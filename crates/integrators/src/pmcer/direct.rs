@@ -129,13 +129,13 @@ pub(super) fn direct_only_positions(
 ) {
     let s = &world.settings;
     let timeline = s.timeline();
-    let sf = s.stream_frame(key.frame, key.iteration);
     for y in rows {
         for x in 0..s.width {
             let pi = y * s.width + x;
             let n = s.pmcer.n_uniform + vcounts[pi as usize];
             let r = 1.0 / (n + dk) as f64;
             for j in 0..dk {
+                let sf = s.stream_frame(key.frame, key.iteration as u64 + j as u64);
                 let mut rng = Stream::from_keys(&[s.seed, TAG_DIRECT, sf, key.iteration as u64, pi as u64, j as u64]);
                 let u = [x as f32 + (j as f32 + rng.next_f32()) / dk as f32, y as f32 + rng.next_f32()];
                 let time = timeline.sample_time(key.frame, || rng.next_f32());

@@ -350,8 +350,7 @@ fn variance_counts(world: &World, pre: &Preprocess, key: TaskKey) -> Vec<u32> {
         return c;
     }
     let n = (s.pmcer.n_variance as f64 * fp.total_variance / total_v).round() as u64;
-    let sf = s.stream_frame(key.frame, key.iteration);
-    let mut rng = Stream::from_keys(&[s.seed, TAG_VAR, sf, key.iteration as u64]);
+    let mut rng = Stream::from_keys(&[s.seed, TAG_VAR, s.task_stream_frame(key.frame), key.iteration as u64]);
     for _ in 0..n {
         if let Some((i, _)) = fp.gamma.sample(rng.next_f32()) {
             c[i] += 1;
@@ -490,10 +489,7 @@ fn run_block(
             }
         }
     }
-    // Frame-coherent seeds (settings.coherent_frames) key every stream of
-    // the task by the shared block rather than the frame.
-    let sf = s.stream_frame(key.frame, key.iteration);
-    let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, sf, key.iteration as u64, rows.start as u64]);
+    let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, s.task_stream_frame(key.frame), key.iteration as u64, rows.start as u64]);
     for i in (1..pool.len()).rev() {
         let j = prng.next_below(i as u32 + 1) as usize;
         pool.swap(i, j);
@@ -520,9 +516,14 @@ fn run_block(
             next += 1;
             let (x, y) = (pi % s.width, pi / s.width);
             let extra = i >= n;
+            // Keyed by the frame, or by the block of frames sharing this
+            // position's numbers (frame-coherent seeds: the block shifts
+            // with the iteration and the position index).
             let keys = if extra {
+                let sf = s.stream_frame(key.frame, key.iteration as u64 + (i - n) as u64);
                 [s.seed, TAG_CAUS, sf, key.iteration as u64, pi as u64, (i - n) as u64]
             } else {
+                let sf = s.stream_frame(key.frame, key.iteration as u64 + i as u64);
                 [s.seed, TAG_POS, sf, key.iteration as u64, pi as u64, i as u64]
             };
             let mut rng = Stream::from_keys(&keys);
