@@ -147,7 +147,7 @@ struct AccuracyArgs {
     /// PMC-ER radii: pixels | diagonal (default: the settings' default).
     #[arg(long)]
     pmcer_radii: Option<String>,
-    /// Frame-coherent seeds B for every integrator of the run (default 1: independent frames).
+    /// Frame-coherent seeds B for every integrator of the run (default: the command line's, 4; 1 = independent frames).
     #[arg(long)]
     coherent_frames: Option<u32>,
     #[arg(long, default_value_t = 0)]

@@ -3,6 +3,14 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+/// Frame-coherent seeds on the command line unless `--coherent-frames` says
+/// otherwise: an animation renderer should not flicker by default, and each
+/// frame's estimator is the same as with independent frames (docs/method.md,
+/// "Frame-coherent seeds"; docs/benchmarks.md §10: pt's flicker TFE halves at
+/// B = 4, relMSE unchanged). `RenderSettings::default()` keeps B = 1, the
+/// paper's estimator, which the library's tests and recorded digests use.
+pub const DEFAULT_COHERENT_FRAMES: u32 = 4;
+
 #[derive(Parser, Debug)]
 #[command(name = "coordinator", version, about = "sweep: temporally coherent animation rendering")]
 pub struct Cli {
@@ -146,7 +154,7 @@ pub struct RenderFlags {
     /// Frame-coherent seeds: B consecutive frames share each sample's
     /// random numbers (blocks shifted by one frame from sample to sample), so
     /// their noise is shared, not redrawn; every frame stays unbiased with the
-    /// same variance (docs/method.md). 1 = independent frames.
+    /// same variance (docs/method.md). 1 = independent frames; default 4.
     #[arg(long)]
     pub coherent_frames: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (>= 0; 0 = off): extra

@@ -153,7 +153,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
             why: "must be at least 1 (1: roulette from the first bounce)",
         });
     }
-    let coherent_frames = f.coherent_frames.unwrap_or(d.coherent_frames);
+    let coherent_frames = f.coherent_frames.unwrap_or(crate::cli::DEFAULT_COHERENT_FRAMES);
     if coherent_frames == 0 || coherent_frames > 100_000 {
         return Err(ResolveError::Value {
             flag: "--coherent-frames",
@@ -355,6 +355,17 @@ mod tests {
         let e = with(30.0, 0.05).unwrap_err().to_string();
         assert!(e.contains("--shutter") && e.contains("overlap"), "{e}");
         assert!(with(30.0, 3600.0).is_err());
+    }
+
+    #[test]
+    fn coherent_frames_flag() {
+        let sc = scene();
+        let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { coherent_frames: v, ..Default::default() });
+        assert_eq!(get(None).unwrap().coherent_frames, crate::cli::DEFAULT_COHERENT_FRAMES);
+        assert_eq!(get(Some(1)).unwrap().coherent_frames, 1);
+        assert_eq!(get(Some(16)).unwrap().coherent_frames, 16);
+        assert!(get(Some(0)).is_err());
+        assert!(get(Some(100_001)).is_err());
     }
 
     #[test]
