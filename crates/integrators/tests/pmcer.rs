@@ -1,6 +1,7 @@
 //! PMC-ER-E against independent estimates: unbiasedness (z-tests on block
-//! means over independent seeds), energy bookkeeping, reversibility and
-//! detailed balance of the perturbations, zero-energy populations.
+//! means over independent seeds), energy bookkeeping, reversibility of the
+//! perturbations, zero-energy populations (their stationary distributions:
+//! tests/chains.rs).
 
 mod common;
 
@@ -9,7 +10,7 @@ use common::close;
 use std::sync::Arc;
 use sweep_math::{Rgb, Vec3};
 use sweep_core::path::Path;
-use sweep_integrators::perturb::{Perturbation, acceptance, caustic::Caustic, lens::Lens};
+use sweep_integrators::perturb::{Perturbation, caustic::Caustic, lens::Lens};
 use sweep_integrators::pmcer::{self, alpha::AlphaTable};
 use sweep_core::{IntegratorKind as Integrator, TaskKey, World};
 use sweep_core::task::PathCounters;
@@ -150,8 +151,11 @@ fn seed_paths(world: &World, n: usize) -> Vec<Path> {
     common::trace_seed_paths(world, &view, 0.0, n, 200_000, &[77], 78)
 }
 
+/// The lens move is an involution of its own map: re-tracing Y through X's
+/// image point gives X back, with the same configuration. Its stationary
+/// distribution is tested through the chain step in tests/chains.rs.
 #[test]
-fn lens_perturbation_is_reversible_and_balanced() {
+fn lens_perturbation_is_reversible() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
@@ -166,22 +170,14 @@ fn lens_perturbation_is_reversible_and_balanced() {
         assert_eq!(y.signature(), x.signature(), "configuration must be preserved");
         let back = lens.perturb_to(&view, &y, x.pixel, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, x, 1e-4), "{} -> {} -> {}", x.signature(), y.signature(), back.signature());
-        // Detailed balance in the image-plane measure (symmetric proposal):
-        // Φ(X)·a(X→Y) = Φ(Y)·a(Y→X).
-        let c = x.first_connectable().unwrap();
-        let (px, py) = (Lens::phi(&view, x, c), Lens::phi(&view, &y, c));
-        if px > 0.0 && py > 0.0 {
-            let a_xy = acceptance(px, py).unwrap() as f64;
-            let a_yx = acceptance(py, Lens::phi(&view, &back, c)).unwrap() as f64;
-            let (l, r) = (px as f64 * a_xy, py as f64 * a_yx);
-            assert!((l - r).abs() <= 1e-3 * l.max(r), "{l} vs {r}");
-        }
     }
     assert!(tried > 500 && moved > tried / 2, "tried {tried} moved {moved}");
 }
 
+/// A caustic proposal's reverse direction re-traces Y back to X (the
+/// stationary distribution: tests/chains.rs).
 #[test]
-fn caustic_perturbation_is_reversible_and_balanced() {
+fn caustic_perturbation_is_reversible() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
@@ -197,14 +193,8 @@ fn caustic_perturbation_is_reversible_and_balanced() {
         let Ok(y) = ca.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
         moved += 1;
         assert_eq!(y.path.signature(), x.signature());
-        let wy = (y.path.v[j - 1].p - y.path.v[j].p).normalize();
-        let _ = wy;
         let back = ca.perturb_to(&view, &y.path, w, &mut PathCounters::default()).expect("the reverse move must exist");
         assert!(close(&back, x, 2e-3), "{:?} vs {:?}", back.v[1].p, x.v[1].p);
-        let (px, py) = (Caustic::phi(&view, x, j), Caustic::phi(&view, &y.path, j));
-        let a_yx = acceptance(py, Caustic::phi(&view, &back, j)).unwrap() as f64;
-        let (l, r) = (px as f64 * y.accept as f64, py as f64 * a_yx);
-        assert!((l - r).abs() <= 2e-3 * l.max(r), "{l} vs {r}");
     }
     assert!(moved > caustics.len() / 4, "moved {moved} of {}", caustics.len());
 }
@@ -339,74 +329,9 @@ fn skewed_table(world: &World, tile: u32, h: usize, hi: f32, lo: f32) -> AlphaTa
     }
 }
 
-/// Detailed balance of the mixture with state-dependent α (algorithm.md §5):
-/// for each Φ-form kernel (symmetric proposal in its own measure),
-/// a(X→Y)·α_h(X)·Φ(X) = a(Y→X)·α_h(Y)·Φ(Y), on real paths of a scene whose
-/// α changes from tile to tile. The literal acceptance without
-/// α_h(Y)/α_h(X) breaks it on moves between tiles of different α.
-#[test]
-fn mixture_with_state_dependent_alpha_is_in_detailed_balance() {
-    use sweep_integrators::pmcer::alpha::accept;
-    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
-    let world = World::new(scene, settings(Integrator::Pmcer, 64, 0));
-    let view = world.view((0.0, 0.0));
-    let sv = sweep_core::world::FrameViews::new(&world);
-    let names: Vec<String> = pmcer::kernels(&world).iter().map(|k| k.name()).collect();
-    let hl = names.iter().position(|n| n == "lens_10px").unwrap();
-    let hc = names.iter().position(|n| n == "caustic_10px").unwrap();
-    let mut table = skewed_table(&world, 8, hl, 0.9, 0.1);
-    // Make the caustic kernel's weight vary too (on another tile pattern).
-    let k = names.len();
-    for (c, w) in table.weights[0].chunks_mut(k).enumerate() {
-        w[hc] = if (c / 3) % 2 == 0 { 0.7 } else { 0.05 };
-    }
-    let lens = Lens::new(10.0);
-    let ca = Caustic::new(10.0);
-    let paths = seed_paths(&world, 40_000);
-    // Returns None if Φ vanishes, else (crossed tiles of different α,
-    // literal acceptance out of balance).
-    let check = |x: &Path, h: usize, y: &Path, ratio_xy: f32, back: &Path, phi: &dyn Fn(&Path) -> f32| -> Option<(bool, bool)> {
-        let set: Vec<usize> = (0..k).filter(|&i| pmcer::kernels(&world)[i].applies(x)).collect();
-        let ax = table.alpha(Some(0), x.pixel, h, &set);
-        let ay = table.alpha(Some(0), y.pixel, h, &set);
-        let (px, py) = (phi(x) as f64, phi(y) as f64);
-        if !(px > 0.0 && py > 0.0) {
-            return None;
-        }
-        let ratio_yx = phi(back) / py as f32;
-        let a_xy = accept(ratio_xy, ax, ay) as f64;
-        let a_yx = accept(ratio_yx, ay, ax) as f64;
-        let (l, r) = (px * ax as f64 * a_xy, py * ay as f64 * a_yx);
-        assert!((l - r).abs() <= 2e-3 * l.max(r), "{}: {l} vs {r}", names[h]);
-        let (la, ra) = (px * ax as f64 * ratio_xy.min(1.0) as f64, py * ay as f64 * ratio_yx.min(1.0) as f64);
-        Some((ax != ay, ax != ay && (la - ra).abs() > 0.05 * la.max(ra)))
-    };
-    let mut rng = Stream::from_keys(&[9]);
-    let mut lens_res = Vec::new();
-    for x in paths.iter().filter(|p| lens.applies(p)).take(2000) {
-        let c = x.first_connectable().unwrap();
-        let Ok(p) = lens.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
-        let Ok(back) = lens.perturb_to(&view, &p.path, x.pixel, &mut PathCounters::default()) else { continue };
-        lens_res.extend(check(x, hl, &p.path, p.ratio, &back, &|z| Lens::phi(&view, z, c)));
-    }
-    let mut ca_res = Vec::new();
-    for x in paths.iter().filter(|p| ca.applies(p)).take(400) {
-        let j = Caustic::anchor(x).unwrap();
-        let w = (x.v[j - 1].p - x.v[j].p).normalize();
-        let Ok(p) = ca.propose(&sv, x, &mut rng, &mut PathCounters::default()) else { continue };
-        let Ok(back) = ca.perturb_to(&view, &p.path, w, &mut PathCounters::default()) else { continue };
-        ca_res.extend(check(x, hc, &p.path, p.ratio, &back, &|z| Caustic::phi(&view, z, j)));
-    }
-    let (lens_checked, checked) = (lens_res.len(), lens_res.len() + ca_res.len());
-    let crossed = lens_res.iter().chain(&ca_res).filter(|r| r.0).count();
-    let literal_broken = lens_res.iter().chain(&ca_res).filter(|r| r.1).count();
-    if std::env::var("SWEEP_TEST_VERBOSE").is_ok() {
-        eprintln!("lens {lens_checked}, caustic {}, crossed {crossed}, literal broken {literal_broken}", ca_res.len());
-    }
-    assert!(lens_checked > 500 && checked - lens_checked > 30, "lens {lens_checked}, caustic {}", checked - lens_checked);
-    assert!(crossed > 100, "only {crossed} of {checked} moves crossed tiles of different α");
-    assert!(literal_broken * 4 > crossed, "the literal acceptance broke balance on only {literal_broken} of {crossed} crossings");
-}
+// The mixture's stationary distribution with a state-dependent α (and the
+// literal acceptance's failure) is tested through the chain step in
+// tests/chains.rs (`adaptive_mixture_keeps_the_distribution_only_with_the_alpha_ratio`).
 
 /// Unbiasedness with a state-dependent α (algorithm.md §3.4 (ii), §6
 /// "strict"): a checkerboard of 4-px tiles where lens_50px has weight 0.9
@@ -542,8 +467,12 @@ fn pmcer_is_unbiased_with_point_and_spot_lights() {
     assert_agree("point-lit box", &pm, &pt, 5.0);
 }
 
+/// Lens moves of paths that end on a point or spot light: reversible, the
+/// light stays, and Φ is the path tracer's integrand (an independent
+/// formula; the chain's stationary distribution with a point light is in
+/// tests/chains.rs).
 #[test]
-fn lens_perturbation_is_balanced_on_delta_light_paths() {
+fn lens_perturbation_is_reversible_on_delta_light_paths_and_phi_is_the_integrand() {
     let world = World::new(Arc::new(point_lit_box()), settings(Integrator::Pmcer, 64, 0));
     let view = world.view((0.0, 0.0));
     let lens = Lens::new(10.0);
@@ -575,12 +504,7 @@ fn lens_perturbation_is_balanced_on_delta_light_paths() {
             let want = (albedo * i_w).luminance() * a.ns.dot(w).abs() / (l.p - a.p).length_squared();
             assert!((px - want).abs() <= 1e-4 * want.max(1e-30), "{px} vs {want}");
         }
-        if px > 0.0 && py > 0.0 {
-            let a_xy = acceptance(px, py).unwrap() as f64;
-            let a_yx = acceptance(py, Lens::phi(&view, &back, c)).unwrap() as f64;
-            let (l, r) = (px as f64 * a_xy, py as f64 * a_yx);
-            assert!((l - r).abs() <= 1e-3 * l.max(r), "{l} vs {r}");
-        }
+        assert!(py >= 0.0 && py.is_finite());
     }
     assert!(tried > 500 && moved > tried / 2, "tried {tried} moved {moved}");
 }

@@ -1,4 +1,5 @@
-//! The time perturbation and the image sweep: reversibility, static scenes,
+//! The time perturbation and the image sweep: reversibility (its stationary
+//! distribution over frames: tests/chains.rs), static scenes,
 //! per-frame unbiasedness against path tracing (first and last frames
 //! included), off-center records, hard cases.
 
@@ -114,13 +115,10 @@ fn time_perturbation_is_reversible_for_every_path_class() {
                 let (back, _) = ts.perturb_to(&sv, &y, t0, &mut PathCounters::default()).expect("the reverse move must exist");
                 assert!(close(&back, &x, 2e-4), "{}: {:?} vs {:?}", x.signature(), back.v.iter().map(|v| v.p).collect::<Vec<_>>(), x.v.iter().map(|v| v.p).collect::<Vec<_>>());
                 assert!((back.pixel[0] - x.pixel[0]).abs() < 1e-2 && (back.pixel[1] - x.pixel[1]).abs() < 1e-2);
-                // Detailed balance: Φ(X)·a(X→Y) = Φ(Y)·a(Y→X) with a = min(1, ratio).
-                let (px, py, pb) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &y), TimeShift::phi(&sv, &back));
+                // Φ is a function of the state: the round trip gives Φ(X)
+                // back (the stationary distribution: tests/chains.rs).
+                let (px, pb) = (TimeShift::phi(&sv, &x), TimeShift::phi(&sv, &back));
                 assert!((pb - px).abs() <= 1e-3 * px.max(1e-30), "Φ is a function of the state");
-                if px > 0.0 && py > 0.0 {
-                    let (l, r) = (px as f64 * (py / px).min(1.0) as f64, py as f64 * (pb / py).min(1.0) as f64);
-                    assert!((l - r).abs() <= 2e-3 * l.max(r));
-                }
                 e.1 += 1;
             }
         }

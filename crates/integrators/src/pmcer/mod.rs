@@ -41,6 +41,7 @@ pub mod report;
 mod integrator;
 pub mod seeds;
 mod stats;
+pub mod step;
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -60,6 +61,7 @@ use crate::pss::{self, replay::Recording};
 use sweep_sampling::PathSampler;
 use population::Member;
 use seeds::SeedRecorder;
+use step::Step;
 
 pub use integrator::Pmcer;
 pub use preprocess::Preprocess;
@@ -263,36 +265,23 @@ impl Ctx<'_> {
         }
         for _ in 0..self.n_equal {
             st.steps += 1;
-            if m.kernels.is_empty() {
-                st.frozen_steps += 1;
-            } else {
-                // h ~ α(Y), at Y's own frame (time moves change it) and tile.
-                let (k, ax) = self.alpha.pick(y.frame, y.pixel, &m.kernels, rng);
-                st.proposed[k] += 1;
-                match self.kernels[k].propose(self.sv, &y, rng, &mut st.rays) {
-                    Ok(p) => {
-                        // State-dependent α: the mixture's MH correction
-                        // α_h(Y')/α_h(Y) on the kernel's unclamped ratio (§5).
-                        let a = if self.alpha.is_uniform() || self.alpha.omit_ratio {
-                            p.accept
-                        } else {
-                            let ay = self.alpha.alpha(p.path.frame, p.path.pixel, k, &m.kernels);
-                            alpha::accept(p.ratio, ax, ay)
-                        };
-                        st.acceptance_sum[k] += a as f64;
-                        if rng.next_f32() < a {
-                            let col = p.path.color(&self.sv.world.scene);
-                            let l = col.luminance();
-                            if l > 0.0 && col.is_valid_radiance() {
-                                c = col / l;
-                                y = p.path;
-                                st.accepted[k] += 1;
-                            } else {
-                                st.reject(Reject::ZeroContribution);
-                            }
-                        }
+            match step::step(self.sv, self.kernels, self.alpha, &m.kernels, &mut y, &mut c, rng, &mut st.rays) {
+                Step::Frozen => st.frozen_steps += 1,
+                Step::Proposed { k, a, moved } => {
+                    st.proposed[k] += 1;
+                    st.acceptance_sum[k] += a as f64;
+                    if moved {
+                        st.accepted[k] += 1;
                     }
-                    Err(r) => st.reject(r),
+                }
+                Step::Invalid { k, a } => {
+                    st.proposed[k] += 1;
+                    st.acceptance_sum[k] += a as f64;
+                    st.reject(Reject::ZeroContribution);
+                }
+                Step::Rejected { k, why } => {
+                    st.proposed[k] += 1;
+                    st.reject(why);
                 }
             }
             if let Some(i) = y.pixel_index(w, h) {
