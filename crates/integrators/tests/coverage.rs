@@ -21,6 +21,8 @@
 //! there is that the classes the kernels are meant for (E D S+ caustics
 //! and the E D D… rest) stay below 1%.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -30,12 +32,10 @@ use sweep_core::world::FrameViews;
 use sweep_core::{IntegratorKind, KernelSpace, RenderSettings, World};
 use sweep_integrators::pmcer::alpha::AlphaTable;
 use sweep_integrators::pmcer::direct::is_direct;
-use sweep_integrators::pmcer::seeds::SeedRecorder;
 use sweep_integrators::pmcer::step::{Step, step};
 use sweep_integrators::pmcer::{self};
-use sweep_integrators::pss::{self, replay::Recording, target::PathTarget};
-use sweep_integrators::pt;
-use sweep_sampling::{PathSampler, Stream};
+use sweep_integrators::pss::{self, target::PathTarget};
+use sweep_sampling::Stream;
 use sweep_scene::Scene;
 
 const RES: u32 = 48;
@@ -79,7 +79,6 @@ fn coverage(scene: &Arc<Scene>, space: KernelSpace) -> BTreeMap<&'static str, Ro
     let world = World::new(scene.clone(), s);
     let sv = FrameViews::new(&world);
     let view = sv.frame(0);
-    let tl = world.settings.timeline();
     let kernels = pmcer::kernels(&world);
     let pks = pmcer::pss_kernels(&world);
     let pspace = pss::Space { width: RES as f32, height: RES as f32, frames: world.settings.frames() };
@@ -91,17 +90,9 @@ fn coverage(scene: &Arc<Scene>, space: KernelSpace) -> BTreeMap<&'static str, Ro
         for i in 0..PER_PIXEL {
             let mut rng = Stream::from_keys(&[0xc0, pi as u64, i as u64]);
             let film = [(pi % RES) as f32 + (i as f32 + rng.next_f32()) / PER_PIXEL as f32, (pi / RES) as f32 + rng.next_f32()];
-            // Record the numbers, as pss seeds are recorded (mod.rs).
-            let mut rs = Recording::new(&mut rng, Stream::from_keys(&[0xc1, pi as u64, i as u64]));
-            let time = tl.sample_time(0, || rs.next_f32());
-            if !tl.has_shutter() {
-                rs.skip(1);
-            }
-            let ray = world.camera.ray(film[0], film[1], time);
-            let mut rec = SeedRecorder::new(ray.o, film, time, tl.frame_of(time));
-            pt::trace(view, ray, &mut rs, &mut PathCounters::default(), &mut rec);
-            let coords = rs.coords;
-            for (si, sd) in rec.seeds.into_iter().enumerate() {
+            // The numbers recorded, as pss seeds' are (mod.rs).
+            let (seeds, coords) = common::recorded_sample(&world, view, film, &mut rng, Stream::from_keys(&[0xc1, pi as u64, i as u64]));
+            for (si, sd) in seeds.into_iter().enumerate() {
                 let e = sd.contrib.luminance() as f64;
                 let row = rows.entry(class(&sd.path)).or_default();
                 row.energy += e;

@@ -11,12 +11,9 @@ use std::sync::Arc;
 use sweep_core::world::FrameViews;
 use sweep_core::{DirectMode, IntegratorKind as Integrator, KernelSpace, TaskKey, World};
 use sweep_core::task::PathCounters;
-use sweep_integrators::pmcer::seeds::SeedRecorder;
-use sweep_integrators::pss::replay::Recording;
 use sweep_integrators::pss::target::PathTarget;
 use sweep_integrators::pss::{State, Target};
-use sweep_integrators::pt;
-use sweep_sampling::{PathSampler, Stream};
+use sweep_sampling::Stream;
 
 fn pss(s: &mut sweep_core::RenderSettings) {
     s.pmcer.kernels = KernelSpace::Pss;
@@ -74,21 +71,12 @@ fn a_seeds_recorded_state_reproduces_the_seed() {
     let world = World::new(scene, s);
     let sv = FrameViews::new(&world);
     let view = sv.frame(0);
-    let tl = world.settings.timeline();
     let (mut seeds, mut specular) = (0, 0);
     for i in 0..400u64 {
         let mut rng = Stream::from_keys(&[41, i]);
         let film = [rng.next_f32() * 32.0, rng.next_f32() * 32.0];
-        let mut rs = Recording::new(&mut rng, Stream::from_keys(&[42, i]));
-        let time = tl.sample_time(0, || rs.next_f32());
-        if !tl.has_shutter() {
-            rs.skip(1);
-        }
-        let ray = world.camera.ray(film[0], film[1], time);
-        let mut rec = SeedRecorder::new(ray.o, film, time, tl.frame_of(time));
-        pt::trace(view, ray, &mut rs, &mut PathCounters::default(), &mut rec);
-        let coords = rs.coords;
-        for sd in rec.seeds {
+        let (sample, coords) = common::recorded_sample(&world, view, film, &mut rng, Stream::from_keys(&[42, i]));
+        for sd in sample {
             let target = PathTarget { sv: &sv, technique: sd.technique, direct: DirectMode::Chains };
             let mut x = State { film, frame: 0, coords: coords.clone() };
             let mut fresh = Stream::from_keys(&[43, i]);
