@@ -113,14 +113,18 @@ fn hit_vertex(world: &World, from: Vec3A, to: Vec3A, kind: VertexKind) -> Vertex
     Vertex::on_surface(kind, &sp)
 }
 
-/// States (u, k) with density ∝ g(u, k) in du × counting(k).
+/// States (u, k, s) with density ∝ g(u, k, s) in du × counting(k) × ds:
+/// k a discrete label, s ∈ [0, 1) a continuous one inside it (the place in
+/// a frame's open shutter; unused, `sub` = 1, elsewhere).
 struct Problem<'w> {
     world: &'w World,
     labels: usize,
-    /// g(u, k), derived independently of the kernels.
-    g: Box<dyn Fn([f32; 2], usize) -> f64 + 'w>,
-    /// The path of state (u, k) (traced through the scene).
-    path: Box<dyn Fn([f32; 2], usize) -> Path + 'w>,
+    /// Quadrature points in s per cell.
+    sub: u32,
+    /// g(u, k, s), derived independently of the kernels.
+    g: Box<dyn Fn([f32; 2], usize, f32) -> f64 + 'w>,
+    /// The path of state (u, k, s) (traced through the scene).
+    path: Box<dyn Fn([f32; 2], usize, f32) -> Path + 'w>,
     /// The label of a chain's state.
     label: Box<dyn Fn(&Path) -> usize + 'w>,
     /// Cell masses (pixel-major, then label), normalised.
@@ -133,8 +137,9 @@ impl<'w> Problem<'w> {
     fn new(
         world: &'w World,
         labels: usize,
-        g: impl Fn([f32; 2], usize) -> f64 + 'w,
-        path: impl Fn([f32; 2], usize) -> Path + 'w,
+        sub: u32,
+        g: impl Fn([f32; 2], usize, f32) -> f64 + 'w,
+        path: impl Fn([f32; 2], usize, f32) -> Path + 'w,
         label: impl Fn(&Path) -> usize + 'w,
     ) -> Self {
         const Q: u32 = 8;
@@ -150,9 +155,11 @@ impl<'w> Problem<'w> {
                         let (hit, _) = view.intersect(&world.camera.ray(u[0], u[1], 0.0)).expect("the film sees the floor");
                         assert!(hit.instance < 2, "the film sees instance {} at {u:?}", hit.instance);
                         for k in 0..labels {
-                            let v = g(u, k);
-                            max = max.max(v);
-                            pmf[(py * W + px) as usize * labels + k] += v;
+                            for qs in 0..sub {
+                                let v = g(u, k, (qs as f32 + 0.5) / sub as f32);
+                                max = max.max(v);
+                                pmf[(py * W + px) as usize * labels + k] += v;
+                            }
                         }
                     }
                 }
@@ -161,18 +168,19 @@ impl<'w> Problem<'w> {
         let s: f64 = pmf.iter().sum();
         assert!(s > 0.0);
         let pmf = pmf.iter().map(|v| v / s).collect();
-        Problem { world, labels, g: Box::new(g), path: Box::new(path), label: Box::new(label), pmf, bound: 1.25 * max }
+        Problem { world, labels, sub, g: Box::new(g), path: Box::new(path), label: Box::new(label), pmf, bound: 1.25 * max }
     }
 
-    /// An exact draw of the target by rejection (k uniform, u uniform).
+    /// An exact draw of the target by rejection (k, u and s uniform).
     fn exact(&self, rng: &mut Stream) -> Path {
         loop {
             let k = rng.next_below(self.labels as u32) as usize;
             let u = [rng.next_f32() * W as f32, rng.next_f32() * H as f32];
-            let v = (self.g)(u, k);
-            assert!(v <= self.bound, "g({u:?}, {k}) = {v} above the rejection bound {}", self.bound);
+            let s = if self.sub > 1 { rng.next_f32() } else { 0.5 };
+            let v = (self.g)(u, k, s);
+            assert!(v <= self.bound, "g({u:?}, {k}, {s}) = {v} above the rejection bound {}", self.bound);
             if (rng.next_f32() as f64) * self.bound < v {
-                return (self.path)(u, k);
+                return (self.path)(u, k, s);
             }
         }
     }
@@ -272,8 +280,9 @@ fn lens_problem<'w>(world: &'w World, lights: &'w [Vertex; 3]) -> Problem<'w> {
     Problem::new(
         world,
         3,
-        move |u, k| direct_g(world, u, 0.0, &lights[k]),
-        move |u, k| direct_path(world, u, 0.0, 0, lights[k]),
+        1,
+        move |u, k, _| direct_g(world, u, 0.0, &lights[k]),
+        move |u, k, _| direct_path(world, u, 0.0, 0, lights[k]),
         move |y| lights.iter().position(|l| l.p == y.v[2].p).expect("the light vertex is kept"),
     )
 }
@@ -402,8 +411,9 @@ fn caustic_chains_keep_the_caustic_distribution() {
     let p = Problem::new(
         &world,
         2,
-        |u, k| caustic_g(&world, u, &lights[k]),
-        |u, k| caustic_path(&world, u, lights[k]),
+        1,
+        |u, k, _| caustic_g(&world, u, &lights[k]),
+        |u, k, _| caustic_path(&world, u, lights[k]),
         |y| lights.iter().position(|l| l.p == y.v[3].p).expect("the light vertex is kept"),
     );
     let kernels: Vec<Box<dyn Perturbation>> = vec![Box::new(Caustic::new(4.0))];
@@ -413,41 +423,62 @@ fn caustic_chains_keep_the_caustic_distribution() {
 
 // ----------------------------------------------------------------- time
 
-/// Heights of the point light over the floor, one per frame (keys at the
-/// frame instants, 30 fps): the floor's brightness changes by frame, and
-/// its shape too (a low light lights a small spot).
-const HEIGHTS: [f32; 6] = [0.25, 0.6, 0.35, 1.0, 0.45, 0.8];
+/// Heights of the point light over the floor at the frame instants (30
+/// fps; linear in between, the last key closing the last shutter): the
+/// floor's brightness changes by frame, and its shape too (a low light
+/// lights a small spot).
+const HEIGHTS: [f32; 7] = [0.25, 0.6, 0.35, 1.0, 0.45, 0.8, 0.5];
+const FRAMES: u32 = 6;
 
-/// The floor under a point light that jumps from height to height; static
-/// camera and floor. Labels: the frame. A time move keeps the floor point
-/// and the pixel, so the chain's frame, given its pixel, must be
-/// distributed ∝ f(u, frame).
-fn time_world() -> World {
+/// The floor under a point light that changes height from frame to frame;
+/// static camera and floor, shutter `shutter` (s). Labels: the frame, and
+/// with a shutter the place s in it. A time move keeps the floor point and
+/// the pixel, so the chain's time, given its pixel, must be distributed
+/// ∝ f(u, t) over the open shutters.
+fn time_world(shutter: f32) -> World {
     let mut b = SceneBuilder::new();
     floor(&mut b);
     let keys: Vec<(f32, Vec3)> = HEIGHTS.iter().enumerate().map(|(k, &h)| (k as f32 / 30.0, Vec3::new(0.3, h, 0.0))).collect();
     b.light(point_light(&keys));
-    World::new(Arc::new(b.build()), settings(IntegratorKind::PmcerTime, HEIGHTS.len() as u32))
+    World::new(Arc::new(b.build()), RenderSettings { shutter, ..settings(IntegratorKind::PmcerTime, FRAMES) })
 }
 
-/// Broken on purpose to see it fail (not committed): accepting every time
-/// move (Φ(Y)/Φ(X) = 1 in `TimeShift::propose`) is rejected with χ² = 6570
-/// on 575 dof (p = 0 in f64); passing: χ² ≈ 542.
-#[test]
-fn time_chains_keep_the_distribution_over_frames() {
-    let world = time_world();
+fn time_chains(shutter: f32, name: &str, seed: u64) {
+    let world = time_world(shutter);
     assert!(world.effects.light_motion.enabled, "the lamp's motion must be seen by the effect analysis");
     let tl = world.settings.timeline();
-    let lamp = |k: usize| Vertex::delta_light(0, world.scene.lights[0].frame(tl.frame_time(k as u32)).0);
+    let time = |k: usize, s: f32| tl.frame_time(k as u32) + s * shutter;
+    let lamp = |t: f32| Vertex::delta_light(0, world.scene.lights[0].frame(t).0);
     let p = Problem::new(
         &world,
-        HEIGHTS.len(),
-        |u, k| direct_g(&world, u, tl.frame_time(k as u32), &lamp(k)),
-        |u, k| direct_path(&world, u, tl.frame_time(k as u32), k as u32, lamp(k)),
+        FRAMES as usize,
+        if shutter > 0.0 { 8 } else { 1 },
+        |u, k, s| direct_g(&world, u, time(k, s), &lamp(time(k, s))),
+        |u, k, s| direct_path(&world, u, time(k, s), k as u32, lamp(time(k, s))),
         |y| y.frame.expect("a time move stays in the sweep") as usize,
     );
-    // Reach ±3 frames: moves beyond the ends are rejected (OutOfSweep).
+    // Reach ±0.1 s (3 frames): moves beyond the ends or into a closed
+    // shutter are rejected (OutOfSweep).
     let kernels: Vec<Box<dyn Perturbation>> = vec![Box::new(TimeShift::new(0.1))];
     let (n, steps) = (24_000, 12);
-    assert_passes(p.run("time chains", &kernels, &AlphaTable::default(), n, steps, 0x71e0), n, steps);
+    assert_passes(p.run(name, &kernels, &AlphaTable::default(), n, steps, seed), n, steps);
+}
+
+/// Zero shutter: whole-frame moves. Broken on purpose to see it fail (not
+/// committed): accepting every time move (Φ(Y)/Φ(X) = 1 in
+/// `TimeShift::propose`) is rejected with χ² = 6570 on 575 dof (p = 0 in
+/// f64); passing: χ² ≈ 542.
+#[test]
+fn time_chains_keep_the_distribution_over_frames() {
+    time_chains(0.0, "time chains", 0x71e0);
+}
+
+/// A half-frame shutter: continuous offsets, closed-shutter gaps, a lamp
+/// that moves inside each shutter. Broken on purpose (not committed): an
+/// asymmetric offset, uniform in [−0.9r, 1.1r] (`sample_offset`), is
+/// rejected with χ² = 2885 on 575 dof (p ≈ 3e-303); accepting every move,
+/// χ² = 2564; passing: χ² ≈ 563.
+#[test]
+fn time_chains_keep_the_distribution_over_open_shutters() {
+    time_chains(0.5 / 30.0, "time chains, half-frame shutter", 0x71e1);
 }
