@@ -151,9 +151,11 @@ impl<'w> Problem<'w> {
                 for qy in 0..Q {
                     for qx in 0..Q {
                         let u = [px as f32 + (qx as f32 + 0.5) / Q as f32, py as f32 + (qy as f32 + 0.5) / Q as f32];
-                        // The film sees the floor and nothing else.
-                        let (hit, _) = view.intersect(&world.camera.ray(u[0], u[1], 0.0)).expect("the film sees the floor");
-                        assert!(hit.instance < 2, "the film sees instance {} at {u:?}", hit.instance);
+                        // The film sees the floor and nothing else, in every frame.
+                        for t in world.settings.frames().map(|k| world.settings.frame_time(k)) {
+                            let (hit, _) = view.intersect(&world.camera.ray(u[0], u[1], t)).expect("the film sees the floor");
+                            assert!(hit.instance < 2, "the film sees instance {} at {u:?}, t = {t}", hit.instance);
+                        }
                         for k in 0..labels {
                             for qs in 0..sub {
                                 let v = g(u, k, (qs as f32 + 0.5) / sub as f32);
@@ -435,16 +437,34 @@ const FRAMES: u32 = 6;
 /// with a shutter the place s in it. A time move keeps the floor point and
 /// the pixel, so the chain's time, given its pixel, must be distributed
 /// ∝ f(u, t) over the open shutters.
-fn time_world(shutter: f32) -> World {
+fn time_world(shutter: f32, camera_moves: bool) -> World {
     let mut b = SceneBuilder::new();
     floor(&mut b);
     let keys: Vec<(f32, Vec3)> = HEIGHTS.iter().enumerate().map(|(k, &h)| (k as f32 / 30.0, Vec3::new(0.3, h, 0.0))).collect();
     b.light(point_light(&keys));
+    if camera_moves {
+        // A dolly toward the floor and to the side, orientation fixed: the
+        // floor point under a pixel, and W (the camera's density per unit
+        // area there), change from frame to frame.
+        let eye0 = Vec3::new(0.0, 1.6, 1.4);
+        let times: Vec<f32> = (0..HEIGHTS.len()).map(|k| k as f32 / 30.0).collect();
+        let eyes: Vec<Vec3> = (0..HEIGHTS.len()).map(|k| eye0 + k as f32 * Vec3::new(0.03, -0.12, -0.08)).collect();
+        let rot = sweep_scene::builder::look_at_rotation(eye0, Vec3::ZERO, Vec3::Y);
+        b.camera(sweep_scene::Camera {
+            name: "dolly".into(),
+            yfov: 0.45,
+            transform: AnimatedTransform::new(vec![sweep_math::NodeMotion {
+                translation: Some(sweep_math::Track::new(times.clone(), eyes, Interpolation::Linear).unwrap()),
+                rotation: Some(sweep_math::Track::new(times, vec![rot; HEIGHTS.len()], Interpolation::Linear).unwrap()),
+                ..sweep_math::NodeMotion::from_trs(sweep_math::Trs::default())
+            }]),
+        });
+    }
     World::new(Arc::new(b.build()), RenderSettings { shutter, ..settings(IntegratorKind::PmcerTime, FRAMES) })
 }
 
-fn time_chains(shutter: f32, name: &str, seed: u64) {
-    let world = time_world(shutter);
+fn time_chains(shutter: f32, camera_moves: bool, name: &str, seed: u64) {
+    let world = time_world(shutter, camera_moves);
     assert!(world.effects.light_motion.enabled, "the lamp's motion must be seen by the effect analysis");
     let tl = world.settings.timeline();
     let time = |k: usize, s: f32| tl.frame_time(k as u32) + s * shutter;
@@ -470,7 +490,7 @@ fn time_chains(shutter: f32, name: &str, seed: u64) {
 /// f64); passing: χ² ≈ 542.
 #[test]
 fn time_chains_keep_the_distribution_over_frames() {
-    time_chains(0.0, "time chains", 0x71e0);
+    time_chains(0.0, false, "time chains", 0x71e0);
 }
 
 /// A half-frame shutter: continuous offsets, closed-shutter gaps, a lamp
@@ -480,5 +500,16 @@ fn time_chains_keep_the_distribution_over_frames() {
 /// χ² = 2564; passing: χ² ≈ 563.
 #[test]
 fn time_chains_keep_the_distribution_over_open_shutters() {
-    time_chains(0.5 / 30.0, "time chains, half-frame shutter", 0x71e1);
+    time_chains(0.5 / 30.0, false, "time chains, half-frame shutter", 0x71e1);
+}
+
+/// A moving camera: a time move keeps the floor point and moves its pixel,
+/// so the chain lives in the area measure of the floor and Φ needs the
+/// camera's W(z₁) to match the target in the image-plane measure. Broken on
+/// purpose (not committed): Φ without W(z₁) (`TimeShift::phi`) is rejected
+/// with χ² = 1950 on 575 dof (p ≈ 9e-149) — and passes the two still-camera
+/// tests above, where W does not change; passing: χ² ≈ 542.
+#[test]
+fn time_chains_keep_the_distribution_with_a_moving_camera() {
+    time_chains(0.0, true, "time chains, moving camera", 0x71e2);
 }
