@@ -52,15 +52,15 @@ fn settings(integrator: IntegratorKind, frames: u32) -> RenderSettings {
     RenderSettings { integrator, width: W, height: H, end_frame: frames, ..RenderSettings::default() }
 }
 
-/// A two-tone floor (y = 0) seen from above; the camera's film sees nothing
-/// else (checked by `Problem::new`).
+/// A two-tone floor (y = 0, z from −2 to 4) seen from above; the camera's
+/// film sees nothing else (checked by `Problem::new`).
 fn floor(b: &mut SceneBuilder) {
     let l = b.material(Material::diffuse("left", LEFT));
     let r = b.material(Material::diffuse("right", RIGHT));
-    let (eu, ev) = (Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -4.0));
-    let m = b.mesh(shapes::quad("left", Vec3::new(-2.0, 0.0, 2.0), eu, ev, l));
+    let (eu, ev) = (Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -6.0));
+    let m = b.mesh(shapes::quad("left", Vec3::new(-2.0, 0.0, 4.0), eu, ev, l));
     b.instance("left", m, AnimatedTransform::identity());
-    let m = b.mesh(shapes::quad("right", Vec3::new(0.0, 0.0, 2.0), eu, ev, r));
+    let m = b.mesh(shapes::quad("right", Vec3::new(0.0, 0.0, 4.0), eu, ev, r));
     b.instance("right", m, AnimatedTransform::identity());
     b.camera_look_at(Vec3::new(0.0, 1.6, 1.4), Vec3::ZERO, Vec3::Y, 0.45);
 }
@@ -136,6 +136,7 @@ struct Problem<'w> {
 impl<'w> Problem<'w> {
     fn new(
         world: &'w World,
+        sees: std::ops::Range<u32>,
         labels: usize,
         sub: u32,
         g: impl Fn([f32; 2], usize, f32) -> f64 + 'w,
@@ -151,10 +152,10 @@ impl<'w> Problem<'w> {
                 for qy in 0..Q {
                     for qx in 0..Q {
                         let u = [px as f32 + (qx as f32 + 0.5) / Q as f32, py as f32 + (qy as f32 + 0.5) / Q as f32];
-                        // The film sees the floor and nothing else, in every frame.
+                        // The film sees `sees` and nothing else, in every frame.
                         for t in world.settings.frames().map(|k| world.settings.frame_time(k)) {
-                            let (hit, _) = view.intersect(&world.camera.ray(u[0], u[1], t)).expect("the film sees the floor");
-                            assert!(hit.instance < 2, "the film sees instance {} at {u:?}, t = {t}", hit.instance);
+                            let (hit, _) = view.intersect(&world.camera.ray(u[0], u[1], t)).expect("the film sees the scene");
+                            assert!(sees.contains(&hit.instance), "the film sees instance {} at {u:?}, t = {t}", hit.instance);
                         }
                         for k in 0..labels {
                             for qs in 0..sub {
@@ -281,6 +282,7 @@ fn direct_path(world: &World, u: [f32; 2], t: f32, frame: u32, l: Vertex) -> Pat
 fn lens_problem<'w>(world: &'w World, lights: &'w [Vertex; 3]) -> Problem<'w> {
     Problem::new(
         world,
+        0..2,
         3,
         1,
         move |u, k, _| direct_g(world, u, 0.0, &lights[k]),
@@ -338,6 +340,64 @@ fn adaptive_mixture_keeps_the_distribution_only_with_the_alpha_ratio() {
         Err(e) => panic!("{e}"),
         Ok(rep) => panic!("the literal acceptance should be rejected: χ² = {:.1}, {} dof, p = {:.3}", rep.statistic, rep.dof, rep.p_value),
     }
+}
+
+/// The floor seen in a mirror (E S D L: the lens perturbation re-traces the
+/// eye's specular chain): the film sees only a vertical mirror (z = −1,
+/// facing +z), whose reflection shows the floor lit by a point light.
+fn mirror_world() -> (World, Vertex) {
+    let mut b = SceneBuilder::new();
+    floor(&mut b);
+    let mirror = b.material(Material { name: "mirror".into(), kind: MaterialKind::Mirror { reflectance: Rgb::splat(0.9) }, emission: Rgb::BLACK, double_sided: false });
+    let m = b.mesh(shapes::quad("mirror", Vec3::new(-2.0, 0.0, -1.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), mirror));
+    b.instance("mirror", m, AnimatedTransform::identity());
+    b.light(point_light(&[(0.0, Vec3::new(0.4, 0.35, 0.6))]));
+    b.camera_look_at(Vec3::new(0.0, 1.5, 0.0), Vec3::new(0.0, 0.9, -1.0), Vec3::Y, 0.45);
+    let world = World::new(Arc::new(b.build()), settings(IntegratorKind::Pmcer, 1));
+    (world, Vertex::delta_light(0, Vec3A::new(0.4, 0.35, 0.6)))
+}
+
+/// The floor point seen through the mirror at film point u: the camera ray
+/// to the plane z = −1, reflected, to the plane y = 0.
+fn floor_in_mirror(world: &World, u: [f32; 2]) -> Vec3A {
+    let r = world.camera.ray(u[0], u[1], 0.0);
+    let m = r.o + r.d * ((-1.0 - r.o.z) / r.d.z);
+    let d = Vec3A::new(r.d.x, r.d.y, -r.d.z);
+    m + d * (-m.y / d.y)
+}
+
+/// Broken on purpose to see it fail (not committed): Φ without the floor's
+/// cosine (`cos_a` dropped in `Lens::phi`) is rejected with χ² = 2983 on 95
+/// dof (p = 0 in f64; the direct-lighting test above with χ² = 2011);
+/// passing: χ² ≈ 77.
+#[test]
+fn lens_chains_keep_the_distribution_seen_in_a_mirror() {
+    let (world, lamp) = mirror_world();
+    let p = Problem::new(
+        &world,
+        2..3,
+        1,
+        1,
+        |u, _, _| {
+            let y = floor_in_mirror(&world, u);
+            let d = lamp.p - y;
+            albedo_at(y) * (d.y / d.length()) as f64 / d.length_squared() as f64
+        },
+        |u, _, _| {
+            let view = world.view((0.0, 0.0));
+            let ray = world.camera.ray(u[0], u[1], 0.0);
+            let (_, sm) = view.intersect(&ray).expect("the film sees the mirror");
+            let m = Vertex::on_surface(VertexKind::Specular(sweep_shading::Lobe::Reflect), &sm);
+            let d = Vec3A::new(ray.d.x, ray.d.y, -ray.d.z);
+            let (hit, sp) = view.intersect(&Ray::new(m.spawn(d), d, 0.0)).expect("the mirror shows the floor");
+            assert!(hit.instance < 2, "the mirror shows instance {}", hit.instance);
+            Path { v: vec![Vertex::eye(ray.o), m, Vertex::on_surface(VertexKind::Diffuse, &sp), lamp], pixel: u, time: 0.0, frame: Some(0) }
+        },
+        |_| 0,
+    );
+    let kernels: Vec<Box<dyn Perturbation>> = vec![Box::new(Lens::new(4.0))];
+    let (n, steps) = (30_000, 16);
+    assert_passes(p.run("lens chains in a mirror", &kernels, &AlphaTable::default(), n, steps, 0x1e46), n, steps);
 }
 
 // -------------------------------------------------------------- caustic
@@ -406,12 +466,13 @@ fn caustic_path(world: &World, u: [f32; 2], l: Vertex) -> Path {
 /// Broken on purpose to see it fail (not committed): Φ without the camera
 /// importance W(y₁) (`importance_area` dropped in `Caustic::phi`) is
 /// rejected with χ² = 649 on 191 dof (p ≈ 3e-51); without the cosine at the
-/// light, χ² = 679 (p ≈ 8e-56); passing: χ² ≈ 221.
+/// light, χ² = 679 (p ≈ 8e-56); passing: χ² ≈ 208.
 #[test]
 fn caustic_chains_keep_the_caustic_distribution() {
     let (world, lights) = caustic_world();
     let p = Problem::new(
         &world,
+        0..2,
         2,
         1,
         |u, k, _| caustic_g(&world, u, &lights[k]),
@@ -471,6 +532,7 @@ fn time_chains(shutter: f32, camera_moves: bool, name: &str, seed: u64) {
     let lamp = |t: f32| Vertex::delta_light(0, world.scene.lights[0].frame(t).0);
     let p = Problem::new(
         &world,
+        0..2,
         FRAMES as usize,
         if shutter > 0.0 { 8 } else { 1 },
         |u, k, s| direct_g(&world, u, time(k, s), &lamp(time(k, s))),
