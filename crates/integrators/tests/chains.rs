@@ -55,13 +55,18 @@ fn settings(integrator: IntegratorKind, frames: u32) -> RenderSettings {
 /// A two-tone floor (y = 0, z from −2 to 4) seen from above; the camera's
 /// film sees nothing else (checked by `Problem::new`).
 fn floor(b: &mut SceneBuilder) {
+    floor_moving(b, AnimatedTransform::identity);
+}
+
+/// [`floor`] with both halves under the transform `m()`.
+fn floor_moving(b: &mut SceneBuilder, m: impl Fn() -> AnimatedTransform) {
     let l = b.material(Material::diffuse("left", LEFT));
     let r = b.material(Material::diffuse("right", RIGHT));
     let (eu, ev) = (Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -6.0));
-    let m = b.mesh(shapes::quad("left", Vec3::new(-2.0, 0.0, 4.0), eu, ev, l));
-    b.instance("left", m, AnimatedTransform::identity());
-    let m = b.mesh(shapes::quad("right", Vec3::new(0.0, 0.0, 4.0), eu, ev, r));
-    b.instance("right", m, AnimatedTransform::identity());
+    let q = b.mesh(shapes::quad("left", Vec3::new(-2.0, 0.0, 4.0), eu, ev, l));
+    b.instance("left", q, m());
+    let q = b.mesh(shapes::quad("right", Vec3::new(0.0, 0.0, 4.0), eu, ev, r));
+    b.instance("right", q, m());
     b.camera_look_at(Vec3::new(0.0, 1.6, 1.4), Vec3::ZERO, Vec3::Y, 0.45);
 }
 
@@ -498,17 +503,35 @@ const FRAMES: u32 = 6;
 /// with a shutter the place s in it. A time move keeps the floor point and
 /// the pixel, so the chain's time, given its pixel, must be distributed
 /// ∝ f(u, t) over the open shutters.
-fn time_world(shutter: f32, camera_moves: bool) -> World {
+/// What moves in the time tests besides the lamp.
+#[derive(Clone, Copy, PartialEq)]
+enum Moving {
+    Lamp,
+    Camera,
+    /// The floor stretches along x about x = 0 by a different factor every
+    /// frame (animated scale: not rigid).
+    Stretch,
+}
+
+/// The floor's x scale at the frame instants.
+const STRETCH: [f32; 7] = [1.0, 1.3, 0.8, 1.5, 1.1, 0.9, 1.2];
+
+fn time_world(shutter: f32, moving: Moving) -> World {
     let mut b = SceneBuilder::new();
-    floor(&mut b);
+    let times: Vec<f32> = (0..HEIGHTS.len()).map(|k| k as f32 / 30.0).collect();
+    if moving == Moving::Stretch {
+        let sx: Vec<Vec3> = STRETCH.iter().map(|&x| Vec3::new(x, 1.0, 1.0)).collect();
+        floor_moving(&mut b, || AnimatedTransform::new(vec![sweep_scene::builder::scale_keys(&times, &sx, Interpolation::Linear)]));
+    } else {
+        floor(&mut b);
+    }
     let keys: Vec<(f32, Vec3)> = HEIGHTS.iter().enumerate().map(|(k, &h)| (k as f32 / 30.0, Vec3::new(0.3, h, 0.0))).collect();
     b.light(point_light(&keys));
-    if camera_moves {
+    if moving == Moving::Camera {
         // A dolly toward the floor and to the side, orientation fixed: the
         // floor point under a pixel, and W (the camera's density per unit
         // area there), change from frame to frame.
         let eye0 = Vec3::new(0.0, 1.6, 1.4);
-        let times: Vec<f32> = (0..HEIGHTS.len()).map(|k| k as f32 / 30.0).collect();
         let eyes: Vec<Vec3> = (0..HEIGHTS.len()).map(|k| eye0 + k as f32 * Vec3::new(0.03, -0.12, -0.08)).collect();
         let rot = sweep_scene::builder::look_at_rotation(eye0, Vec3::ZERO, Vec3::Y);
         b.camera(sweep_scene::Camera {
@@ -524,8 +547,8 @@ fn time_world(shutter: f32, camera_moves: bool) -> World {
     World::new(Arc::new(b.build()), RenderSettings { shutter, ..settings(IntegratorKind::PmcerTime, FRAMES) })
 }
 
-fn time_chains(shutter: f32, camera_moves: bool, name: &str, seed: u64) {
-    let world = time_world(shutter, camera_moves);
+fn time_chains(shutter: f32, moving: Moving, name: &str, seed: u64) {
+    let world = time_world(shutter, moving);
     assert!(world.effects.light_motion.enabled, "the lamp's motion must be seen by the effect analysis");
     let tl = world.settings.timeline();
     let time = |k: usize, s: f32| tl.frame_time(k as u32) + s * shutter;
@@ -552,7 +575,7 @@ fn time_chains(shutter: f32, camera_moves: bool, name: &str, seed: u64) {
 /// f64); passing: χ² ≈ 542.
 #[test]
 fn time_chains_keep_the_distribution_over_frames() {
-    time_chains(0.0, false, "time chains", 0x71e0);
+    time_chains(0.0, Moving::Lamp, "time chains", 0x71e0);
 }
 
 /// A half-frame shutter: continuous offsets, closed-shutter gaps, a lamp
@@ -562,7 +585,7 @@ fn time_chains_keep_the_distribution_over_frames() {
 /// χ² = 2564; passing: χ² ≈ 563.
 #[test]
 fn time_chains_keep_the_distribution_over_open_shutters() {
-    time_chains(0.5 / 30.0, false, "time chains, half-frame shutter", 0x71e1);
+    time_chains(0.5 / 30.0, Moving::Lamp, "time chains, half-frame shutter", 0x71e1);
 }
 
 /// A moving camera: a time move keeps the floor point and moves its pixel,
@@ -573,5 +596,17 @@ fn time_chains_keep_the_distribution_over_open_shutters() {
 /// tests above, where W does not change; passing: χ² ≈ 542.
 #[test]
 fn time_chains_keep_the_distribution_with_a_moving_camera() {
-    time_chains(0.0, true, "time chains, moving camera", 0x71e2);
+    time_chains(0.0, Moving::Camera, "time chains, moving camera", 0x71e2);
+}
+
+/// An animated scale: a time move carries the floor point by its object-space
+/// identity, and the floor's area changes, so the acceptance needs the area
+/// Jacobian A(t₁)/A(t₀). Broken on purpose (not committed): dropping it
+/// (`jac` = 1 in `TimeShift::perturb_to`) is rejected with χ² = 1405 on
+/// 575 dof (p ≈ 3e-71) and only here; passing: χ² ≈ 583.
+#[test]
+fn time_chains_keep_the_distribution_on_a_stretching_floor() {
+    let world = time_world(0.0, Moving::Stretch);
+    assert!(world.effects.nonrigid_scale.enabled, "the stretch must be seen as non-rigid");
+    time_chains(0.0, Moving::Stretch, "time chains, stretching floor", 0x71e3);
 }
