@@ -470,8 +470,8 @@ fn caustic_path(world: &World, u: [f32; 2], l: Vertex) -> Path {
 
 /// Broken on purpose to see it fail (not committed): Φ without the camera
 /// importance W(y₁) (`importance_area` dropped in `Caustic::phi`) is
-/// rejected with χ² = 649 on 191 dof (p ≈ 3e-51); without the cosine at the
-/// light, χ² = 679 (p ≈ 8e-56); passing: χ² ≈ 208.
+/// rejected with χ² = 657 on 191 dof (p ≈ 2e-52); without the cosine at the
+/// light, χ² = 678 (p ≈ 1e-55); passing: χ² ≈ 208.
 #[test]
 fn caustic_chains_keep_the_caustic_distribution() {
     let (world, lights) = caustic_world();
