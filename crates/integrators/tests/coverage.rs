@@ -8,8 +8,9 @@
 //! energy E). A seed runs E/Ẽ chains in expectation (the population spends
 //! every seed's energy, pmcer/population.rs), all of N_equal steps, so a
 //! class's expected share of frozen steps is the E-weighted share of its
-//! chain-running seeds that no kernel applies to; with `direct = separate`
-//! (the default) direct-class seeds run no chain and have no step. The
+//! chain-running seeds that no kernel applies to; seeds the `direct` mode
+//! deposits without chains (`deposits_directly`: the direct class with
+//! `separate`, the default) have no step. The
 //! "stuck" share runs one chain per seed through the real step functions
 //! (`pmcer::step::step`, `pss::step`, with uniform α) and weights it by E.
 //!
@@ -31,7 +32,7 @@ use sweep_core::task::PathCounters;
 use sweep_core::world::FrameViews;
 use sweep_core::{IntegratorKind, KernelSpace, RenderSettings, World};
 use sweep_integrators::pmcer::alpha::AlphaTable;
-use sweep_integrators::pmcer::direct::is_direct;
+use sweep_integrators::pmcer::direct::{deposits_directly, is_direct};
 use sweep_integrators::pmcer::step::{Step, step};
 use sweep_integrators::pmcer::{self};
 use sweep_integrators::pss::{self, target::PathTarget};
@@ -82,7 +83,7 @@ fn coverage(scene: &Arc<Scene>, space: KernelSpace) -> BTreeMap<&'static str, Ro
     let kernels = pmcer::kernels(&world);
     let pks = pmcer::pss_kernels(&world);
     let pspace = pss::Space { width: RES as f32, height: RES as f32, frames: world.settings.frames() };
-    let separate = world.settings.pmcer.direct == sweep_core::DirectMode::Separate;
+    let mode = world.settings.pmcer.direct;
     let n_equal = world.settings.pmcer.n_equal;
     let table = AlphaTable::default();
     let mut rows: BTreeMap<&'static str, Row> = BTreeMap::new();
@@ -96,7 +97,7 @@ fn coverage(scene: &Arc<Scene>, space: KernelSpace) -> BTreeMap<&'static str, Ro
                 let e = sd.contrib.luminance() as f64;
                 let row = rows.entry(class(&sd.path)).or_default();
                 row.energy += e;
-                if separate && is_direct(&sd.path) {
+                if deposits_directly(mode, &sd.path) {
                     continue;
                 }
                 row.chained += e;
@@ -107,7 +108,7 @@ fn coverage(scene: &Arc<Scene>, space: KernelSpace) -> BTreeMap<&'static str, Ro
                         row.frozen += e;
                         false
                     } else {
-                        let target = PathTarget { sv: &sv, technique: sd.technique, rest_only: separate };
+                        let target = PathTarget { sv: &sv, technique: sd.technique, direct: mode };
                         let mut x = pss::Current { state: pss::State { film, frame: 0, coords: coords.clone() }, f: sd.contrib.luminance(), color: sd.contrib / sd.contrib.luminance() };
                         (0..n_equal).any(|_| matches!(pss::step(&pks, &pspace, &target, &mut x, &mut crng, &mut rc), pss::Step::Proposed { moved: true, .. }))
                     }
