@@ -30,6 +30,7 @@ use sweep_job::journal::{self, Record};
 use sweep_core::{RenderSettings, TaskStats};
 
 use crate::diskio::Disk;
+use crate::error::ServeError;
 use crate::embedded::FrameReport;
 
 pub const STATE_DIR: &str = ".sweep";
@@ -43,7 +44,8 @@ pub struct Manifest {
     pub settings: RenderSettings,
 }
 
-/// Refusing to resume a different render (exit status 2, nothing touched).
+/// Refusing to resume a different render (bad input: [`ServeError::Mismatch`],
+/// exit status 2; nothing touched).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct Mismatch(pub String);
@@ -73,12 +75,18 @@ pub fn hex(b: &[u8]) -> String {
 impl Store {
     /// Open the state of `out`, creating it for a new job, or checking that
     /// it belongs to the same scene and settings for a resume.
-    pub fn open(out: &Path, manifest: &Manifest) -> Result<(Store, Replay)> {
+    pub fn open(out: &Path, manifest: &Manifest) -> Result<(Store, Replay), ServeError> {
         Store::open_with(out, manifest, Disk::default(), None)
     }
 
     /// [`Store::open`] writing through `disk`, holding `lock` for as long as the store lives.
-    pub fn open_with(out: &Path, manifest: &Manifest, disk: Disk, lock: Option<crate::lock::JobLock>) -> Result<(Store, Replay)> {
+    /// A folder of another render is refused as [`ServeError::Mismatch`].
+    pub fn open_with(
+        out: &Path,
+        manifest: &Manifest,
+        disk: Disk,
+        lock: Option<crate::lock::JobLock>,
+    ) -> Result<(Store, Replay), ServeError> {
         let dir = out.join(STATE_DIR);
         let mpath = dir.join("manifest.json");
         let jpath = dir.join("journal.log");
@@ -145,7 +153,7 @@ impl Store {
         };
         let len = journal.metadata()?.len();
         if !resumed {
-            let text = serde_json::to_string_pretty(manifest)? + "\n";
+            let text = serde_json::to_string_pretty(manifest).map_err(anyhow::Error::from)? + "\n";
             disk.write_file(&mpath, text.as_bytes()).with_context(|| format!("{}: cannot write", mpath.display()))?;
         }
         let epoch = records

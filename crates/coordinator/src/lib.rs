@@ -13,6 +13,7 @@ pub mod cluster;
 pub mod conn;
 pub mod diskio;
 pub mod embedded;
+pub mod error;
 pub mod journal;
 pub mod leasetag;
 pub mod limits;

@@ -18,7 +18,8 @@ use sweep_core::RenderSettings;
 use sweep_scene::Scene;
 
 use crate::cluster::{Outcome, ServeConfig};
-use crate::serve::{ServeError, ServeOptions, serve};
+use crate::error::ServeError;
+use crate::serve::{ServeOptions, serve};
 
 pub struct LocalOptions<'a> {
     /// In-process workers (each a full `worker join` loop).

@@ -9,7 +9,9 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
-/// Another live coordinator holds the folder (bad input: exit 2).
+use crate::error::ServeError;
+
+/// Another live coordinator holds the folder (bad input: [`ServeError::InUse`], exit 2).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct InUse(pub String);
@@ -21,7 +23,9 @@ pub struct JobLock {
     pub path: PathBuf,
 }
 
-pub fn lock_job(out: &Path, state_dir: &Path) -> anyhow::Result<JobLock> {
+/// Take the folder's lock, or refuse with [`ServeError::InUse`] if another
+/// coordinator holds it.
+pub fn lock_job(out: &Path, state_dir: &Path) -> Result<JobLock, ServeError> {
     use anyhow::Context;
     std::fs::create_dir_all(state_dir).with_context(|| format!("{}: cannot create", state_dir.display()))?;
     let path = state_dir.join("lock");
@@ -48,7 +52,7 @@ pub fn lock_job(out: &Path, state_dir: &Path) -> anyhow::Result<JobLock> {
             .into());
         }
         Err(std::fs::TryLockError::Error(e)) => {
-            return Err(anyhow::anyhow!("{}: cannot lock: {e}", path.display()));
+            return Err(anyhow::anyhow!("{}: cannot lock: {e}", path.display()).into());
         }
     }
     // Who holds it, for the message a second coordinator prints.
@@ -69,7 +73,7 @@ mod tests {
         let a = lock_job(d.path(), &sd).unwrap();
         let e = lock_job(d.path(), &sd).unwrap_err();
         let msg = e.to_string();
-        assert!(e.downcast_ref::<InUse>().is_some(), "{msg}");
+        assert!(matches!(e, ServeError::InUse(_)), "{msg}");
         assert!(msg.contains(&format!("pid {}", std::process::id())) && msg.contains("another --out"), "{msg}");
         drop(a);
         assert!(lock_job(d.path(), &sd).is_ok());

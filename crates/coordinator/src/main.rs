@@ -9,10 +9,7 @@ use std::sync::Arc;
 use sweep_coordinator::cli::{Cli, Command, RenderArgs, ServeArgs};
 use sweep_coordinator::cluster::Outcome;
 use sweep_coordinator::local::{LocalOptions, render_local};
-use sweep_coordinator::serve::ServeError;
-
-/// Exit status for bad input (scene, flags, output folder): conventions.md.
-const EXIT_BAD_INPUT: u8 = 2;
+use sweep_coordinator::error::{EXIT_BAD_INPUT, ServeError};
 
 fn main() -> ExitCode {
     // Multi-call: installed (or linked) under the name `worker`, this binary is `worker`.
@@ -66,6 +63,13 @@ fn per_pixel(s: &sweep_core::RenderSettings) -> String {
 enum Failure {
     BadInput(anyhow::Error),
     Internal(anyhow::Error),
+}
+
+/// The service's errors sort themselves (`ServeError::is_bad_input`).
+impl From<ServeError> for Failure {
+    fn from(e: ServeError) -> Self {
+        if e.is_bad_input() { Failure::BadInput(e.into_anyhow()) } else { Failure::Internal(e.into_anyhow()) }
+    }
 }
 
 /// The scene and the settings in force (flags, then the scene's hints,
@@ -172,8 +176,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         Ok(Outcome::Done) => {}
         Ok(Outcome::Cancelled) => return Err(Failure::Internal(anyhow::anyhow!("the render was cancelled"))),
         Ok(Outcome::Failed(m)) => return Err(Failure::Internal(anyhow::anyhow!(m))),
-        Err(ServeError::BadInput(e)) => return Err(Failure::BadInput(e)),
-        Err(ServeError::Internal(e)) => return Err(Failure::Internal(e)),
+        Err(e) => return Err(e.into()),
     }
     let summary: serde_json::Value = std::fs::read(args.out.join("render.json"))
         .ok()
@@ -223,8 +226,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         }
         Ok(Outcome::Cancelled) => Err(Failure::Internal(anyhow::anyhow!("the job was cancelled"))),
         Ok(Outcome::Failed(m)) => Err(Failure::Internal(anyhow::anyhow!(m))),
-        Err(ServeError::BadInput(e)) => Err(Failure::BadInput(e)),
-        Err(ServeError::Internal(e)) => Err(Failure::Internal(e)),
+        Err(e) => Err(e.into()),
     }
 }
 

@@ -21,7 +21,8 @@ use tonic::service::interceptor::InterceptedService;
 
 use crate::cluster::{FrameState, Job, MergerInit, Outcome, ServeConfig, Svc, run_merger};
 use crate::embedded::FrameReport;
-use crate::journal::{Manifest, Mismatch, Store, hex};
+use crate::error::ServeError;
+use crate::journal::{Manifest, Store, hex};
 
 pub struct ServeOptions {
     pub listen: String,
@@ -30,23 +31,6 @@ pub struct ServeOptions {
     pub tls: Option<(PathBuf, PathBuf)>,
     /// Called once with the bound address (tests, the embedded mode).
     pub on_listening: Option<Box<dyn FnOnce(SocketAddr) + Send>>,
-}
-
-/// Bad input (scene, flags, an output folder of another render) vs. anything else.
-#[derive(Debug)]
-pub enum ServeError {
-    BadInput(anyhow::Error),
-    Internal(anyhow::Error),
-}
-
-impl From<anyhow::Error> for ServeError {
-    fn from(e: anyhow::Error) -> Self {
-        if e.downcast_ref::<Mismatch>().is_some() || e.downcast_ref::<crate::lock::InUse>().is_some() {
-            ServeError::BadInput(e)
-        } else {
-            ServeError::Internal(e)
-        }
-    }
 }
 
 /// The scene file and every file it references (buffers, images), so that

@@ -199,7 +199,7 @@ mod tests {
         let mut buffer = FrameBuffer::new(s.width, s.height);
         buffer.px[3] = [0.5, 1.0, 2.0];
         TaskResult {
-            key: sweep_core::TaskKey { iteration: 0, frame },
+            key: TaskKey { iteration: 0, frame },
             buffer,
             stats: Default::default(),
             others: vec![],
@@ -212,12 +212,8 @@ mod tests {
         SparseFrame { frame, pixels: px.iter().map(|p| p.0).collect(), rgb: px.iter().map(|p| p.1).collect() }
     }
 
-    fn k(r: &TaskResult) -> TaskKey {
-        TaskKey { iteration: r.key.iteration, frame: r.key.frame }
-    }
-
     fn err(s: &RenderSettings, r: &TaskResult) -> String {
-        result(s, k(r), r).unwrap_err().to_string()
+        result(s, r.key, r).unwrap_err().to_string()
     }
 
     #[test]
@@ -251,7 +247,7 @@ mod tests {
         let mut r = good(&t, 5);
         r.others = vec![sparse(3, &[(0, [0.5; 3]), (7, [1.0; 3])]), sparse(7, &[(2, [0.25; 3])])];
         r.records = vec![OffCenterRecord { frame: 20, pixel: 7, rgb: [0.25; 3] }];
-        assert!(result(&t, k(&r), &r).is_ok());
+        assert!(result(&t, r.key, &r).is_ok());
         // A frame outside the window, the centre itself, out of order, or outside the job.
         for others in [vec![8], vec![5], vec![7, 6], vec![9999]] {
             let mut r = good(&t, 5);

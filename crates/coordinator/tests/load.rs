@@ -28,7 +28,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use sweep_core::{TaskKey, TaskResult, TaskStats};
+use sweep_core::{TaskResult, TaskStats};
 use sweep_film::FrameBuffer;
 use sweep_proto::{PROTOCOL_VERSION, codec, pb};
 
@@ -213,7 +213,7 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
         }
         tokio::time::sleep(Duration::from_millis(load.task_ms - load.task_ms / 2)).await;
         let result = TaskResult {
-            key: TaskKey { iteration: k.iteration, frame: k.frame },
+            key: k.into(),
             buffer: FrameBuffer::new(SIZE, SIZE),
             stats: TaskStats { samples: (SIZE * SIZE) as u64, rays: 0, non_finite: 0, seconds: load.task_ms as f64 / 1e3 },
             others: Vec::new(),

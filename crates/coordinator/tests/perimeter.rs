@@ -5,163 +5,20 @@
 //! happened, the frames equal an undisturbed render byte for byte and each
 //! task is committed once.
 
-use std::fs::File;
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use serde_json::Value;
 use sweep_coordinator::cluster::{Outcome, ServeConfig};
-use sweep_coordinator::serve::{ServeError, ServeOptions};
+use sweep_coordinator::error::ServeError;
+use sweep_coordinator::serve::ServeOptions;
 use sweep_proto::pb;
 use sweep_proto::{PROTOCOL_VERSION, codec};
 use tonic::Code;
 
-const BIN: &str = env!("CARGO_BIN_EXE_coordinator");
-
-fn scene() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cornell-camera/cornell-camera.gltf")
-}
-
-fn flags(frames: u32, iterations: u32) -> Vec<String> {
-    ["--integrator", "pt", "--resolution", "32x32", "--spp", "2", "--seed", "7"]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(["--frames".into(), format!("0..{frames}"), "--iterations".into(), iterations.to_string()])
-        .collect()
-}
-
-struct Proc {
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn spawn(mut cmd: Command, dir: &Path, name: &str) -> Proc {
-        let log = dir.join(format!("{name}.log"));
-        cmd.stdout(Stdio::null()).stderr(Stdio::from(File::create(&log).unwrap())).env("RUST_LOG", "info");
-        Proc { child: Some(cmd.spawn().unwrap()), log }
-    }
-    fn wait(&mut self, timeout: Duration) -> std::process::ExitStatus {
-        let t = Instant::now();
-        loop {
-            if let Some(s) = self.child.as_mut().unwrap().try_wait().unwrap() {
-                self.child = None;
-                return s;
-            }
-            assert!(t.elapsed() < timeout, "did not exit within {timeout:?}\n{}", self.log());
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-    fn kill9(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.kill9();
-    }
-}
-
-fn reference(dir: &Path, f: &[String]) -> PathBuf {
-    let out = dir.join("reference");
-    let s = Command::new(BIN)
-        .arg("render")
-        .arg(scene())
-        .arg("--out")
-        .arg(&out)
-        .args(f)
-        .stderr(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(s.success());
-    out
-}
-
-/// `coordinator serve` with short timings; returns it and its URL once it listens.
-fn serve(dir: &Path, out: &Path, f: &[String], listen: &str, env: &[(&str, &str)], name: &str) -> (Proc, String) {
-    let addr_file = out.join(".sweep/addr");
-    let _ = std::fs::remove_file(&addr_file);
-    let mut cmd = Command::new(BIN);
-    cmd.arg("serve").arg(scene()).arg("--out").arg(out).args(f).args(["--listen", listen]);
-    cmd.args(["--heartbeat-ms", "200", "--lease-ms", "1000", "--backoff-ms", "50", "--linger-ms", "1500"]);
-    cmd.env_remove("SWEEP_TOKEN").env_remove("SWEEP_FAULT");
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let p = Proc::spawn(cmd, dir, name);
-    let t = Instant::now();
-    loop {
-        if let Ok(a) = std::fs::read_to_string(&addr_file) {
-            if a.ends_with('\n') {
-                return (p, format!("http://{}", a.trim()));
-            }
-        }
-        assert!(t.elapsed() < Duration::from_secs(60), "serve did not start\n{}", p.log());
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn worker(dir: &Path, url: &str, name: &str, fault: &str) -> Proc {
-    let mut cmd = Command::new(BIN);
-    cmd.args(["join-worker", "--host", url, "--threads", "1", "--name", name, "--give-up-after", "60"])
-        .arg("--cache")
-        .arg(dir.join("cache"))
-        .env("SWEEP_FAULT", fault)
-        .env_remove("SWEEP_TOKEN");
-    Proc::spawn(cmd, dir, name)
-}
-
-fn status(url: &str) -> Option<Value> {
-    let o = Command::new(BIN)
-        .args(["status", "--host", url, "--once"])
-        .stderr(Stdio::null())
-        .env_remove("SWEEP_TOKEN")
-        .output()
-        .ok()?;
-    if !o.status.success() {
-        return None;
-    }
-    serde_json::from_slice(&o.stdout).ok()
-}
-
-fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool, logs: &[&Proc]) {
-    let t = Instant::now();
-    while !f() {
-        if t.elapsed() > timeout {
-            let l: Vec<String> = logs.iter().map(|p| p.log()).collect();
-            panic!("timed out waiting for {what}\n{}", l.join("\n----\n"));
-        }
-        std::thread::sleep(Duration::from_millis(25));
-    }
-}
-
-fn assert_same_frames(a: &Path, b: &Path, frames: u32) {
-    for f in 0..frames {
-        let n = format!("frame_{f:04}.exr");
-        assert!(std::fs::read(a.join(&n)).unwrap() == std::fs::read(b.join(&n)).unwrap(), "{n} differs");
-    }
-}
-
-fn assert_exactly_once(out: &Path, frames: u32, iterations: u32) {
-    let keys = sweep_coordinator::serve::journal_commits(out).unwrap();
-    let set: std::collections::BTreeSet<_> = keys.iter().copied().collect();
-    assert_eq!(set.len(), keys.len(), "a key committed twice: {keys:?}");
-    assert_eq!(set.len() as u32, frames * iterations, "{keys:?}");
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
+mod common;
+use common::*;
 
 /// Item 2: a second coordinator on a job folder in use is refused with exit
 /// 2 and one line naming the holder, and the first finishes undisturbed.
@@ -192,7 +49,7 @@ fn a_second_coordinator_on_the_same_folder_is_refused() {
             "{cmd}: {err}"
         );
     }
-    let mut w = worker(d.path(), &url, "W", "");
+    let mut w = worker(d.path(), &url, "W", "", &[]);
     assert!(s.wait(Duration::from_secs(60)).success(), "{}", s.log());
     assert!(w.wait(Duration::from_secs(30)).success());
     assert_same_frames(&r, &out, 2);
@@ -211,14 +68,14 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     let r = reference(d.path(), &f);
     let out = d.path().join("out");
     let env = [("SWEEP_FAULT", "disk_full_after_bytes=60000,disk_full_ms=1500")];
-    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &env, "serve");
-    let mut w = worker(d.path(), &url, "W", "");
+    let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &[], &env, "serve");
+    let mut w = worker(d.path(), &url, "W", "", &[]);
     let mut seen = None;
     wait_until(
         "the status to say disk full",
         Duration::from_secs(60),
         || {
-            seen = status(&url).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
+            seen = status(&url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
             seen.is_some()
         },
         &[&s, &w],
@@ -253,12 +110,12 @@ fn a_result_in_flight_survives_a_coordinator_restart() {
     let out = d.path().join("out");
     let listen = format!("127.0.0.1:{}", free_port());
     let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
-    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=1500");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=1500", &[]);
     wait_until(
         "W to hold a lease",
         Duration::from_secs(30),
         || {
-            status(&url).is_some_and(|s| {
+            status(&url, None).is_some_and(|s| {
                 s["workers"].as_array().into_iter().flatten().any(|w| !w["leases"].as_array().unwrap().is_empty())
             })
         },
@@ -517,8 +374,7 @@ fn hostile_fields_roles_and_impossible_results_are_refused() {
         let key = g.key.unwrap();
         let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
         let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings);
-        let good =
-            sweep_integrators::run_task(&world, sweep_core::TaskKey { iteration: key.iteration, frame: key.frame });
+        let good = sweep_integrators::run_task(&world, key.into());
         let submit = |res: &sweep_core::TaskResult| {
             let b = postcard::to_stdvec(res).unwrap();
             let h = pb::ResultHeader {

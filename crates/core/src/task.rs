@@ -6,14 +6,9 @@ use sweep_film::FrameBuffer;
 
 use crate::sparse::SparseFrame;
 
-/// A task: one frame of one iteration.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct TaskKey {
-    /// Host iteration (pass) number.
-    pub iteration: u32,
-    /// Frame index.
-    pub frame: u32,
-}
+/// A task: one frame of one iteration. Owned by `sweep-task-key`, which
+/// the scheduler shares, so a key needs no conversion between them.
+pub use sweep_task_key::TaskKey;
 
 /// Rays traced, counted by whoever traces them and passed down explicitly
 /// (no hidden per-thread state: a count is right whatever thread runs it).

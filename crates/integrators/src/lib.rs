@@ -11,6 +11,7 @@
 //!
 //! Integrators never import each other except `pmcer` using `pt` (seed
 //! paths) and `perturb`.
+#![warn(missing_docs)]
 
 pub mod perturb;
 pub mod pmcer;

@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 
+/// Items keyed by iteration, released strictly in iteration order.
 #[derive(Clone, Debug)]
 pub struct InOrder<T> {
     next: u32,
@@ -20,6 +21,7 @@ impl<T> InOrder<T> {
     pub fn next(&self) -> u32 {
         self.next
     }
+    /// Items offered but not yet releasable (an earlier iteration is missing).
     pub fn waiting(&self) -> usize {
         self.waiting.len()
     }

@@ -12,34 +12,60 @@ use serde::{Deserialize, Serialize};
 
 use crate::sched::{LeaseId, TaskKey, WorkerId};
 
+/// The first eight bytes of every journal file.
 pub const MAGIC: &[u8; 8] = b"SWEEPJ1\n";
 /// No record comes near this; a larger length is corruption.
 pub const MAX_RECORD: usize = 1 << 20;
 
+/// One journal record (postcard-encoded; variants are only ever appended,
+/// so older journals keep decoding).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Record {
     /// A coordinator run began (epochs increase by one per run).
-    Started { epoch: u32, manifest_sha256: [u8; 32] },
+    Started {
+        /// The run's number.
+        epoch: u32,
+        /// SHA-256 of the job's manifest (scene digest and settings).
+        manifest_sha256: [u8; 32],
+    },
     /// A verified result is durable in `results/` and is now THE result of its key.
     Committed {
+        /// Which task.
         key: TaskKey,
+        /// The lease it came under.
         lease: LeaseId,
+        /// SHA-256 of the result file's bytes (checked on resume).
         sha256: [u8; 32],
+        /// The worker that rendered it.
         worker: WorkerId,
+        /// Samples the task traced.
         samples: u64,
+        /// Rays the task cast.
         rays: u64,
+        /// Non-finite samples it dropped.
         non_finite: u64,
+        /// The task's render time, seconds.
         seconds: f64,
     },
     /// The time budget ran out: the job ends with `opened` iterations.
-    StopOpening { opened: u32 },
-    Held { reason: String },
+    StopOpening {
+        /// Iterations open when the budget ran out.
+        opened: u32,
+    },
+    /// The job was put on hold.
+    Held {
+        /// Why (a task failing on too many workers, a full disk, an operator).
+        reason: String,
+    },
+    /// A hold was released.
     Released,
+    /// An operator cancelled the job.
     Cancelled,
     /// Every frame is final.
     Finished,
 }
 
+/// One record framed for appending: length, CRC-32, payload.
 pub fn encode(r: &Record) -> Vec<u8> {
     let payload = postcard::to_stdvec(r).expect("journal records always encode");
     let mut out = Vec::with_capacity(payload.len() + 8);
@@ -49,8 +75,10 @@ pub fn encode(r: &Record) -> Vec<u8> {
     out
 }
 
+/// What a journal file holds.
 #[derive(Debug, PartialEq)]
 pub struct Decoded {
+    /// Its whole, valid records, in order.
     pub records: Vec<Record>,
     /// Bytes (from the start of the file, magic included) that hold whole, valid records.
     pub valid_len: usize,
@@ -58,8 +86,10 @@ pub struct Decoded {
     pub torn: bool,
 }
 
+/// A file that is not a journal at all.
 #[derive(Debug, PartialEq, Eq, thiserror::Error)]
 pub enum JournalError {
+    /// It does not start with [`MAGIC`].
     #[error("not a sweep journal (bad magic)")]
     Magic,
 }

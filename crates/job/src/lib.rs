@@ -12,10 +12,14 @@
 //!
 //! Time is a plain millisecond counter passed in by the caller, so every
 //! behaviour here is a pure function of the calls made (property-tested).
+//!
+//! A task's key is [`TaskKey`], owned by `sweep-task-key` and shared with
+//! the rendering core, so this crate depends on no rendering crate.
+#![warn(missing_docs)]
 
 pub mod inorder;
 pub mod journal;
 pub mod sched;
 
 pub use inorder::InOrder;
-pub use sched::{Config, Grant, LeaseGrant, LeaseId, Refusal, Scheduler, Submit, TaskKey, TaskState, WorkerId};
+pub use sched::{Config, EventCounts, Grant, LeaseGrant, LeaseId, Refusal, Scheduler, StateCounts, Submit, TaskKey, TaskState, WorkerId};

@@ -15,14 +15,18 @@ use serde::Serialize;
 
 use crate::{Image, luminance};
 
+/// The ensemble test's verdict over K runs.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct EnsembleBias {
+    /// K, the independent runs compared.
     pub runs: usize,
+    /// Block side, pixels.
     pub block: u32,
     /// Blocks tested (all frames).
     pub blocks: usize,
     /// RMS of the block z-scores (≈ 1, a little above for a t with few dof).
     pub rms_z: f64,
+    /// Largest |z| over the blocks.
     pub max_abs_z: f64,
     /// Bonferroni critical |z| for a family-wise 1e-3 over `blocks` tests
     /// (normal quantile; with K ≥ 16 the t tail adds ≲ 15%).

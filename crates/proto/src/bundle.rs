@@ -6,21 +6,33 @@
 
 use std::path::{Component, Path, PathBuf};
 
+/// The first eight bytes of every bundle.
 pub const MAGIC: &[u8; 8] = b"SWBNDL1\n";
 
+/// A scene and the files it references, as one blob.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Bundle {
+    /// (relative name, bytes), the scene file first.
     pub files: Vec<(String, Vec<u8>)>,
 }
 
+/// Why a bundle cannot be decoded or unpacked.
 #[derive(Debug, thiserror::Error)]
 pub enum BundleError {
+    /// Truncated, bad magic, or lengths that do not add up.
     #[error("scene bundle is malformed: {0}")]
     Malformed(&'static str),
+    /// A name that would land outside the folder it is unpacked into.
     #[error("scene bundle names an unsafe path '{0}'")]
     UnsafePath(String),
+    /// Writing a file while unpacking failed.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file being written.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
 }
 
 /// A relative path that stays inside the folder it is unpacked into.
@@ -41,10 +53,12 @@ pub fn safe_relative(name: &str) -> Option<PathBuf> {
 }
 
 impl Bundle {
+    /// The scene file's name (the first file).
     pub fn scene_name(&self) -> Option<&str> {
         self.files.first().map(|(n, _)| n.as_str())
     }
 
+    /// The bundle in its wire form (module docs); its SHA-256 is its digest.
     pub fn encode(&self) -> Vec<u8> {
         let mut out = MAGIC.to_vec();
         out.extend_from_slice(&(self.files.len() as u32).to_le_bytes());
@@ -57,6 +71,7 @@ impl Bundle {
         out
     }
 
+    /// Read a bundle back, refusing malformed input and unsafe names.
     pub fn decode(mut b: &[u8]) -> Result<Bundle, BundleError> {
         fn take<'a>(b: &mut &'a [u8], n: usize) -> Result<&'a [u8], BundleError> {
             if b.len() < n {

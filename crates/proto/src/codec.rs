@@ -7,6 +7,7 @@ use sha2::{Digest, Sha256};
 
 use crate::pb;
 
+/// Name of the raw pixel codec: width·height·3 little-endian f64.
 pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 
 /// Results travel as the postcard encoding of `sweep_core::TaskResult`
@@ -16,10 +17,12 @@ pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 /// another version by name before receiving any data.
 pub const CODEC_TASK_RESULT: &str = "postcard-task-result-2";
 
+/// The SHA-256 digest every blob and result is named and checked by.
 pub fn sha256(bytes: &[u8]) -> [u8; 32] {
     Sha256::digest(bytes).into()
 }
 
+/// Pixels in the [`CODEC_F64LE_RGB`] form.
 pub fn encode_f64le(px: &[[f64; 3]]) -> Vec<u8> {
     let mut out = Vec::with_capacity(px.len() * 24);
     for p in px {

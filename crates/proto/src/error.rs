@@ -3,6 +3,9 @@
 
 use tonic::{Code, Status};
 
+/// Every error the service reports, each with one gRPC code (and a reason
+/// in the metadata where a code is shared), so that a peer decodes the very
+/// variant that was sent.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum ApiError {
     /// Missing or wrong token.
@@ -13,7 +16,12 @@ pub enum ApiError {
     Forbidden(String),
     /// The peer speaks another protocol version.
     #[error("protocol version {got}, this coordinator speaks {want}: upgrade the older side")]
-    Version { got: u32, want: u32 },
+    Version {
+        /// The version the peer sent.
+        got: u32,
+        /// The version this side speaks.
+        want: u32,
+    },
     /// The lease is not live (expired, revoked, never granted, another run).
     #[error("{0}")]
     StaleLease(String),
@@ -26,6 +34,7 @@ pub enum ApiError {
     /// Bytes corrupted in transit (chunk CRC or whole-result digest mismatch).
     #[error("{0}")]
     DataLoss(String),
+    /// No such blob (a digest the coordinator does not serve).
     #[error("{0}")]
     NotFound(String),
     /// The job is on hold (the message says why).
@@ -33,26 +42,36 @@ pub enum ApiError {
     Held(String),
     /// Too many concurrent uploads: retry after the given delay.
     #[error("busy; retry after {retry_after_ms} ms")]
-    Busy { retry_after_ms: u32 },
+    Busy {
+        /// How long to wait before retrying, ms.
+        retry_after_ms: u32,
+    },
+    /// The coordinator cannot serve now (starting, stopping): retry.
     #[error("{0}")]
     Unavailable(String),
     /// The job is being prepared (the coordinator runs the preprocess): an
     /// expected wait at the start of every PMC-ER job, not a fault.
     #[error("{0}")]
     Preparing(String),
+    /// A fault on the coordinator's side (a panicked handler, a failed write).
     #[error("{0}")]
     Internal(String),
 }
 
+/// Metadata key: [`ApiError::Busy`]'s delay, ms.
 pub const RETRY_AFTER: &str = "sweep-retry-after-ms";
+/// Metadata key: which variant a status that shares its code with others is.
 pub const REASON: &str = "sweep-reason";
 /// The numbers a variant carries besides its message, so that decoding a
 /// status gives back the very error that was encoded (not a placeholder).
 pub const VERSION_GOT: &str = "sweep-version-got";
+/// Metadata key: [`ApiError::Version`]'s `want`.
 pub const VERSION_WANT: &str = "sweep-version-want";
+/// Metadata key: [`ApiError::UnknownWorker`]'s id.
 pub const WORKER_ID: &str = "sweep-worker-id";
 
 impl ApiError {
+    /// The gRPC code this error travels under.
     pub fn code(&self) -> Code {
         match self {
             ApiError::Unauthenticated(_) => Code::Unauthenticated,

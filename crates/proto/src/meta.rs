@@ -6,6 +6,7 @@ use tonic::{Request, Status, metadata::MetadataValue};
 
 use crate::{ApiError, PROTOCOL_VERSION};
 
+/// Metadata key of the protocol version every call carries.
 pub const PROTOCOL_HEADER: &str = "sweep-protocol";
 
 /// Constant-time comparison (the time taken does not depend on where the
@@ -60,6 +61,7 @@ impl ServerCheck {
             operator: operator.filter(|t| !t.is_empty()).map(Arc::from),
         }
     }
+    /// The caller's role, or the status that refuses the call.
     pub fn check<T>(&self, req: &Request<T>) -> Result<Role, Status> {
         if let Some(v) = req.metadata().get(PROTOCOL_HEADER) {
             let got: u32 = v.to_str().ok().and_then(|s| s.parse().ok()).unwrap_or(0);
@@ -105,6 +107,8 @@ pub struct ClientMeta {
 }
 
 impl ClientMeta {
+    /// Metadata carrying `token` (none if unset or empty); a token that
+    /// cannot be a header value is refused.
     pub fn new(token: Option<&str>) -> Result<Self, ApiError> {
         let auth = match token.filter(|t| !t.is_empty()) {
             Some(t) => Some(

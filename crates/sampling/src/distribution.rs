@@ -1,6 +1,7 @@
 //! Piecewise-constant discrete distributions (light selection by power,
 //! γ over pixels).
 
+/// A discrete distribution over indices 0..n proportional to given weights.
 #[derive(Clone, Debug, Default)]
 pub struct Distribution1D {
     /// cdf[i] = Σ_{j<i} w_j / Σ w; cdf.len() = n + 1.
@@ -31,15 +32,19 @@ impl Distribution1D {
             .collect();
         Distribution1D { cdf, pmf, total }
     }
+    /// Number of indices (zero-weight ones included).
     pub fn len(&self) -> usize {
         self.pmf.len()
     }
+    /// True when every weight is zero: nothing can be sampled.
     pub fn is_empty(&self) -> bool {
         self.total <= 0.0
     }
+    /// Sum of the (cleaned) weights.
     pub fn total(&self) -> f64 {
         self.total
     }
+    /// Probability of index `i` (0 outside the range).
     pub fn pmf(&self, i: usize) -> f32 {
         self.pmf.get(i).copied().unwrap_or(0.0)
     }

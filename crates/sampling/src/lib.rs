@@ -4,6 +4,7 @@
 //! Determinism is a contract (architecture.md, "the distributed contract"):
 //! a stream is a pure function of the keys it is built from (seed, frame,
 //! iteration, pixel, sample, …), never of the thread or worker that runs it.
+#![warn(missing_docs)]
 
 pub mod chi2;
 pub mod distribution;

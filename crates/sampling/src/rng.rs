@@ -29,6 +29,7 @@ pub struct Stream {
 }
 
 impl Stream {
+    /// The stream named by `keys` (hashed together; any number of keys).
     pub fn from_keys(keys: &[u64]) -> Self {
         let h = hash_keys(keys);
         // PCG32's stream selector uses the low 63 bits; derive it from a
@@ -43,6 +44,7 @@ impl Stream {
     pub fn next_f32(&mut self) -> f32 {
         (self.rng.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
     }
+    /// Two uniforms in [0, 1), drawn in order.
     #[inline]
     pub fn next_2d(&mut self) -> [f32; 2] {
         [self.next_f32(), self.next_f32()]

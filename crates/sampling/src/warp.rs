@@ -25,6 +25,7 @@ pub fn cosine_hemisphere(u: [f32; 2]) -> Vec3A {
     Vec3A::new(d.x, d.y, z)
 }
 
+/// Solid-angle density cos θ / π of [`cosine_hemisphere`] (0 below the horizon).
 #[inline]
 pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
     cos_theta.max(0.0) * FRAC_1_PI

@@ -10,7 +10,7 @@ impl Job {
     pub fn status(&self) -> pb::JobStatus {
         let s = lock(&self.sched);
         let counts = s.counts();
-        let c = s.counters.clone();
+        let c = s.events.clone();
         let fi = s.final_iterations();
         let hold = s.hold_reason().unwrap_or("").to_string();
         let opened = s.opened();

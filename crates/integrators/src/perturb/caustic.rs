@@ -27,12 +27,16 @@ use sweep_core::world::{FrameViews, WindowView};
 use sweep_math::{Frame, Vec3A};
 use sweep_sampling::Stream;
 
+/// The caustic perturbation, its range given as the image motion it aims at.
 pub struct Caustic {
+    /// Largest image motion, pixels (sets θ2).
     pub r2: f32,
+    /// Smallest, pixels (θ1 = θ2 · r1/r2).
     pub r1: f32,
 }
 
 impl Caustic {
+    /// Image motion up to about `radius_px` pixels (the smallest 0.1 px, or half).
     pub fn new(radius_px: f32) -> Self {
         Caustic { r2: radius_px, r1: 0.1f32.min(radius_px * 0.5) }
     }
@@ -53,6 +57,8 @@ impl Caustic {
         (t2 * self.r1 / self.r2, t2)
     }
 
+    /// Φ of a path with anchor `j`: the path tracer's integrand in this
+    /// perturbation's measure (module docs).
     pub fn phi(view: &WindowView<'_>, z: &Path, j: usize) -> f32 {
         let lum = z.color(&view.world.scene).luminance();
         let xj = &z.v[j];

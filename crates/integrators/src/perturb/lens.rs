@@ -20,6 +20,7 @@ use sweep_core::path::{Path, Vertex, VertexKind};
 use sweep_core::world::{FrameViews, WindowView};
 use sweep_sampling::Stream;
 
+/// The lens perturbation with its radius range on the image plane.
 pub struct Lens {
     /// Largest image-plane offset, pixels.
     pub r2: f32,
@@ -28,6 +29,7 @@ pub struct Lens {
 }
 
 impl Lens {
+    /// Offsets up to `radius_px` pixels (the smallest is 0.1 px, or half the largest).
     pub fn new(radius_px: f32) -> Self {
         Lens { r2: radius_px, r1: 0.1f32.min(radius_px * 0.5) }
     }

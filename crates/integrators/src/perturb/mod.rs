@@ -28,13 +28,17 @@ use sweep_sampling::Stream;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum Reject {
+    /// The path is not of a shape the perturbation handles.
     NotApplicable,
+    /// The moved image point (or camera connection) left the film.
     OffFilm,
+    /// A re-traced ray hit nothing.
     Miss,
     /// The traced vertex has another type (D where S was, or the reverse).
     ConfigChange,
     /// The specular lobe could not be recreated (e.g. TIR appeared).
     LobeLost,
+    /// A re-linked edge is blocked.
     Occluded,
     /// f(Y) = 0 or not finite.
     ZeroContribution,
@@ -74,7 +78,9 @@ pub fn edge_terms(a: &Vertex, b: &Vertex) -> Option<(f32, f32, f32)> {
     Some((a.ns.dot(w).abs(), cos_b, r2))
 }
 
+/// A proposed move: the candidate path and its acceptance.
 pub struct Proposal {
+    /// Y, the candidate.
     pub path: Path,
     /// min(1, Φ(Y)/Φ(X)).
     pub accept: f32,
@@ -83,13 +89,17 @@ pub struct Proposal {
 }
 
 impl Proposal {
+    /// A proposal of `path` with unclamped ratio `ratio` (accept = min(1, ratio)).
     pub fn new(path: Path, ratio: f32) -> Self {
         Proposal { path, accept: ratio.min(1.0), ratio }
     }
 }
 
+/// A path-space Markov-chain kernel: which paths it moves and how.
 pub trait Perturbation: Sync + Send {
+    /// Its name in `render.json` and the α table.
     fn name(&self) -> String;
+    /// Whether it can move `x` at all (a path of a shape it handles).
     fn applies(&self, x: &Path) -> bool;
     /// Propose Y from X; the rays it traces are counted in `c`.
     fn propose(&self, sv: &FrameViews<'_>, x: &Path, rng: &mut Stream, c: &mut PathCounters) -> Result<Proposal, Reject>;

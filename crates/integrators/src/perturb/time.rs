@@ -41,12 +41,14 @@ use sweep_math::Ray;
 use sweep_sampling::Stream;
 use sweep_shading::{Bsdf, bsdf::Mode};
 
+/// The time perturbation with its largest offset.
 pub struct TimeShift {
     /// Largest offset, seconds (0.066 and 0.165 in the paper).
     pub radius_s: f32,
 }
 
 impl TimeShift {
+    /// Offsets up to `radius_s` seconds.
     pub fn new(radius_s: f32) -> Self {
         TimeShift { radius_s }
     }

@@ -42,14 +42,18 @@ pub const MIN_PILOTS: u64 = 32;
 /// Pilot acceptance statistics of one frame, by (tile, kernel).
 #[derive(Clone, Debug, Default)]
 pub struct Pilot {
+    /// Pilot proposals per (tile, kernel) cell.
     pub n: Vec<u64>,
+    /// Σ acceptance per cell.
     pub sum: Vec<f64>,
 }
 
 impl Pilot {
+    /// No pilots yet, over `cells` cells.
     pub fn new(cells: usize) -> Self {
         Pilot { n: vec![0; cells], sum: vec![0.0; cells] }
     }
+    /// Add `o`'s counts, cell by cell.
     pub fn add(&mut self, o: &Pilot) {
         for (a, b) in self.n.iter_mut().zip(&o.n) {
             *a += b;
@@ -66,15 +70,20 @@ impl Pilot {
 pub struct AlphaTable {
     /// Kernel names, in `kernels(world)` order.
     pub names: Vec<String>,
+    /// Tile side, pixels.
     pub tile: u32,
+    /// Tiles across the image.
     pub tiles_x: u32,
+    /// Tiles down the image.
     pub tiles_y: u32,
+    /// The frame `weights[0]` belongs to.
     pub first_frame: u32,
     /// Per frame (from `first_frame`): tiles_x·tiles_y·K weights, all
     /// finite and > 0, row-major by tile then kernel.
     pub weights: Vec<Vec<f32>>,
     /// Pilot proposals and Σ acceptance per kernel over the preprocess.
     pub pilot_n: Vec<u64>,
+    /// Σ pilot acceptance per kernel.
     pub pilot_sum: Vec<f64>,
     /// Only for the test that shows the bias of the literal variant:
     /// accept with the kernel's own ratio, without α_h(Y')/α_h(Y). Never
@@ -86,10 +95,13 @@ pub struct AlphaTable {
 /// What `render.json` shows of the table.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct AlphaSummary {
+    /// Whether the weights adapt per tile (false: uniform).
     pub adaptive: bool,
+    /// Tile side, pixels.
     pub tile_px: u32,
     /// Mean over (frame, tile) cells of α_h normalised over all kernels.
     pub mean_alpha: BTreeMap<String, f64>,
+    /// Pilot proposals per kernel.
     pub pilot_proposals: BTreeMap<String, u64>,
     /// Mean pilot acceptance (failed proposals count as 0).
     pub pilot_acceptance: BTreeMap<String, f64>,
@@ -108,6 +120,7 @@ pub fn accept(ratio: f32, alpha_x: f32, alpha_y: f32) -> f32 {
 }
 
 impl AlphaTable {
+    /// Whether every kernel has the same weight everywhere.
     pub fn is_uniform(&self) -> bool {
         self.weights.is_empty()
     }
@@ -218,6 +231,7 @@ impl AlphaTable {
         table
     }
 
+    /// What `render.json` shows of the table.
     pub fn summary(&self) -> AlphaSummary {
         let k = self.names.len();
         let mut mean_alpha = BTreeMap::new();

@@ -66,9 +66,11 @@ pub struct DirectRecorder {
 }
 
 impl DirectRecorder {
+    /// Record into `inner`, stopping the trace where the direct class ends.
     pub fn new(inner: SeedRecorder) -> Self {
         DirectRecorder { inner, bounces: 0 }
     }
+    /// The seeds recorded.
     pub fn into_seeds(self) -> Vec<Seed> {
         self.inner.seeds
     }

@@ -9,10 +9,13 @@
 
 use sweep_sampling::Stream;
 
+/// One member of the population: a seed, its unspent energy, its stream.
 pub struct Member<S> {
+    /// The seed state.
     pub seed: S,
     /// Energy not yet spent by chains (starts at E(X)).
     pub remain: f64,
+    /// The stream its chains draw from.
     pub rng: Stream,
 }
 

@@ -19,8 +19,10 @@ const TAG_PRE: u64 = 0x5052_4550;
 /// Streams of the α pilot proposals (never used by a task).
 const TAG_ALPHA: u64 = 0x414c_5048;
 
+/// What the preprocess measured of one frame.
 #[derive(Clone, Debug, Serialize)]
 pub struct FramePre {
+    /// Which frame.
     pub frame: u32,
     /// Mean seed energy (luminance of the 1-spp estimate) over the frame.
     pub mean_energy: f64,
@@ -28,6 +30,7 @@ pub struct FramePre {
     pub total_variance: f64,
     /// Fraction of recorded seed paths of the caustic class E D S+ (D|L).
     pub r_c2g: f64,
+    /// γ_k: where in the frame seeds are drawn (∝ per-pixel variance).
     #[serde(skip)]
     pub gamma: Distribution1D,
     /// Per-pixel sample variance of luminance (γ_k before normalising):
@@ -37,12 +40,17 @@ pub struct FramePre {
     pub variance: Vec<f64>,
 }
 
+/// PMC-ER's prepared state: the job-wide measurements of the 16-spp
+/// preprocess and the frozen α table.
 #[derive(Clone, Debug, Serialize)]
 pub struct Preprocess {
     /// Ẽ: mean energy of a path-traced sample over all frames (one global scalar).
     pub e_tilde: f64,
+    /// Samples the preprocess traced.
     pub samples: u64,
+    /// Per-frame measurements.
     pub frames: Vec<FramePre>,
+    /// Its wall time, seconds.
     pub seconds: f64,
     /// The frozen mixture weights (per frame × tile × kernel: too big for
     /// `render.json`; see [`Preprocess::alpha_summary`]).
@@ -51,6 +59,7 @@ pub struct Preprocess {
 }
 
 impl Preprocess {
+    /// The measurements of frame `k`.
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
     }
@@ -177,6 +186,8 @@ struct Wire {
     alpha_pilot_sum: Vec<f64>,
 }
 
+/// Run the preprocess over the job's frames (deterministic: its streams
+/// derive from the seed only).
 pub fn run(world: &World) -> Preprocess {
     let t = std::time::Instant::now();
     let s = &world.settings;

@@ -7,7 +7,9 @@ use sweep_core::path::{Path, Vertex};
 use crate::pss::target::Technique;
 use crate::pt::Recorder;
 
+/// A seed path for chains, as the path tracer found it.
 pub struct Seed {
+    /// The path.
     pub path: Path,
     /// w·f/p in RGB (a 1-spp pixel estimate's share).
     pub contrib: Rgb,
@@ -15,11 +17,13 @@ pub struct Seed {
     pub technique: Technique,
 }
 
+/// Records the paths a path-traced sample completes, as seeds.
 pub struct SeedRecorder {
     prefix: Vec<Vertex>,
     pixel: [f32; 2],
     time: f32,
     frame: Option<u32>,
+    /// The seeds recorded so far.
     pub seeds: Vec<Seed>,
 }
 

@@ -11,15 +11,21 @@ use crate::perturb::Reject;
 /// Per-kernel and per-cause counters, summed over tasks into `render.json`.
 #[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
 pub struct ChainStats {
+    /// Seed paths drawn.
     pub seeds: u64,
+    /// Chains started from them.
     pub chains: u64,
+    /// Chain steps taken.
     pub steps: u64,
     /// Steps of seeds no perturbation applies to (they stay put).
     pub frozen_steps: u64,
+    /// Proposals per kernel.
     pub proposed: BTreeMap<String, u64>,
     /// Σ a over proposals that produced a candidate (mean acceptance = sum / proposed).
     pub acceptance_sum: BTreeMap<String, f64>,
+    /// Accepted proposals per kernel.
     pub accepted: BTreeMap<String, u64>,
+    /// Proposals that produced no candidate, by cause.
     pub rejected: BTreeMap<Reject, u64>,
     /// Energy deposited in total (Σ R·e_d over steps), for bookkeeping tests.
     pub deposited: f64,
@@ -52,10 +58,13 @@ pub struct ChainStats {
     /// Direct-only positions traced (`pmcer.direct_samples`); their
     /// direct seeds are counted in `direct_seeds`.
     #[serde(default)]
+    /// Image positions traced for the direct class alone
+    /// (`pmcer.direct = separate`).
     pub direct_positions: u64,
 }
 
 impl ChainStats {
+    /// Add `o` into these counts.
     pub fn add(&mut self, o: &ChainStats) {
         self.seeds += o.seeds;
         self.chains += o.chains;

@@ -59,8 +59,11 @@ pub struct State {
 /// The space the state lives in.
 #[derive(Clone, Debug)]
 pub struct Space {
+    /// Image width, pixels (the state's x range).
     pub width: f32,
+    /// Image height, pixels.
     pub height: f32,
+    /// Frames the state may move through.
     pub frames: Range<u32>,
 }
 
@@ -74,9 +77,25 @@ pub trait Target {
 /// The symmetric proposals of the mixture (module header).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Kernel {
-    Lens { r1: f32, r2: f32 },
-    Small { s1: f32, s2: f32 },
-    Time { frames: u32 },
+    /// The image point moves by a log-uniform radius in [r1, r2] px.
+    Lens {
+        /// Smallest radius, pixels.
+        r1: f32,
+        /// Largest radius, pixels.
+        r2: f32,
+    },
+    /// Kelemen's small step on every coordinate.
+    Small {
+        /// Smallest step (fraction of the unit interval).
+        s1: f32,
+        /// Largest step.
+        s2: f32,
+    },
+    /// The frame moves by ±n, n uniform in 1..=`frames`.
+    Time {
+        /// Largest frame offset N.
+        frames: u32,
+    },
 }
 
 impl Kernel {
@@ -90,6 +109,7 @@ impl Kernel {
         Kernel::Small { s1: 1.0 / 1024.0, s2: 1.0 / 64.0 }
     }
 
+    /// Its name in `render.json` and the α table.
     pub fn name(&self) -> String {
         match self {
             Kernel::Lens { r2, .. } => format!("pss_lens_{r2}px"),
@@ -146,6 +166,7 @@ fn wrap(v: f32, m: f32) -> f32 {
 /// The current state of a chain with its target value.
 #[derive(Clone, Debug)]
 pub struct Current {
+    /// The state.
     pub state: State,
     /// f = lum F at `state` (> 0).
     pub f: f32,
@@ -165,9 +186,21 @@ impl Current {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Step {
     /// Kernel `k` proposed a candidate accepted with probability `a`; moved or not.
-    Proposed { k: usize, a: f32, moved: bool },
+    Proposed {
+        /// Index of the kernel in the mixture.
+        k: usize,
+        /// Acceptance probability.
+        a: f32,
+        /// Whether the chain moved to the candidate.
+        moved: bool,
+    },
     /// Kernel `k` could not propose (the chain stays).
-    Rejected { k: usize, why: Reject },
+    Rejected {
+        /// Index of the kernel in the mixture.
+        k: usize,
+        /// Why it could not propose.
+        why: Reject,
+    },
 }
 
 /// One Metropolis–Hastings step of the uniform mixture of `kernels`.

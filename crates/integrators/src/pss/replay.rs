@@ -24,6 +24,7 @@ pub struct Recording<'a> {
 }
 
 impl<'a> Recording<'a> {
+    /// Record what `inner` hands out; skipped decisions draw from `fill`.
     pub fn new(inner: &'a mut Stream, fill: Stream) -> Self {
         Recording { inner, fill, coords: Vec::with_capacity(32) }
     }

@@ -22,7 +22,9 @@ use crate::pt::{self, Recorder};
 /// Depth (bounces before the event) and kind of a path tracer event.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Technique {
+    /// Bounces before the event.
     pub depth: u32,
+    /// Next-event estimation (true) or a BSDF-sampled hit of an emitter.
     pub nee: bool,
 }
 
@@ -37,6 +39,7 @@ pub struct TechniqueRecorder {
 }
 
 impl TechniqueRecorder {
+    /// A recorder that keeps only `want`'s contribution.
     pub fn new(want: Technique) -> Self {
         TechniqueRecorder { want, depth: 0, first_delta: None, found: None }
     }
@@ -79,7 +82,9 @@ impl Recorder for TechniqueRecorder {
 
 /// F_k of one technique through the world's frames.
 pub struct PathTarget<'a> {
+    /// The world's frames.
     pub sv: &'a FrameViews<'a>,
+    /// Which event F_k is.
     pub technique: Technique,
     /// Zero on the direct class (`pmcer.direct = separate`: those paths are
     /// the path tracer's, and the chains' target is f restricted to the rest).

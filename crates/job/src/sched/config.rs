@@ -1,11 +1,13 @@
 //! The scheduler's tunables: lease life, backoff, hold thresholds, look-ahead.
 
+/// How the scheduler times leases and retries and when it holds a job.
 #[derive(Clone, Debug)]
 pub struct Config {
     /// How long a lease lives without a renewal (heartbeat).
     pub lease_ms: u64,
     /// Backoff before a requeued task may be leased again: base · 2^(attempt-1), capped.
     pub backoff_base_ms: u64,
+    /// The largest backoff, ms.
     pub backoff_cap_ms: u64,
     /// Reported failures on this many different workers put the job on hold.
     pub max_failed_workers: usize,

@@ -1,20 +1,13 @@
-//! The names the scheduler gives: a task's key, a lease, a worker.
+//! The names the scheduler uses: a task's key (owned by `sweep-task-key`),
+//! a lease, a worker.
 
 use serde::{Deserialize, Serialize};
 
-/// THE identity of a task: its random streams derive from (seed, key) only.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct TaskKey {
-    pub iteration: u32,
-    pub frame: u32,
-}
+/// THE identity of a task (its random streams derive from (seed, key)
+/// only). Owned by `sweep-task-key`, shared with the rendering core.
+pub use sweep_task_key::TaskKey;
 
-impl std::fmt::Display for TaskKey {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "(iteration {}, frame {})", self.iteration, self.frame)
-    }
-}
-
+/// A worker's number, given by the coordinator at registration.
 pub type WorkerId = u64;
 
 /// A lease is named by the coordinator's run (epoch, bumped at every start,
@@ -22,6 +15,8 @@ pub type WorkerId = u64;
 /// sequence number within the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct LeaseId {
+    /// The coordinator run that granted it.
     pub epoch: u32,
+    /// Its place in that run's sequence of grants.
     pub seq: u64,
 }

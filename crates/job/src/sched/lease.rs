@@ -4,20 +4,30 @@
 
 use super::{LeaseId, Refusal, Scheduler, TaskKey, TaskState, WorkerId};
 
+/// A task leased to a worker.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct LeaseGrant {
+    /// Which task.
     pub key: TaskKey,
+    /// Under which lease (its result must name it).
     pub lease: LeaseId,
+    /// When the lease expires without a heartbeat, ms.
     pub expires: u64,
 }
 
+/// The answer to a worker asking for a task.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Grant {
+    /// Render this task.
     Task(LeaseGrant),
     /// Nothing to lease now; ask again after this long.
-    Wait { retry_after_ms: u64 },
+    Wait {
+        /// How long to wait before asking again, ms.
+        retry_after_ms: u64,
+    },
     /// Every task is committed (or the job was cancelled): workers may leave.
     Done,
+    /// The job is on hold, for this reason.
     Held(String),
 }
 
@@ -59,7 +69,7 @@ impl Scheduler {
         t.state = TaskState::Leased { lease, worker, expires };
         t.attempts += 1;
         self.leases.insert(lease, (key, worker));
-        self.counters.granted += 1;
+        self.events.granted += 1;
         Grant::Task(LeaseGrant { key, lease, expires })
     }
 
@@ -106,7 +116,7 @@ impl Scheduler {
         if let Some(t) = self.tasks.get_mut(&key) {
             t.state = TaskState::Pending { not_before };
         }
-        self.counters.requeued += 1;
+        self.events.requeued += 1;
         if self.held.is_none() {
             if failed >= self.cfg.max_failed_workers {
                 self.held = Some(format!(
@@ -131,7 +141,7 @@ impl Scheduler {
             .collect();
         for &(k, w) in &expired {
             self.requeue(k, now, Some(w), None);
-            self.counters.expired += 1;
+            self.events.expired += 1;
         }
         expired
     }
@@ -141,7 +151,7 @@ impl Scheduler {
     pub fn fail(&mut self, worker: WorkerId, key: TaskKey, lease: LeaseId, error: &str, now: u64) -> Result<(), Refusal> {
         match self.leases.get(&lease) {
             Some(&(k, w)) if k == key && w == worker => {
-                self.counters.failures += 1;
+                self.events.failures += 1;
                 self.requeue(key, now, None, Some((worker, error.to_string())));
                 Ok(())
             }

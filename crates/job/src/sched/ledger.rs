@@ -13,18 +13,32 @@ pub enum Submit {
     Duplicate,
 }
 
+/// Why the ledger refuses a submitted result (or a failure report).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum Refusal {
+    /// The lease ran out (or was revoked) first; the task was requeued.
     #[error("lease {}:{} expired (or was revoked) before its result arrived", .0.epoch, .0.seq)]
     Expired(LeaseId),
+    /// This run never granted that lease.
     #[error("lease {}:{} was never granted", .0.epoch, .0.seq)]
     NeverGranted(LeaseId),
+    /// A lease of an earlier coordinator run without a valid tag.
     #[error("lease {}:{} belongs to another run of the coordinator", .0.epoch, .0.seq)]
     StaleEpoch(LeaseId),
+    /// The lease was granted for another task.
     #[error("lease {}:{} was granted for {granted}, not {key}", .lease.epoch, .lease.seq)]
-    WrongKey { lease: LeaseId, granted: TaskKey, key: TaskKey },
+    WrongKey {
+        /// The lease named.
+        lease: LeaseId,
+        /// The task it was granted for.
+        granted: TaskKey,
+        /// The task the submission named.
+        key: TaskKey,
+    },
+    /// Another worker holds the lease.
     #[error("lease {}:{} is held by another worker", .0.epoch, .0.seq)]
     WrongWorker(LeaseId),
+    /// The key is outside the job's frames and iterations.
     #[error("task {0} is not part of this job")]
     NoSuchTask(TaskKey),
 }
@@ -61,8 +75,8 @@ impl Scheduler {
             self.check_inner(worker, key, lease, now, granted)
         };
         match &r {
-            Ok(Submit::Duplicate) => self.counters.duplicates += 1,
-            Err(_) => self.counters.refused += 1,
+            Ok(Submit::Duplicate) => self.events.duplicates += 1,
+            Err(_) => self.events.refused += 1,
             Ok(Submit::Accept) => {}
         }
         r
@@ -108,7 +122,7 @@ impl Scheduler {
         if let TaskState::Leased { expires, .. } = t.state {
             if expires <= now {
                 self.requeue(key, now, Some(w), None);
-                self.counters.expired += 1;
+                self.events.expired += 1;
                 return Err(Refusal::Expired(lease));
             }
         }
@@ -138,7 +152,7 @@ impl Scheduler {
         }
         t.state = TaskState::Committed { lease, digest };
         *self.committed_per_iteration.entry(key.iteration).or_default() += 1;
-        self.counters.committed += 1;
+        self.events.committed += 1;
         self.advance_oldest();
         Submit::Accept
     }

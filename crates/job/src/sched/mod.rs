@@ -25,8 +25,10 @@ pub use config::Config;
 pub use ids::{LeaseId, TaskKey, WorkerId};
 pub use lease::{Grant, LeaseGrant};
 pub use ledger::{Refusal, Submit};
-pub use task::{Counters, Counts, Task, TaskState};
+pub use task::{EventCounts, StateCounts, Task, TaskState};
 
+/// The task table of one job and everything decided about its tasks:
+/// which are open, leased, committed, held or cancelled.
 pub struct Scheduler {
     cfg: Config,
     frames: std::ops::Range<u32>,
@@ -42,7 +44,8 @@ pub struct Scheduler {
     committed_per_iteration: BTreeMap<u32, u32>,
     /// Lowest iteration with a task not yet committed.
     oldest_open: u32,
-    pub counters: Counters,
+    /// How often each scheduler event happened this run (status, logs).
+    pub events: EventCounts,
 }
 
 impl Scheduler {
@@ -64,16 +67,19 @@ impl Scheduler {
             cancelled: false,
             committed_per_iteration: BTreeMap::new(),
             oldest_open: 0,
-            counters: Counters::default(),
+            events: EventCounts::default(),
         }
     }
 
+    /// The tunables this table runs with.
     pub fn config(&self) -> &Config {
         &self.cfg
     }
+    /// This coordinator run's number (every lease it grants carries it).
     pub fn epoch(&self) -> u32 {
         self.epoch
     }
+    /// The job's frames.
     pub fn frames(&self) -> std::ops::Range<u32> {
         self.frames.clone()
     }
@@ -88,15 +94,19 @@ impl Scheduler {
     pub fn final_iterations(&self) -> u32 {
         if self.stop_opening { self.opened.max(1) } else { self.iterations }
     }
+    /// Why the job is on hold, if it is.
     pub fn hold_reason(&self) -> Option<&str> {
         self.held.as_deref()
     }
+    /// Whether an operator cancelled the job.
     pub fn is_cancelled(&self) -> bool {
         self.cancelled
     }
+    /// The task of `key`, if its iteration is open.
     pub fn task(&self, key: &TaskKey) -> Option<&Task> {
         self.tasks.get(key)
     }
+    /// Every task of the open iterations, in key order.
     pub fn tasks(&self) -> impl Iterator<Item = (&TaskKey, &Task)> {
         self.tasks.iter()
     }
@@ -118,6 +128,7 @@ impl Scheduler {
         }
         self.stop_opening = true;
     }
+    /// Whether no new iterations will open (a time budget ran out).
     pub fn is_stopped(&self) -> bool {
         self.stop_opening
     }
@@ -158,11 +169,15 @@ impl Scheduler {
         }
     }
 
+    /// Whether the job is over: every task of its final iterations is
+    /// committed, or it was cancelled.
     pub fn is_done(&self) -> bool {
         self.cancelled || (self.opened >= self.final_iterations() && self.oldest_open >= self.opened)
     }
 
 
+    /// Put the job on hold: no task is leased until [`Scheduler::release`]
+    /// (the first reason given is kept).
     pub fn hold(&mut self, reason: String) {
         self.held.get_or_insert(reason);
     }
@@ -174,13 +189,15 @@ impl Scheduler {
             t.lost_on.clear();
         }
     }
+    /// Cancel the job: every lease is dropped and the job is done.
     pub fn cancel(&mut self) {
         self.cancelled = true;
         self.leases.clear();
     }
 
-    pub fn counts(&self) -> Counts {
-        let mut c = Counts::default();
+    /// How many tasks are in each state now.
+    pub fn counts(&self) -> StateCounts {
+        let mut c = StateCounts::default();
         for t in self.tasks.values() {
             match t.state {
                 TaskState::Pending { .. } => c.pending += 1,

@@ -43,7 +43,7 @@ fn duplicate_is_acknowledged_and_changes_nothing() {
     s.commit(g.key, Some(g.lease), [1; 32]);
     assert_eq!(s.check_submit(1, g.key, g.lease, 2), Ok(Submit::Duplicate));
     assert_eq!(s.commit(g.key, Some(g.lease), [1; 32]), Submit::Duplicate);
-    assert_eq!(s.counters.committed, 1);
+    assert_eq!(s.events.committed, 1);
     // A heartbeat naming the used-up lease: not renewable, not revoked.
     assert!(!s.renew(1, g.lease, 3));
     assert!(s.committed_under(g.key, g.lease));
@@ -228,6 +228,6 @@ proptest! {
         }
         prop_assert_eq!(commits.len(), 9);
         prop_assert!(commits.values().all(|&n| n == 1));
-        prop_assert_eq!(s.counters.committed, 9);
+        prop_assert_eq!(s.events.committed, 9);
     }
 }

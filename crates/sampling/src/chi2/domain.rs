@@ -6,6 +6,7 @@ use glam::{DVec3, Vec3A};
 
 /// A measurable set parameterised by [0,1)².
 pub trait Domain {
+    /// What the sampler under test returns (a direction, a number, a point).
     type Point;
     /// Unit coordinates of a point (None: outside the domain; such a sample
     /// is counted as mass the pdf did not claim).
@@ -118,7 +119,9 @@ impl Domain for SphereDomain {
 /// histogram: give the harness a resolution of [n, 1]).
 #[derive(Clone, Copy, Debug)]
 pub struct IntervalDomain {
+    /// Lower end (included).
     pub lo: f64,
+    /// Upper end (excluded).
     pub hi: f64,
 }
 
@@ -137,7 +140,9 @@ impl Domain for IntervalDomain {
 /// a parameterised surface the caller maps itself).
 #[derive(Clone, Copy, Debug)]
 pub struct RectDomain {
+    /// Lower corner (x0, y0), included.
     pub lo: [f64; 2],
+    /// Upper corner (x1, y1), excluded.
     pub hi: [f64; 2],
 }
 

@@ -30,6 +30,7 @@ use std::fmt;
 /// One draw of a sampler under test.
 #[derive(Clone, Copy, Debug)]
 pub struct Draw<P> {
+    /// Where the sample landed.
     pub point: P,
     /// The density the sampler claims for `point` (in the domain's measure).
     pub pdf: f64,
@@ -39,6 +40,7 @@ pub struct Draw<P> {
 }
 
 impl<P> Draw<P> {
+    /// A draw at `point` claiming density `pdf`, without a weight check.
     pub fn new(point: P, pdf: f64) -> Self {
         Draw {
             point,
@@ -46,6 +48,7 @@ impl<P> Draw<P> {
             weight: None,
         }
     }
+    /// Also check that `weight` equals `value / pdf` channel by channel.
     pub fn with_weight(mut self, weight: [f64; 3], value: [f64; 3]) -> Self {
         self.weight = Some((weight, value));
         self
@@ -55,8 +58,11 @@ impl<P> Draw<P> {
 /// What a passing test measured.
 #[derive(Clone, Debug)]
 pub struct Chi2Report {
+    /// Pearson's χ² over the pooled cells.
     pub statistic: f64,
+    /// Degrees of freedom (pooled cells − 1).
     pub dof: usize,
+    /// P(χ²_dof ≥ statistic).
     pub p_value: f64,
     /// Šidák-corrected significance level the p-value was compared with.
     pub threshold: f64,
@@ -73,25 +79,45 @@ pub struct Chi2Report {
 pub enum Chi2Failure {
     /// The sampler's pdf disagrees with the pdf function at a point.
     PdfMismatch {
+        /// The test's name.
         test: String,
+        /// Samples that disagree beyond the tolerance.
         count: usize,
+        /// The worst one, described.
         example: String,
     },
     /// A weight is not value / pdf.
     WeightMismatch {
+        /// The test's name.
         test: String,
+        /// Samples whose weight disagrees beyond the tolerance.
         count: usize,
+        /// The worst one, described.
         example: String,
     },
     /// A non-finite or non-positive claimed pdf, or a non-finite pdf value.
-    BadPdf { test: String, example: String },
+    BadPdf {
+        /// The test's name.
+        test: String,
+        /// The first bad value, described.
+        example: String,
+    },
     /// The pdf integrates to more than one.
-    MassAboveOne { test: String, mass: f64 },
+    MassAboveOne {
+        /// The test's name.
+        test: String,
+        /// ∫ pdf over the domain.
+        mass: f64,
+    },
     /// The histogram does not fit.
     Rejected {
+        /// The test's name.
         test: String,
+        /// What was measured.
         report: Chi2Report,
+        /// Samples drawn.
         samples: usize,
+        /// The cells contributing most to χ², described.
         worst: Vec<String>,
     },
 }
@@ -203,16 +229,23 @@ pub fn pearson(cells: &[(f64, f64)], min_expected: f64) -> (f64, usize) {
 /// A χ² test of a continuous sampler over a domain.
 #[derive(Clone, Debug)]
 pub struct Chi2Test<D> {
+    /// Named in every failure message.
     pub name: String,
+    /// Where the sampler's points live, and their measure.
     pub domain: D,
     /// Cells along the two unit coordinates ([n, 1] for a 1-D test).
     pub res: [usize; 2],
+    /// Samples drawn.
     pub samples: usize,
+    /// Seed of the stream handed to the sampler.
     pub seed: u64,
+    /// Cells expecting fewer samples than this are pooled (χ² needs ≳ 5).
     pub min_expected: f64,
     /// Suite-level significance and the number of tests in the suite.
     pub alpha: f64,
+    /// Tests in the suite (the Šidák correction divides `alpha` among them).
     pub tests: usize,
+    /// How each cell's expected count is integrated from the pdf.
     pub quadrature: Quadrature,
     /// Relative tolerance of the pointwise pdf and weight checks. f32 code
     /// that recomputes a half vector from ωi loses digits where the
@@ -220,10 +253,13 @@ pub struct Chi2Test<D> {
     /// fraction `mismatch_fraction` of the samples may exceed `rel_tol`,
     /// none may exceed 25·`rel_tol`.
     pub rel_tol: f64,
+    /// Fraction of samples allowed beyond `rel_tol` (see `rel_tol`).
     pub mismatch_fraction: f64,
 }
 
 impl<D: Domain> Chi2Test<D> {
+    /// A test named `name` over `domain` with the default resolution,
+    /// sample count, seed and tolerances.
     pub fn new(name: impl Into<String>, domain: D) -> Self {
         Chi2Test {
             name: name.into(),
@@ -239,14 +275,17 @@ impl<D: Domain> Chi2Test<D> {
             mismatch_fraction: 1e-4,
         }
     }
+    /// Histogram cells along the two unit coordinates.
     pub fn res(mut self, nx: usize, ny: usize) -> Self {
         self.res = [nx.max(1), ny.max(1)];
         self
     }
+    /// Number of samples to draw.
     pub fn samples(mut self, n: usize) -> Self {
         self.samples = n;
         self
     }
+    /// Seed of the sampler's stream.
     pub fn seed(mut self, seed: u64) -> Self {
         self.seed = seed;
         self
@@ -256,6 +295,7 @@ impl<D: Domain> Chi2Test<D> {
         self.tests = m;
         self
     }
+    /// How expected counts are integrated.
     pub fn quadrature(mut self, q: Quadrature) -> Self {
         self.quadrature = q;
         self
@@ -270,6 +310,8 @@ impl<D: Domain> Chi2Test<D> {
         self.run(sampler, pdf).unwrap_or_else(|e| panic!("{e}"))
     }
 
+    /// Run the test: pointwise pdf and weight checks, the pdf's mass, then
+    /// the histogram against the integrated pdf.
     pub fn run<S, F>(&self, mut sampler: S, pdf: F) -> Result<Chi2Report, Chi2Failure>
     where
         S: FnMut(&mut Stream) -> Option<Draw<D::Point>>,

@@ -1,0 +1,320 @@
+//! The worker's life with one coordinator: register, load the job, then
+//! the session loop (upload what the outbox holds, lease a task, render it
+//! with every thread, keep the result in the outbox) beside a heartbeat
+//! that renews the leases it holds; reconnect with backoff when the
+//! coordinator is lost, leave when the job is done or on a stop signal.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use sweep_proto::pb::{self, lease_task_response::Outcome};
+use sweep_proto::{ApiError, MAX_CHUNK_BYTES, PROTOCOL_VERSION};
+use tokio::sync::watch;
+
+use crate::args::{JoinArgs, default_cache, hostname};
+use crate::cache::{self, Loaded};
+use crate::connect::{Backoff, Client, connect, coordinator_client};
+use crate::fault::Fault;
+use crate::upload::Outbox;
+
+enum SessionEnd {
+    /// The job is done, or we were asked to stop: leave.
+    Leave,
+    /// Lost the coordinator (or it forgot us): register again.
+    Reconnect,
+}
+
+/// What a run did (for the embedded mode and tests).
+#[derive(Clone, Debug, Default)]
+pub struct JoinReport {
+    /// Tasks this worker rendered.
+    pub tasks_rendered: u64,
+    /// Results the coordinator committed.
+    pub committed: u64,
+    /// Results it acknowledged as already committed.
+    pub duplicates: u64,
+    /// Results it refused (late lease, invalid).
+    pub refused: u64,
+}
+
+/// A worker: its flags, render threads, the job it has loaded, the result
+/// it has not yet delivered, and what it has done so far.
+pub struct Worker {
+    args: JoinArgs,
+    fault: Fault,
+    pool: Arc<rayon::ThreadPool>,
+    threads: usize,
+    loaded: Option<Loaded>,
+    outbox: Option<Outbox>,
+    stop: watch::Receiver<bool>,
+    /// What it has done so far.
+    pub report: JoinReport,
+}
+
+fn stopping(stop: &watch::Receiver<bool>) -> bool {
+    *stop.borrow()
+}
+
+impl Worker {
+    /// A worker with `args`, its render threads started; it stops (after
+    /// its current task) once `stop` turns true.
+    pub fn new(args: JoinArgs, stop: watch::Receiver<bool>) -> Result<Worker> {
+        let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("render-{i}"))
+            .build()
+            .context("cannot start render threads")?;
+        Ok(Worker { args, fault: Fault::from_env(), pool: Arc::new(pool), threads, loaded: None, outbox: None, stop, report: JoinReport::default() })
+    }
+
+    /// Work until the job is done (Ok) or a fatal error (wrong token, other
+    /// protocol version, no coordinator within --give-up-after).
+    pub async fn run(&mut self) -> Result<JoinReport> {
+        let mut backoff = Backoff::new();
+        let mut unreachable_since: Option<Instant> = None;
+        loop {
+            if stopping(&self.stop) && self.outbox.is_none() {
+                return Ok(self.report.clone());
+            }
+            let ch = match connect(&self.args.host, self.args.token.as_deref(), self.args.tls_ca.as_ref(), self.args.tls_domain.as_deref()).await {
+                Ok(c) => c,
+                Err(e) => {
+                    let since = *unreachable_since.get_or_insert_with(Instant::now);
+                    if self.args.give_up_after > 0 && since.elapsed() > Duration::from_secs(self.args.give_up_after) {
+                        bail!("{e:#} (gave up after {} s)", self.args.give_up_after);
+                    }
+                    tracing::warn!("{e:#}; retrying");
+                    self.sleep(backoff.step()).await;
+                    continue;
+                }
+            };
+            let mut client = coordinator_client(ch);
+            let host = self.args.name.clone().unwrap_or_else(hostname);
+            let reg = client
+                .register(pb::RegisterRequest {
+                    protocol_version: PROTOCOL_VERSION,
+                    worker_version: env!("CARGO_PKG_VERSION").into(),
+                    hostname: host,
+                    threads: self.threads as u32,
+                })
+                .await;
+            let reg = match reg {
+                Ok(r) => r.into_inner(),
+                Err(s) => {
+                    let e = ApiError::from(&s);
+                    if matches!(e, ApiError::Unauthenticated(_) | ApiError::Version { .. }) {
+                        bail!("the coordinator refused this worker: {} ({:?})", s.message(), s.code());
+                    }
+                    if matches!(e, ApiError::Preparing(_)) {
+                        // Every PMC-ER job starts this way: not a warning.
+                        tracing::info!("register: {}; waiting", s.message());
+                    } else {
+                        tracing::warn!("register: {}; retrying", s.message());
+                    }
+                    self.sleep(backoff.step()).await;
+                    continue;
+                }
+            };
+            unreachable_since = None;
+            backoff.reset();
+            let job = reg.job.ok_or_else(|| anyhow!("the coordinator sent no job"))?;
+            tracing::info!(worker = reg.worker_id, "joined {}", self.args.host);
+            if let Err(e) = self.load(&mut client, &job).await {
+                tracing::error!("cannot prepare the scene: {e:#}");
+                self.sleep(backoff.step()).await;
+                continue;
+            }
+            match self.session(client, reg.worker_id, &job).await? {
+                SessionEnd::Leave => return Ok(self.report.clone()),
+                SessionEnd::Reconnect => {
+                    self.sleep(backoff.step()).await;
+                }
+            }
+        }
+    }
+
+    /// Fetch the job's scene and prepared state unless this job's are loaded.
+    async fn load(&mut self, client: &mut Client, job: &pb::JobInfo) -> Result<()> {
+        if self.loaded.as_ref().is_some_and(|l| l.job_digest == job.job_digest) {
+            return Ok(());
+        }
+        let cache = self.args.cache.clone().unwrap_or_else(default_cache);
+        self.loaded = Some(cache::load(client, job, &cache).await?);
+        Ok(())
+    }
+
+    async fn sleep(&mut self, d: Duration) {
+        let mut stop = self.stop.clone();
+        tokio::select! {
+            _ = tokio::time::sleep(d) => {},
+            _ = stop.changed() => {},
+        }
+    }
+
+    async fn session(&mut self, mut client: Client, id: u64, job: &pb::JobInfo) -> Result<SessionEnd> {
+        let held: Arc<Mutex<Vec<pb::HeldLease>>> = Arc::new(Mutex::new(Vec::new()));
+        let done = Arc::new(AtomicBool::new(false));
+        let lost = Arc::new(AtomicBool::new(false));
+        let hb = {
+            let (mut c, held, done, lost) = (client.clone(), held.clone(), done.clone(), lost.clone());
+            let every = Duration::from_millis(job.heartbeat_ms.max(10) as u64);
+            tokio::spawn(async move {
+                loop {
+                    tokio::time::sleep(every).await;
+                    let leases = held.lock().map(|h| h.clone()).unwrap_or_default();
+                    match c.heartbeat(pb::HeartbeatRequest { worker_id: id, leases }).await {
+                        Ok(r) => {
+                            let r = r.into_inner();
+                            for rv in r.revoked {
+                                tracing::warn!(key = ?rv.key, "lease revoked by the coordinator");
+                            }
+                            if r.done {
+                                done.store(true, Ordering::SeqCst);
+                            }
+                        }
+                        Err(s) if matches!(ApiError::from(&s), ApiError::UnknownWorker(_)) => lost.store(true, Ordering::SeqCst),
+                        Err(_) => {}
+                    }
+                }
+            })
+        };
+        let r = self.session_loop(&mut client, id, job, &held, &done, &lost).await;
+        hb.abort();
+        r
+    }
+
+    async fn session_loop(
+        &mut self,
+        client: &mut Client,
+        id: u64,
+        job: &pb::JobInfo,
+        held: &Arc<Mutex<Vec<pb::HeldLease>>>,
+        done: &Arc<AtomicBool>,
+        lost: &Arc<AtomicBool>,
+    ) -> Result<SessionEnd> {
+        let chunk = self.args.chunk_bytes.clamp(1, (job.max_chunk_bytes as usize).clamp(1, MAX_CHUNK_BYTES));
+        loop {
+            if let Some(ob) = &self.outbox {
+                match ob.submit(client, id, chunk, &self.fault).await {
+                    Ok(r) => {
+                        if r.committed {
+                            self.report.committed += 1;
+                        } else {
+                            self.report.duplicates += 1;
+                        }
+                        let lease = ob.lease;
+                        if let Ok(mut h) = held.lock() {
+                            h.retain(|l| l.lease != Some(lease));
+                        }
+                        self.outbox = None;
+                    }
+                    Err(e) => match e {
+                        ApiError::StaleLease(_) | ApiError::Invalid(_) | ApiError::DataLoss(_) | ApiError::NotFound(_) => {
+                            tracing::warn!("result refused: {e}; dropping it");
+                            self.report.refused += 1;
+                            let lease = ob.lease;
+                            if let Ok(mut h) = held.lock() {
+                                h.retain(|l| l.lease != Some(lease));
+                            }
+                            self.outbox = None;
+                        }
+                        ApiError::UnknownWorker(_) => return Ok(SessionEnd::Reconnect),
+                        ApiError::Busy { retry_after_ms } => {
+                            self.sleep(Duration::from_millis(retry_after_ms as u64)).await;
+                            continue;
+                        }
+                        ApiError::Unauthenticated(m) => bail!("the coordinator refused this worker: {m}"),
+                        other => {
+                            tracing::warn!("submit: {other}; will retry");
+                            return Ok(SessionEnd::Reconnect);
+                        }
+                    },
+                }
+            }
+            if stopping(&self.stop) || done.load(Ordering::SeqCst) {
+                let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                return Ok(SessionEnd::Leave);
+            }
+            if lost.load(Ordering::SeqCst) {
+                return Ok(SessionEnd::Reconnect);
+            }
+            let mut stop = self.stop.clone();
+            let resp = tokio::select! {
+                r = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 10_000 }) => r,
+                _ = stop.changed() => continue,
+            };
+            let resp = match resp {
+                Ok(r) => r.into_inner(),
+                Err(s) => {
+                    let e = ApiError::from(&s);
+                    if let ApiError::Unauthenticated(m) = e {
+                        bail!("the coordinator refused this worker: {m}");
+                    }
+                    tracing::warn!("lease: {}; reconnecting", s.message());
+                    return Ok(SessionEnd::Reconnect);
+                }
+            };
+            match resp.outcome {
+                Some(Outcome::Task(g)) => {
+                    if g.job_digest != job.job_digest {
+                        return Ok(SessionEnd::Reconnect);
+                    }
+                    let (Some(key), Some(lease)) = (g.key, g.lease) else { continue };
+                    if let Ok(mut h) = held.lock() {
+                        h.push(pb::HeldLease { key: Some(key), lease: Some(lease) });
+                    }
+                    let loaded = self.loaded.as_ref().expect("loaded before the session");
+                    let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
+                    let pool = self.pool.clone();
+                    let k: sweep_core::TaskKey = key.into();
+                    tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
+                    let render = tokio::task::spawn_blocking(move || pool.install(|| integrator.run_task(&world, k)));
+                    let mut render = render;
+                    let r = loop {
+                        tokio::select! {
+                            r = &mut render => break r,
+                            _ = tokio::time::sleep(Duration::from_millis(50)) => {
+                                if done.load(Ordering::SeqCst) {
+                                    // The job finished without us: no point in finishing this task.
+                                    let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                                    return Ok(SessionEnd::Leave);
+                                }
+                            }
+                        }
+                    };
+                    let r = match r {
+                        Ok(r) => r,
+                        Err(e) => {
+                            let msg = format!("task panicked: {e}");
+                            tracing::error!(iteration = k.iteration, frame = k.frame, "{msg}");
+                            let _ = client.report_failure(pb::ReportFailureRequest { worker_id: id, key: Some(key), lease: Some(lease), error: msg }).await;
+                            if let Ok(mut h) = held.lock() {
+                                h.retain(|l| l.lease != Some(lease));
+                            }
+                            continue;
+                        }
+                    };
+                    self.report.tasks_rendered += 1;
+                    self.outbox = Some(Outbox::new(key, lease, &g, &r)?);
+                    if self.fault.delay_submit_ms > 0 {
+                        tokio::time::sleep(Duration::from_millis(self.fault.delay_submit_ms)).await;
+                    }
+                }
+                Some(Outcome::RetryAfterMs(ms)) => self.sleep(Duration::from_millis((ms as u64).clamp(10, 2000))).await,
+                Some(Outcome::Done(_)) => {
+                    let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                    tracing::info!("the job is done");
+                    return Ok(SessionEnd::Leave);
+                }
+                Some(Outcome::Held(reason)) => {
+                    tracing::warn!("job on hold: {reason}");
+                    self.sleep(Duration::from_millis(job.heartbeat_ms.max(100) as u64)).await;
+                }
+                None => {}
+            }
+        }
+    }
+}
