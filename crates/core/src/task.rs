@@ -70,7 +70,8 @@ pub struct TaskResult {
 
 /// Named sums an integrator reports per task (e.g. proposals and
 /// acceptances per perturbation): merged by addition, so any number of
-/// tasks in any order gives the same totals.
+/// tasks in any order gives the same totals. (The scheduler's tallies of
+/// its own events are `sweep_job::EventCounts`, another concept.)
 pub type Counters = std::collections::BTreeMap<String, f64>;
 
 /// Add `o` into `acc`, key by key.
