@@ -74,6 +74,25 @@ pub struct RenderSettings {
     /// (journals, job files) read and re-serialise unchanged.
     #[serde(default, skip_serializing_if = "is_auto_glass")]
     pub glass: sweep_scene::GlassMode,
+    /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): the
+    /// j-th sample (pt) or seed position (PMC-ER) of the frames f with the
+    /// same ⌊(f + j)/B⌋ is drawn from the same random numbers
+    /// ([`RenderSettings::stream_frame`]), so consecutive frames share B − 1
+    /// of every B samples' numbers and their errors are shared rather than
+    /// redrawn. Each frame alone is
+    /// unchanged in distribution (unbiased, the same variance); 1 = every
+    /// frame its own numbers. Not serialised when 1, so settings written
+    /// before it existed read and re-serialise unchanged.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub coherent_frames: u32,
+}
+
+fn one() -> u32 {
+    1
+}
+
+fn is_one(b: &u32) -> bool {
+    *b == 1
 }
 
 fn is_auto_glass(g: &sweep_scene::GlassMode) -> bool {
@@ -229,6 +248,13 @@ pub enum DirectMode {
     /// better error (docs/benchmarks.md §6, §8).
     #[default]
     Separate,
+    /// Every path with no specular vertex ([E,L], E D+ L, and the same
+    /// ending on a delta light) deposits its own estimate, no chains; chains
+    /// run only on paths with a specular vertex (caustics, what is seen in a
+    /// mirror or through glass). The same split as `Separate` by a larger
+    /// class, closed under every kernel for the same reason (algorithm.md
+    /// §15.2): a scene with nothing specular runs no chain at all.
+    NonSpecular,
 }
 
 impl DirectMode {
@@ -237,7 +263,12 @@ impl DirectMode {
         match self {
             DirectMode::Chains => "chains",
             DirectMode::Separate => "separate",
+            DirectMode::NonSpecular => "non-specular",
         }
+    }
+    /// The mode a command-line name means, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular].into_iter().find(|m| m.name() == name)
     }
 }
 
@@ -316,6 +347,30 @@ impl RenderSettings {
     pub fn frames(&self) -> std::ops::Range<u32> {
         self.first_frame..self.end_frame
     }
+    /// The frame number that keys the random stream of sample `index` of
+    /// `frame` (its place in the frame's sequence of samples or seed
+    /// positions; the stream's key carries the index too): the frame itself,
+    /// or with `coherent_frames = B > 1` the block ⌊(frame + index)/B⌋ shared
+    /// by B consecutive frames. The blocks shift by one frame from one index
+    /// to the next, so a pair of neighbours is split for one index in every
+    /// B — inside one iteration already when it has B samples per pixel.
+    #[inline]
+    pub fn stream_frame(&self, frame: u32, index: u64) -> u64 {
+        if self.coherent_frames <= 1 {
+            frame as u64
+        } else {
+            (frame as u64 + index) / self.coherent_frames as u64
+        }
+    }
+    /// The frame number that keys a task's per-pixel or per-task streams
+    /// that are not one sample's (strata permutations, the order of a
+    /// population): the frame, or with frame-coherent seeds one value for
+    /// every frame, so that frames sharing a sample's numbers also give it
+    /// the same stratum and the same place in the population.
+    #[inline]
+    pub fn task_stream_frame(&self, frame: u32) -> u64 {
+        if self.coherent_frames <= 1 { frame as u64 } else { u64::MAX }
+    }
 }
 
 impl Default for RenderSettings {
@@ -338,6 +393,7 @@ impl Default for RenderSettings {
             pmcer: PmcerSettings::default(),
             light_units: sweep_scene::LightUnits::Blender,
             glass: sweep_scene::GlassMode::Auto,
+            coherent_frames: 1,
         }
     }
 }
