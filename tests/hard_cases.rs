@@ -367,6 +367,7 @@ fn a_scene_without_emission_is_exactly_black() {
         normals: None,
         triangles: vec![[0, 1, 2], [0, 0, 3], [3, 3, 3]],
         material: hot,
+        ..Default::default()
     });
     s.instances.push(sweep_scene::Instance {
         name: "zero-area light".into(),

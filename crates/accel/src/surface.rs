@@ -87,7 +87,7 @@ fn surface_with(
     scene: &Scene,
     m: &Affine3A,
     det: f32,
-    normal: impl FnOnce() -> Mat3A,
+    normal: impl Fn() -> Mat3A,
     instance: u32,
     prim: u32,
     b1: f32,
@@ -125,7 +125,61 @@ fn surface_with(
         }
         None => ng,
     };
+    let ns = match scene.textures.of(mesh.material).and_then(|t| t.normal.as_ref()) {
+        Some((r, scale)) => normal_mapped(scene, mesh, r, *scale, prim, b1, b2, normal(), ng).unwrap_or(ns),
+        None => ns,
+    };
     SurfacePoint { p, p_err, ng, ns, instance, prim, b1, b2, time, tri_area: 0.5 * area2 }
+}
+
+/// The shading normal a tangent-space normal map gives at (b1, b2) of
+/// triangle `prim` (glTF 2.0 §3.9.3): n = normalize(x·T + y·B + z·N) in
+/// object space with the texel (x, y, z) = (2·rgb − 1)·(scale, scale, 1),
+/// N the interpolated vertex normal (the face normal without NORMAL), T
+/// the interpolated tangent made orthogonal to N and B = w·N × T; carried
+/// to the world by M⁻ᵀ (`normal`) like any normal, and put on the front
+/// side of `ng`. None when the mesh has no tangents or the frame
+/// degenerates (the unmapped normal is used).
+#[allow(clippy::too_many_arguments)]
+fn normal_mapped(
+    scene: &Scene,
+    mesh: &sweep_scene::Mesh,
+    r: &sweep_scene::TextureRef,
+    scale: f32,
+    prim: u32,
+    b1: f32,
+    b2: f32,
+    normal: Mat3A,
+    ng: Vec3A,
+) -> Option<Vec3A> {
+    let c = mesh.tangents.as_ref()?.get(prim as usize)?;
+    let tri = mesh.triangles[prim as usize];
+    let b0 = 1.0 - b1 - b2;
+    let v3 = |t: [f32; 4]| Vec3A::new(t[0], t[1], t[2]);
+    let t = v3(c[0]) * b0 + v3(c[1]) * b1 + v3(c[2]) * b2;
+    let n = match &mesh.normals {
+        Some(nv) => {
+            let [n0, n1, n2] = tri.map(|i| Vec3A::from(nv[i as usize]));
+            n0 * b0 + n1 * b1 + n2 * b2
+        }
+        None => {
+            let [v0, v1, v2] = tri.map(|i| Vec3A::from(mesh.positions[i as usize]));
+            (v1 - v0).cross(v2 - v0)
+        }
+    }
+    .normalize_or_zero();
+    let t = (t - n * n.dot(t)).normalize_or_zero();
+    if t == Vec3A::ZERO || n == Vec3A::ZERO {
+        return None;
+    }
+    let b = n.cross(t) * c[0][3];
+    let x = scene.textures.sample(r, mesh.uv_at(r.tex_coord, prim, b1, b2));
+    let m = [(2.0 * x[0] - 1.0) * scale, (2.0 * x[1] - 1.0) * scale, 2.0 * x[2] - 1.0];
+    let w = (normal * (t * m[0] + b * m[1] + n * m[2])).normalize_or_zero();
+    if w == Vec3A::ZERO || !w.is_finite() {
+        return None;
+    }
+    Some(if w.dot(ng) < 0.0 { -w } else { w })
 }
 
 #[cfg(test)]

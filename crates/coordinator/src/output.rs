@@ -84,6 +84,19 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
                     "meshes": d.meshes,
                 })).collect::<Vec<_>>(),
             },
+            // The images the materials' textures decoded (once per job;
+            // one entry per image and colour space).
+            "textures": {
+                "images": scene.textures.images.iter().map(|i| json!({
+                    "name": i.name,
+                    "width": i.width,
+                    "height": i.height,
+                })).collect::<Vec<_>>(),
+                "count": scene.textures.images.len(),
+                "texels": scene.textures.images.iter().map(|i| i.texels.len()).sum::<usize>(),
+                "textured_materials": scene.textures.materials.iter().filter(|t| t.is_some()).count(),
+                "filtering": "per sampler magFilter: nearest or bilinear; no mipmaps",
+            },
             "animation_end_seconds": scene.animation_end,
             "warnings": scene.warnings,
         },

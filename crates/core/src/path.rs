@@ -196,7 +196,8 @@ impl Path {
             VertexKind::Light => {
                 let mat = scene.material_of(last.instance);
                 let w_out = (self.v[n - 2].p - last.p).normalize_or_zero();
-                sweep_shading::lights::emitted(mat.emission, mat.double_sided, last.ng, w_out)
+                let le = scene.emission_at(last.instance, last.prim, last.b1, last.b2);
+                sweep_shading::lights::emitted(le, mat.double_sided, last.ng, w_out)
             }
             VertexKind::DeltaLight => {
                 if last.prim as usize >= scene.lights.len() {
@@ -230,14 +231,14 @@ impl Path {
 /// and ρ of a specular one. Zero where the geometric normal says the pair
 /// is impossible (no leaks through shading normals).
 pub fn vertex_color(scene: &Scene, v: &Vertex, to_eye: Vec3A, to_light: Vec3A) -> Rgb {
-    let mat = scene.material_of(v.instance);
+    let kind = scene.material_at(v.instance, v.prim, v.b1, v.b2);
     let (ge, gl) = (to_eye.dot(v.ng), to_light.dot(v.ng));
-    match (&mat.kind, v.kind) {
+    match (&*kind, v.kind) {
         (MaterialKind::Diffuse { albedo }, VertexKind::Diffuse) => {
             if ge * gl > 0.0 { *albedo } else { Rgb::BLACK }
         }
-        (MaterialKind::Pbr(_), VertexKind::Diffuse) => glossy_f(&mat.kind, v.ns, v.ng, to_eye, to_light) * std::f32::consts::PI,
-        (_, VertexKind::Specular(lobe)) => specular_rho(&mat.kind, lobe, v.ns, v.ng, to_eye, to_light),
+        (MaterialKind::Pbr(_), VertexKind::Diffuse) => glossy_f(&kind, v.ns, v.ng, to_eye, to_light) * std::f32::consts::PI,
+        (_, VertexKind::Specular(lobe)) => specular_rho(&kind, lobe, v.ns, v.ng, to_eye, to_light),
         _ => Rgb::BLACK,
     }
 }

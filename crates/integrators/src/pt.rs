@@ -90,7 +90,7 @@ pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: 
         let mat = scene.material_of(hit.instance);
         let wo = -ray.d;
         if mat.is_emissive() {
-            let le = emitted(mat.emission, mat.double_sided, sp.ng, wo);
+            let le = emitted(scene.emission_at(sp.instance, sp.prim, sp.b1, sp.b2), mat.double_sided, sp.ng, wo);
             if !le.is_black() {
                 let contrib = if specular_bounce {
                     beta * le
@@ -109,7 +109,7 @@ pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: 
         if depth == s.max_depth || rec.done() {
             break;
         }
-        let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
+        let bsdf = Bsdf::new(&scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2), sp.ns, sp.ng);
         if bsdf.is_delta() || !rec.wants_nee() {
             rng.skip(3);
         } else {

@@ -19,6 +19,7 @@
 
 use crate::model::{Camera, Instance, Material, Mesh, RenderHints, Scene};
 use crate::punctual::PunctualLight;
+use crate::texture::{Image, MaterialTextures, SceneTextures};
 use std::path::PathBuf;
 use sweep_math::{Affine3A, AnimatedTransform, Interpolation, Mat3A, NodeMotion, Quat, Track, Trs, Vec3};
 
@@ -40,6 +41,7 @@ pub struct SceneBuilder {
     camera: Option<Camera>,
     hints: RenderHints,
     lights: Vec<PunctualLight>,
+    textures: SceneTextures,
 }
 
 impl SceneBuilder {
@@ -51,6 +53,17 @@ impl SceneBuilder {
     pub fn light(&mut self, l: PunctualLight) -> u32 {
         self.lights.push(l);
         self.lights.len() as u32 - 1
+    }
+
+    /// Add a decoded image; returns its index for [`crate::TextureRef::image`].
+    pub fn image(&mut self, img: Image) -> u32 {
+        self.textures.images.push(std::sync::Arc::new(img));
+        self.textures.images.len() as u32 - 1
+    }
+
+    /// Give material `m` textures (over the factors it already has).
+    pub fn textures(&mut self, m: u32, t: MaterialTextures) {
+        self.textures.set(m, Some(t));
     }
 
     /// Add a material; returns its index for [`Mesh::material`].
@@ -138,6 +151,7 @@ impl SceneBuilder {
             glass: Vec::new(),
             animation_end,
             warnings: Vec::new(),
+            textures: self.textures,
         }
     }
 }

@@ -48,6 +48,11 @@ pub enum SceneError {
     #[error("{}: {animation} channel {channel} ({target}): {message}", path.display())]
     Animation { path: PathBuf, animation: String, channel: usize, target: String, message: String },
 
+    /// A texture's image cannot be read or decoded (PNG and JPEG are
+    /// supported). `location` says where it lives, as for buffers.
+    #[error("{}: image {index} {location} {problem}", path.display())]
+    Image { path: PathBuf, index: usize, location: String, problem: String },
+
     /// The chosen perspective camera has an unusable field of view.
     #[error("{}: {camera}: {problem}", path.display())]
     Camera { path: PathBuf, camera: String, problem: String },
@@ -83,6 +88,7 @@ impl SceneError {
             | SceneError::Accessor { path, .. }
             | SceneError::Node { path, .. }
             | SceneError::Animation { path, .. }
+            | SceneError::Image { path, .. }
             | SceneError::Camera { path, .. }
             | SceneError::NoCamera { path, .. }
             | SceneError::OrthographicCamera { path, .. }

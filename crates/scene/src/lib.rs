@@ -8,7 +8,10 @@ pub mod glass;
 pub mod gltf;
 pub mod model;
 pub mod punctual;
+pub mod shade;
 pub mod shapes;
+pub mod tangents;
+pub mod texture;
 pub mod watertight;
 
 pub use builder::SceneBuilder;
@@ -18,3 +21,4 @@ pub use glass::{GlassDecision, GlassMode};
 pub use crate::gltf::{SceneFile, load, scene_files};
 pub use model::*;
 pub use punctual::{LightKind, LightUnits, PunctualLight};
+pub use texture::{Filter, Image, MaterialTextures, SceneTextures, TextureRef, UvTransform, Wrap};

@@ -11,6 +11,7 @@ use sweep_math::{AnimatedTransform, Rgb, Vec3};
 
 use crate::glass::{GlassDecision, GlassMode};
 use crate::punctual::{LightUnits, PunctualLight};
+use crate::texture::SceneTextures;
 
 /// What a surface does to light. The four kinds of conventions.md,
 /// "Materials" (emission is orthogonal and lives on [`Material`]).
@@ -156,6 +157,14 @@ pub struct Mesh {
     pub normals: Option<Vec<Vec3>>,
     pub triangles: Vec<[u32; 3]>,
     pub material: u32,
+    /// Per-vertex texture coordinates, `uvs[n]` = `TEXCOORD_n` (glTF's
+    /// convention: (0, 0) the image's top-left, v down). Empty for an
+    /// untextured mesh.
+    pub uvs: Vec<Vec<[f32; 2]>>,
+    /// Tangent frames per triangle corner (xyz: object-space tangent, w:
+    /// ±1, bitangent = w · normal × tangent, glTF's `TANGENT`), from the
+    /// file or MikkTSpace; only for meshes whose material has a normal map.
+    pub tangents: Option<Vec<[[f32; 4]; 3]>>,
 }
 
 /// A mesh placed in the world.
@@ -216,6 +225,9 @@ pub struct Scene {
     pub animation_end: f32,
     /// One line per thing approximated or skipped (the loader's warnings).
     pub warnings: Vec<String>,
+    /// Decoded images and each material's textures (crate::texture);
+    /// empty when nothing is textured.
+    pub textures: SceneTextures,
 }
 
 impl Scene {

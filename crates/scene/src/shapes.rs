@@ -28,6 +28,9 @@ pub fn quad(name: &str, corner: Vec3, edge_u: Vec3, edge_v: Vec3, material: u32)
         normals: Some(vec![n; 4]),
         triangles: vec![[0, 1, 2], [0, 2, 3]],
         material,
+        // glTF's uv: (0, 0) at `corner`, u along edge_u, v along edge_v.
+        uvs: vec![vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]],
+        tangents: None,
     }
 }
 
@@ -104,13 +107,24 @@ pub fn uv_sphere(name: &str, center: Vec3, radius: f32, segments: u32, rings: u3
         normals: Some(dirs),
         triangles,
         material,
+        uvs: Vec::new(),
+        tangents: None,
     }
 }
 
-/// Append `src`'s vertices and triangles to `dst` (normals are kept only if
-/// both have them).
+/// Append `src`'s vertices and triangles to `dst` (normals and texture
+/// coordinates are kept only if both have them).
 fn append(dst: &mut Mesh, src: &Mesh) {
     let base = dst.positions.len() as u32;
+    if base == 0 {
+        dst.uvs = src.uvs.clone();
+    } else if dst.uvs.len() == src.uvs.len() {
+        for (d, s) in dst.uvs.iter_mut().zip(&src.uvs) {
+            d.extend_from_slice(s);
+        }
+    } else {
+        dst.uvs.clear();
+    }
     dst.positions.extend_from_slice(&src.positions);
     match (&mut dst.normals, &src.normals) {
         (Some(d), Some(s)) => d.extend_from_slice(s),

@@ -231,17 +231,3 @@ fn what_is_still_approximated_is_one_warning_per_material() {
     warned(json!({"pbrMetallicRoughness": factors([0.5, 0.5, 0.5], 0.0, 0.5), "alphaMode": "MASK"}), "alphaMode MASK ignored");
 }
 
-#[test]
-fn ignored_textures_are_named_in_one_warning() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut d = doc(
-        json!([{"name": "painted", "pbrMetallicRoughness": {"baseColorFactor": [0.4, 0.2, 0.1, 1.0],
-                "baseColorTexture": {"index": 0}, "metallicFactor": 0.0}}]),
-        &[],
-    );
-    d["textures"] = json!([{"source": 0}]);
-    d["images"] = json!([{"uri": "never-read.png"}]);
-    let s = load_doc(dir.path(), "painted", &d);
-    assert_eq!(pbr_of(&s.materials[0]).base_color, Rgb::new(0.4, 0.2, 0.1), "the factor alone");
-    assert_eq!(s.warnings, vec!["material 0 ('painted'): textures are not supported yet (baseColorTexture): the factors alone are used".to_string()]);
-}

@@ -114,6 +114,9 @@ pub struct LightSet {
     base: Vec<Option<u32>>,
     transforms: Vec<AnimatedTransform>,
     emission: Vec<(Rgb, bool)>,
+    /// Per instance: its material has an emissiveTexture (the radiance at a
+    /// sampled point is looked up there).
+    textured: Vec<bool>,
     /// Entries of the distribution after the triangles: `Scene::lights` in order.
     n_delta: usize,
     /// Radius of the scene's bounding sphere at the window start: where a
@@ -129,6 +132,7 @@ impl LightSet {
         let mut entry = Vec::new();
         let mut base = vec![None; scene.instances.len()];
         let mut emission = Vec::new();
+        let mut textured = vec![false; scene.instances.len()];
         for (ii, inst) in scene.instances.iter().enumerate() {
             let mesh = &scene.meshes[inst.mesh as usize];
             let mat = &scene.materials[mesh.material as usize];
@@ -137,9 +141,20 @@ impl LightSet {
                 continue;
             }
             emission.push((mat.emission, mat.double_sided));
+            textured[ii] = scene.textures.of(mesh.material).is_some_and(|t| t.emissive.is_some());
             base[ii] = Some(entry.len() as u32);
             let m = inst.transform.eval(t0);
             let sides = if mat.double_sided { 2.0 } else { 1.0 };
+            // The selection weight's radiance: the emissive factor, times
+            // the emissive image's mean when textured (a guess at the
+            // triangle's mean; positive wherever a texel emits).
+            let le = match scene.textures.of(mesh.material).and_then(|t| t.emissive.as_ref()) {
+                Some(r) => {
+                    let m = scene.textures.images.get(r.image as usize).map_or([1.0; 4], |i| i.mean());
+                    mat.emission * Rgb::new(m[0], m[1], m[2])
+                }
+                None => mat.emission,
+            };
             let mut seen: std::collections::HashMap<[u32; 9], u32> = std::collections::HashMap::new();
             for (pi, t) in mesh.triangles.iter().enumerate() {
                 let v = t.map(|i| Vec3A::from(mesh.positions[i as usize]));
@@ -153,7 +168,7 @@ impl LightSet {
                 }
                 let w = v.map(|p| m.transform_point3a(p));
                 let area = 0.5 * (w[1] - w[0]).cross(w[2] - w[0]).length();
-                weights.push(mat.emission.luminance() as f64 * area as f64 * sides);
+                weights.push(le.luminance() as f64 * area as f64 * sides);
                 seen.insert(key, tris.len() as u32);
                 entry.push(tris.len() as u32);
                 tris.push(LightTri { instance: ii as u32, prim: pi as u32, v });
@@ -176,6 +191,7 @@ impl LightSet {
             base,
             transforms,
             emission,
+            textured,
             n_delta: scene.lights.len(),
             radius,
             centre,
@@ -221,7 +237,15 @@ impl LightSet {
             let p = if dist.is_finite() { x + wi * dist } else { self.far_point(x, wi) };
             return Some(Sampled::Delta(DeltaSample { light, wi, dist, p, li, pmf }));
         }
-        self.sample_area(i, pmf, u, time).map(Sampled::Area)
+        let mut ls = self.sample_area(i, pmf, u, time)?;
+        // The radiance at the sampled point, texels included (the power
+        // the selection is proportional to uses the emissive factor, an
+        // upper bound of it: any pmf that is positive wherever light is
+        // emitted keeps the estimate unbiased).
+        if self.textured[ls.instance as usize] {
+            ls.emission = scene.emission_at(ls.instance, ls.prim, ls.b1, ls.b2);
+        }
+        Some(Sampled::Area(ls))
     }
 
     fn sample_area(&self, i: usize, pmf: f32, u: [f32; 2], time: f32) -> Option<LightSample> {

@@ -75,8 +75,7 @@ impl Caustic {
         let xj = x.v[j];
         let template: Vec<Vertex> = x.v[2..j].iter().rev().copied().collect();
         let (spec, sp, _) = chain::retrace(view, &xj, dir, x.time, &template, rc)?;
-        let mat = view.world.scene.material_of(sp.instance);
-        if mat.kind.is_specular() {
+        if view.world.scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2).is_specular() {
             return Err(Reject::ConfigChange);
         }
         let y1 = Vertex::on_surface(VertexKind::Diffuse, &sp);

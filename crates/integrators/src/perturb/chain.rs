@@ -33,7 +33,7 @@ pub fn retrace(
             return Err(Reject::ConfigChange);
         }
         let VertexKind::Specular(lobe) = t.kind else { return Err(Reject::ConfigChange) };
-        let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
+        let bsdf = Bsdf::new(&scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2), sp.ns, sp.ng);
         let Some((wi, _, _)) = bsdf.follow(-ray.d, lobe, Mode::Radiance) else { return Err(Reject::LobeLost) };
         let v = Vertex::on_surface(t.kind, &sp);
         ray = Ray::new(v.spawn(wi), wi, time);

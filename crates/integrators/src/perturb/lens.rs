@@ -69,7 +69,7 @@ impl Lens {
         let scene = &*view.world.scene;
         let mat = scene.material_of(sp.instance);
         let kind = x.v[c].kind;
-        if mat.kind.is_specular() || (kind == VertexKind::Light && !mat.is_emissive()) {
+        if scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2).is_specular() || (kind == VertexKind::Light && !mat.is_emissive()) {
             return Err(Reject::ConfigChange);
         }
         let yc = Vertex::on_surface(kind, &sp);

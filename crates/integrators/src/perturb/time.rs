@@ -125,8 +125,7 @@ impl TimeShift {
                 let VertexKind::Specular(lobe) = x.v[i - 1].kind else { unreachable!() };
                 let s = &y[i - 1];
                 let wo = (y[i - 2].p - s.p).normalize_or_zero();
-                let mat = scene.material_of(s.instance);
-                let bsdf = Bsdf::new(&mat.kind, s.ns, s.ng);
+                let bsdf = Bsdf::new(&scene.material_at(s.instance, s.prim, s.b1, s.b2), s.ns, s.ng);
                 let (wi, _, _) = bsdf.follow(wo, lobe, Mode::Radiance).ok_or(Reject::LobeLost)?;
                 let ray = Ray::new(s.spawn(wi), wi, t1);
                 rc.rays += 1;
@@ -136,7 +135,7 @@ impl TimeShift {
                     // S needs a delta lobe, D a non-delta one (a smooth
                     // plastic has both; a glossy surface is D).
                     VertexKind::Specular(_) => m.kind.has_delta_lobe() && hit.instance == xi.instance,
-                    VertexKind::Diffuse => !m.kind.is_specular(),
+                    VertexKind::Diffuse => !scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2).is_specular(),
                     VertexKind::Light => m.is_emissive(),
                     VertexKind::Eye | VertexKind::DeltaLight => false,
                 };

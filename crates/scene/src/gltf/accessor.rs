@@ -18,7 +18,7 @@ impl Loader<'_> {
     }
 
     /// The bytes of buffer view `v`, checked against its buffer.
-    fn view_bytes(&self, v: usize, acc: usize, usage: &str) -> Result<(&[u8], Option<usize>), SceneError> {
+    pub(super) fn view_bytes(&self, v: usize, acc: usize, usage: &str) -> Result<(&[u8], Option<usize>), SceneError> {
         let view = self
             .root
             .buffer_views

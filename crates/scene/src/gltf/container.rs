@@ -151,7 +151,7 @@ pub(super) fn load_buffers<'b>(
 /// Where the file of a non-`data:` URI lives: `file:` URIs as they say,
 /// anything else relative to the scene's folder `base`, percent-decoded;
 /// also the decoded name (relative to `base` unless `file:`).
-fn resolve_uri(base: &Path, uri: &str) -> Result<(PathBuf, String), &'static str> {
+pub(super) fn resolve_uri(base: &Path, uri: &str) -> Result<(PathBuf, String), &'static str> {
     if let Some(rest) = uri.strip_prefix("file://").or_else(|| uri.strip_prefix("file:")) {
         let decoded = percent_decode(rest);
         Ok((PathBuf::from(&decoded), decoded))
@@ -218,7 +218,7 @@ pub fn scene_files(path: &Path) -> Result<Vec<SceneFile>, SceneError> {
 }
 
 /// Standard (and URL-safe) base64, padding optional, whitespace ignored.
-fn decode_base64(s: &str) -> Option<Vec<u8>> {
+pub(super) fn decode_base64(s: &str) -> Option<Vec<u8>> {
     let mut out = Vec::with_capacity(s.len() / 4 * 3 + 3);
     let (mut acc, mut bits) = (0u32, 0u32);
     for c in s.bytes() {

@@ -13,6 +13,7 @@ use super::{Loader, default_material, label};
 use crate::error::SceneError;
 use crate::glass::{GlassDecision, GlassMode, set_thin};
 use crate::model::{Material, MaterialKind, Pbr};
+use crate::texture::MaterialTextures;
 use crate::watertight::Watertight;
 
 impl Loader<'_> {
@@ -38,6 +39,7 @@ impl Loader<'_> {
                     } else {
                         self.materials.push(mat);
                         let i = (self.materials.len() - 1) as u32;
+                        self.textures.set(i, self.mat_textures.get(&gi).cloned());
                         self.material_map.insert((m, None), i);
                         return Ok(i);
                     }
@@ -69,6 +71,9 @@ impl Loader<'_> {
         set_thin(&mut mat.kind, d.thin(GlassMode::Auto));
         let i = d.material;
         self.materials.push(mat);
+        if let Some(gi) = m {
+            self.textures.set(i, self.mat_textures.get(&gi).cloned());
+        }
         self.glass.push(d);
         self.material_map.insert((m, Some(w.closed)), i);
         if let Some(&other) = self.material_map.get(&(m, Some(!w.closed))) {
@@ -151,7 +156,13 @@ impl Loader<'_> {
         if transmission > 0.0 && metallic < 1.0 && ior == 0.0 {
             notes.push("ior 0 on a transmissive material: 1.5 used for refraction".into());
         }
-        let kind = exact_kind(&p).unwrap_or(MaterialKind::Pbr(p));
+        let textures = self.material_textures(i, &mut notes)?;
+        // A textured base colour or metalness breaks the white smooth metal's
+        // exactness as a mirror (Schlick's F with F₀ < 1 varies with angle).
+        let textured_metal = textures.base_color.is_some() || textures.metallic_roughness.is_some();
+        let kind = exact_kind(&p)
+            .filter(|k| !(textured_metal && p.metallic > 0.0 && matches!(k, MaterialKind::Mirror { .. })))
+            .unwrap_or(MaterialKind::Pbr(p));
 
         match m.alpha_mode {
             Checked::Valid(AlphaMode::Mask) => notes.push("alphaMode MASK ignored (opaque)".into()),
@@ -186,36 +197,47 @@ impl Loader<'_> {
             self.warn(format!("{mlabel}: approximated as {kind_name}: {}", notes.join("; ")));
         }
 
-        let mut textures = Vec::new();
-        if pbr.base_color_texture.is_some() {
-            textures.push("baseColorTexture");
-        }
-        if pbr.metallic_roughness_texture.is_some() {
-            textures.push("metallicRoughnessTexture");
-        }
-        if m.normal_texture.is_some() {
-            textures.push("normalTexture");
-        }
-        if m.emissive_texture.is_some() {
-            textures.push("emissiveTexture");
-        }
         if transmission_ext.is_some_and(|t| t.transmission_texture.is_some()) {
-            textures.push("transmissionTexture");
+            self.warn(format!("{mlabel}: transmissionTexture is not supported: the factor alone is used"));
         }
-        if !textures.is_empty() {
-            self.warn(format!(
-                "{mlabel}: textures are not supported yet ({}): the factors alone are used",
-                textures.join(", ")
-            ));
-        }
-
         let mat = Material {
             name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
             kind,
             emission,
             double_sided: m.double_sided,
         };
+        if !textures.is_empty() {
+            self.mat_textures.insert(i, textures);
+        }
         Ok((mat, undecided))
+    }
+
+    /// The textures of glTF material `i` (glTF 2.0 §3.9.2–3.9.5):
+    /// baseColor and emissive hold colour (sRGB), metallicRoughness and
+    /// normal hold data; the normal map's `scale` is kept with it.
+    /// Occlusion textures mean nothing to a path tracer and are not read.
+    fn material_textures(&mut self, i: usize, notes: &mut Vec<String>) -> Result<MaterialTextures, SceneError> {
+        let raw = self.raw;
+        let m = raw.get("materials").and_then(|x| x.get(i));
+        let pbr = m.and_then(|m| m.get("pbrMetallicRoughness"));
+        let mut t = MaterialTextures {
+            base_color: self.texture_info(pbr.and_then(|p| p.get("baseColorTexture")), true, notes)?,
+            metallic_roughness: self.texture_info(pbr.and_then(|p| p.get("metallicRoughnessTexture")), false, notes)?,
+            emissive: self.texture_info(m.and_then(|m| m.get("emissiveTexture")), true, notes)?,
+            normal: None,
+        };
+        let normal = m.and_then(|m| m.get("normalTexture"));
+        if let Some(r) = self.texture_info(normal, false, notes)? {
+            let scale = normal.and_then(|n| n.get("scale")).and_then(Value::as_f64).unwrap_or(1.0) as f32;
+            let scale = if scale.is_finite() {
+                scale
+            } else {
+                notes.push(format!("normalTexture scale {scale} is not finite: 1 used"));
+                1.0
+            };
+            t.normal = Some((r, scale));
+        }
+        Ok(t)
     }
 }
 

@@ -80,6 +80,7 @@ impl Loader<'_> {
         if u32::try_from(vcount).is_err() {
             return Ok(self.skip(format!("{plabel}: more than 2³² vertices: skipped")));
         }
+        let mut notes: Vec<String> = Vec::new();
         let mut normals: Option<Vec<Vec3>> = match prim.attributes.get(&Checked::Valid(Semantic::Normals)) {
             Some(acc) => {
                 let flat = self.read_f32(acc.value(), &format!("NORMAL of {plabel}"), json::accessor::Type::Vec3)?;
@@ -87,12 +88,41 @@ impl Loader<'_> {
             }
             None => None,
         };
+        // TEXCOORD_0, _1, … as long as they are consecutive (glTF 2.0
+        // §3.7.2.1: sets are numbered from 0 without gaps).
+        let mut uvs: Vec<Vec<[f32; 2]>> = Vec::new();
+        while let Some(acc) = prim.attributes.get(&Checked::Valid(Semantic::TexCoords(uvs.len() as u32))) {
+            let usage = format!("TEXCOORD_{} of {plabel}", uvs.len());
+            let flat = self.read_f32(acc.value(), &usage, json::accessor::Type::Vec2)?;
+            uvs.push(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect());
+        }
+        let tangents_in: Option<Vec<[f32; 4]>> = match prim.attributes.get(&Checked::Valid(Semantic::Tangents)) {
+            Some(acc) => {
+                let flat = self.read_f32(acc.value(), &format!("TANGENT of {plabel}"), json::accessor::Type::Vec4)?;
+                Some(flat.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect())
+            }
+            None => None,
+        };
+        let mut tangents_in = tangents_in.filter(|t| t.len() == vcount);
+        for (n, set) in uvs.iter_mut().enumerate() {
+            if set.len() != vcount {
+                notes.push(format!("ignored TEXCOORD_{n} ({} coordinates for {vcount} vertices)", set.len()));
+                set.clear();
+                set.resize(vcount, [0.0, 0.0]);
+            } else if set.iter().any(|c| !(c[0].is_finite() && c[1].is_finite())) {
+                notes.push(format!("non-finite TEXCOORD_{n} values read as (0, 0)"));
+                for c in set.iter_mut() {
+                    if !(c[0].is_finite() && c[1].is_finite()) {
+                        *c = [0.0, 0.0];
+                    }
+                }
+            }
+        }
         let indices: Vec<u32> = match prim.indices {
             Some(acc) => self.read_indices(acc.value(), &format!("indices of {plabel}"))?,
             None => (0..vcount as u32).collect(),
         };
 
-        let mut notes: Vec<String> = Vec::new();
         let (mut oor, mut nonfinite, mut degenerate) = (0usize, 0usize, 0usize);
         let finite: Vec<bool> = positions.iter().map(|v| v.is_finite()).collect();
         let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(indices.len() / 3);
@@ -138,12 +168,20 @@ impl Loader<'_> {
             let mut remap = vec![u32::MAX; vcount];
             let mut kept_pos = Vec::new();
             let mut kept_nrm = normals.as_ref().filter(|v| v.len() == vcount).map(|_| Vec::new());
+            let mut kept_uv: Vec<Vec<[f32; 2]>> = vec![Vec::new(); uvs.len()];
+            let mut kept_tan = tangents_in.as_ref().map(|_| Vec::new());
             for tri in &mut triangles {
                 for i in tri.iter_mut() {
                     let old = *i as usize;
                     if remap[old] == u32::MAX {
                         remap[old] = kept_pos.len() as u32;
                         kept_pos.push(positions[old]);
+                        for (k, set) in kept_uv.iter_mut().zip(&uvs) {
+                            k.push(set[old]);
+                        }
+                        if let (Some(k), Some(tv)) = (kept_tan.as_mut(), tangents_in.as_ref()) {
+                            k.push(tv[old]);
+                        }
                         if let (Some(k), Some(nv)) = (kept_nrm.as_mut(), normals.as_ref()) {
                             k.push(nv[old]);
                         }
@@ -152,6 +190,8 @@ impl Loader<'_> {
                 }
             }
             positions = kept_pos;
+            uvs = kept_uv;
+            tangents_in = kept_tan;
             if normals.is_some() {
                 normals = kept_nrm.or(normals);
             }
@@ -195,7 +235,23 @@ impl Loader<'_> {
         let mesh_name = mesh.name.clone().unwrap_or_else(|| format!("mesh{m}"));
         let name = if mesh.primitives.len() > 1 { format!("{mesh_name}/{p}") } else { mesh_name };
         let material = self.material(prim.material.map(|i| i.value()), &name, || watertight::classify(&positions, &triangles))?;
-        self.meshes.push(Mesh { name, positions, normals, triangles, material });
+        let mut mesh = Mesh { name, positions, normals, triangles, material, uvs, tangents: None };
+        if let Some(t) = self.textures.of(material) {
+            let refs = [t.base_color, t.metallic_roughness, t.emissive, t.normal.map(|n| n.0)];
+            let mut missing: Vec<u32> = refs.iter().flatten().map(|r| r.tex_coord).filter(|&n| n as usize >= mesh.uvs.len()).collect();
+            missing.dedup();
+            for n in missing {
+                self.warn(format!("{plabel}: its material reads TEXCOORD_{n}, which it lacks: the texel at uv (0, 0) is used"));
+            }
+        }
+        if let Some((t, _)) = self.textures.of(material).and_then(|t| t.normal) {
+            let (tangents, note) = crate::tangents::corner_tangents(&mesh, t.tex_coord, tangents_in.as_deref());
+            if let Some(note) = note {
+                self.warn(format!("{plabel}: {note}"));
+            }
+            mesh.tangents = tangents;
+        }
+        self.meshes.push(mesh);
         Ok(Some((self.meshes.len() - 1) as u32))
     }
 

@@ -24,9 +24,17 @@
 //!   changed: factors outside their range (clamped), `alphaMode` MASK/BLEND
 //!   (opaque), volume attenuation, an invalid `ior` (neither 0 nor ≥ 1:
 //!   1.5 is used), `KHR_materials_specular` on the transmissive part.
-//!   Textures are not supported yet: one further warning per material
-//!   lists the ignored textures (occlusion textures are ignored silently: they
-//!   mean nothing to a path tracer).
+//! * **Textures** ([`images`], `crate::texture`, `crate::shade`):
+//!   `baseColorTexture`, `metallicRoughnessTexture`, `emissiveTexture` and
+//!   `normalTexture` multiply their factors, each through its sampler (wrap
+//!   modes, nearest or bilinear, no mipmaps), its `texCoord` and
+//!   `KHR_texture_transform`; images come from buffer views, data URIs or
+//!   files relative to the scene, PNG or JPEG, decoded once (an image that
+//!   cannot be read is an error). Normal maps use `TANGENT`, else
+//!   MikkTSpace tangents (`crate::tangents`). `transmissionTexture` is
+//!   ignored with a warning; occlusion textures are ignored silently (they
+//!   mean nothing to a path tracer); a texture whose only source is an
+//!   image-format extension (WebP, KTX2, …) is ignored with a note.
 //! * **Materials list.** `Scene::materials` holds only the materials used by
 //!   renderable primitives, in first-use order (plus the default material if
 //!   needed), so unused materials produce no warnings.
@@ -52,8 +60,9 @@
 //!   warning (the mesh is drawn in its bind/base shape).
 //! * **Extensions.** `KHR_materials_transmission`, `_ior`, `_volume`,
 //!   `_emissive_strength`, `_specular`, `KHR_mesh_quantization` and
-//!   `KHR_lights_punctual` (see [`lights`]) are understood; texture-only extensions (`KHR_texture_transform`, …) are
-//!   covered by the per-material texture warning; any other extension in
+//!   `KHR_lights_punctual` (see [`lights`]) and `KHR_texture_transform` are
+//!   understood; image-format extensions (`EXT_texture_webp`, …) are
+//!   accepted (their textures ignored with a note); any other extension in
 //!   `extensionsUsed` gives one warning. An extension in `extensionsRequired`
 //!   that is neither understood nor texture-only is an error.
 //! * **Render hints.** Keys of the root `extras` and then of the scene's
@@ -79,6 +88,7 @@ mod animation;
 mod camera;
 mod container;
 mod hints;
+mod images;
 mod lights;
 mod material;
 mod mesh;
@@ -95,6 +105,7 @@ use crate::error::SceneError;
 use crate::glass::{GlassDecision, GlassMode};
 use crate::model::{Camera, Instance, Material, Mesh, Scene};
 use crate::punctual::PunctualLight;
+use crate::texture::{MaterialTextures, SceneTextures};
 
 pub use container::{SceneFile, percent_decode, scene_files};
 use animation::{ChannelRef, Prop};
@@ -119,12 +130,12 @@ const UNDERSTOOD_EXTENSIONS: &[&str] = &[
     "KHR_materials_specular",
     "KHR_mesh_quantization",
     "KHR_lights_punctual",
+    "KHR_texture_transform",
 ];
 
-/// Extensions that only affect textures, which are ignored as a whole (with a
-/// per-material warning) until texture support lands.
+/// Image-format extensions: a texture whose only source is one of them is
+/// ignored with a per-material warning (its factors alone are used).
 const TEXTURE_EXTENSIONS: &[&str] = &[
-    "KHR_texture_transform",
     "KHR_texture_basisu",
     "EXT_texture_webp",
     "EXT_texture_avif",
@@ -184,6 +195,9 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         light_defs: Vec::new(),
         lights: Vec::new(),
         aspect_ratio: None,
+        textures: SceneTextures::default(),
+        image_cache: HashMap::new(),
+        mat_textures: HashMap::new(),
     };
     loader.run()
 }
@@ -231,6 +245,12 @@ struct Loader<'a> {
     lights: Vec<PunctualLight>,
     /// The chosen camera's valid `aspectRatio`.
     aspect_ratio: Option<f32>,
+    /// Decoded images and the textures of `materials` (same indices).
+    textures: SceneTextures,
+    /// (glTF image, decoded as sRGB colour) → index in `textures.images`.
+    image_cache: HashMap<(usize, bool), u32>,
+    /// The textures of each converted glTF material that has some.
+    mat_textures: HashMap<usize, MaterialTextures>,
 }
 
 impl<'a> Loader<'a> {
@@ -359,6 +379,7 @@ impl<'a> Loader<'a> {
             glass: self.glass,
             animation_end: self.animation_end,
             warnings: self.warnings,
+            textures: self.textures,
         })
     }
 
