@@ -123,3 +123,61 @@ fn a_tilted_normal_map_scales_the_sun_lit_radiance_by_the_tilts_cosine() {
     // And the map is what changed it: without it the floor reads ρ/π·E.
     assert!((want - flat).abs() > 0.1 * flat);
 }
+
+#[test]
+fn alpha_masked_texels_let_camera_and_shadow_rays_through() {
+    // A sun at the zenith over a floor (ρ) with a sheet (albedo a) 0.5 m
+    // above it, masked (cutoff ½) where its 2×1 texture's alpha is 0: its
+    // u < ½ half (z < 0). Through the hole the camera sees the floor, lit
+    // because the shadow rays pass the hole too: ρ/π·E; elsewhere it sees
+    // the sheet: a/π·E. Without the mask the whole view would be the sheet.
+    let (rho, a, lux) = (0.8f32, 0.3f32, 1000.0f32);
+    let mut b = SceneBuilder::new();
+    let fl = b.material(Material::diffuse("floor", Rgb::splat(rho)));
+    let sh = b.material(Material::diffuse("sheet", Rgb::splat(a)));
+    let img = b.image(Image { name: "holes".into(), width: 2, height: 1, texels: vec![[1.0, 1.0, 1.0, 0.0], [1.0, 1.0, 1.0, 1.0]] });
+    b.textures(
+        sh,
+        MaterialTextures {
+            base_color: Some(nearest(img)),
+            alpha_mask: Some(sweep_scene::AlphaMask { factor: 1.0, cutoff: 0.5 }),
+            ..Default::default()
+        },
+    );
+    add(&mut b, floor("floor", 3.0, fl));
+    add(&mut b, sweep_scene::shapes::quad("sheet", Vec3::new(-1.0, 0.5, -1.0), Vec3::Z * 2.0, Vec3::X * 2.0, sh));
+    b.light(sweep_scene::PunctualLight {
+        name: "sun".into(),
+        kind: sweep_scene::LightKind::Directional,
+        intensity: Rgb::splat(lux),
+        range: None,
+        transform: AnimatedTransform::new(vec![trs(Vec3::new(0.0, 5.0, 0.0), Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2), Vec3::ONE)]),
+    });
+    b.camera_look_at(Vec3::new(0.0, 1.5, 0.0), Vec3::ZERO, -Vec3::Z, 0.8);
+    let mut st = settings(16, 16, 4, 43);
+    st.max_depth = 1;
+    let w = world(b.build(), st);
+    let runs = render_runs(&w, 0, 1);
+    runs.assert_clean("alpha mask");
+    let e = lux as f64 / 683.0;
+    let (hole, sheet) = (rho as f64 / PI * e, a as f64 / PI * e);
+    let (mut n_hole, mut n_sheet) = (0, 0);
+    for (i, p) in runs.iters[0].px.iter().enumerate() {
+        // Where the pixel's centre ray crosses the sheet's plane y = 0.5.
+        let r = w.camera.ray((i % 16) as f32 + 0.5, (i / 16) as f32 + 0.5, 0.0);
+        let z = r.o.z + (0.5 - r.o.y) / r.d.y * r.d.z;
+        // Pixels whose footprint straddles z = 0 mix the two.
+        let want = if z < -0.06 {
+            n_hole += 1;
+            hole
+        } else if z > 0.06 {
+            n_sheet += 1;
+            sheet
+        } else {
+            continue;
+        };
+        let v = p[0] as f64;
+        assert!((v - want).abs() < 1e-4 * want, "pixel {i} (z {z}): {v}, expected {want} (hole {hole}, sheet {sheet})");
+    }
+    assert!(n_hole > 40 && n_sheet > 40, "{n_hole} / {n_sheet}");
+}

@@ -43,10 +43,11 @@ impl Blas {
     /// t in (0, tmax). Barycentrics from the same Möller–Trumbore terms as
     /// the hit test (RtTriangle: e1 = v0 − v1, e2 = v2 − v0, so its (u, v)
     /// weight v1 and v2).
-    pub(crate) fn closest(&self, o: Vec3A, d: Vec3A, tmax: f32) -> Option<Hit> {
+    /// `keep` (alpha masks): a hit it refuses is no hit, and the ray goes on.
+    pub(crate) fn closest(&self, o: Vec3A, d: Vec3A, tmax: f32, keep: Option<Keep<'_>>) -> Option<Hit> {
         let ray = obvhs::ray::Ray::new(o, d, 0.0, tmax);
         let mut hit = RayHit::none();
-        if self.bvh.ray_traverse(ray, &mut hit, |r, id| positive(self.tris[id].intersect(r))) {
+        if self.bvh.ray_traverse(ray, &mut hit, |r, id| self.test(r, id, keep)) {
             let k = hit.primitive_id as usize;
             let uv = self.tris[k].compute_barycentric(&ray);
             let (instance, prim) = self.ids[k];
@@ -56,11 +57,29 @@ impl Blas {
         }
     }
 
-    pub(crate) fn any(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+    pub(crate) fn any(&self, o: Vec3A, d: Vec3A, tmax: f32, keep: Option<Keep<'_>>) -> bool {
         let ray = obvhs::ray::Ray::new(o, d, 0.0, tmax);
-        !self.bvh.ray_traverse_miss(ray, |r, id| positive(self.tris[id].intersect(r)))
+        !self.bvh.ray_traverse_miss(ray, |r, id| self.test(r, id, keep))
+    }
+
+    /// Hit distance of triangle `id` (∞: none), refused by `keep` where
+    /// its barycentrics say the surface is not there.
+    #[inline(always)]
+    fn test(&self, r: &obvhs::ray::Ray, id: usize, keep: Option<Keep<'_>>) -> f32 {
+        let t = positive(self.tris[id].intersect(r));
+        match keep {
+            Some(k) if t.is_finite() => {
+                let (instance, prim) = self.ids[id];
+                let uv = self.tris[id].compute_barycentric(r);
+                if k(instance, prim, uv.x, uv.y) { t } else { f32::INFINITY }
+            }
+            _ => t,
+        }
     }
 }
+
+/// Whether the surface exists at (instance, triangle, b1, b2).
+pub(crate) type Keep<'a> = &'a dyn Fn(u32, u32, f32, f32) -> bool;
 
 /// tmin = 0 admits t == 0 hits; a spawned ray's origin is already offset
 /// off its surface, so a hit at exactly 0 is the surface itself.

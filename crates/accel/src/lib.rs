@@ -12,7 +12,7 @@
 mod blas;
 pub mod surface;
 
-use blas::Blas;
+use blas::{Blas, Keep};
 use obvhs::{BvhBuildParams, aabb::Aabb, bvh2::Bvh2, ray::RayHit};
 use std::time::Duration;
 use sweep_math::{Affine3A, Ray, Vec3A};
@@ -48,6 +48,8 @@ pub struct Accel {
     /// Per instance: its transform when fixed in the window (None if moving),
     /// with what hit shading derives from it.
     fixed_xf: Vec<Option<SurfaceFrame>>,
+    /// Some material has an alpha mask: `intersect_in`/`occluded_in` test it.
+    masked: bool,
 }
 
 impl Accel {
@@ -101,7 +103,7 @@ impl Accel {
         } else {
             Some(obvhs::bvh2::builder::build_bvh2(&bounds, BvhBuildParams::fast_build(), &mut Duration::default()))
         };
-        Accel { fixed, mesh_blas, moving, tlas, fixed_xf }
+        Accel { fixed, mesh_blas, moving, tlas, fixed_xf, masked: scene.textures.any_mask() }
     }
 
     /// True when nothing needs per-ray transforms.
@@ -116,12 +118,29 @@ impl Accel {
         self.fixed_xf[instance as usize].as_ref()
     }
 
-    /// Closest hit with t in (0, ray.tmax).
+    /// Closest hit with t in (0, ray.tmax), every surface opaque.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_with(ray, None)
+    }
+
+    /// Closest hit with t in (0, ray.tmax) where the surface of `scene` is
+    /// present: alpha-masked texels (`Scene::is_present`) let the ray pass.
+    pub fn intersect_in(&self, scene: &Scene, ray: &Ray) -> Option<Hit> {
+        let keep = |i: u32, p: u32, b1: f32, b2: f32| scene.is_present(i, p, b1, b2);
+        self.intersect_with(ray, self.masked.then_some(&keep as Keep<'_>))
+    }
+
+    /// Whether anything present in `scene` blocks the segment (see [`Accel::intersect_in`]).
+    pub fn occluded_in(&self, scene: &Scene, ray: &Ray) -> bool {
+        let keep = |i: u32, p: u32, b1: f32, b2: f32| scene.is_present(i, p, b1, b2);
+        self.occluded_with(ray, self.masked.then_some(&keep as Keep<'_>))
+    }
+
+    fn intersect_with(&self, ray: &Ray, keep: Option<Keep<'_>>) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut tmax = ray.tmax;
         if let Some(b) = &self.fixed {
-            if let Some(h) = b.closest(ray.o, ray.d, tmax) {
+            if let Some(h) = b.closest(ray.o, ray.d, tmax, keep) {
                 tmax = h.t;
                 best = Some(h);
             }
@@ -134,7 +153,7 @@ impl Accel {
                 let Some(inv) = object_from_world(&mv.transform, ray.time) else { return f32::INFINITY };
                 // The direction is not renormalised, so t is shared by both spaces.
                 let (lo, ld) = (inv.transform_point3a(ray.o), inv.transform_vector3a(ray.d));
-                match blas.closest(lo, ld, r.tmax) {
+                match blas.closest(lo, ld, r.tmax, keep) {
                     Some(h) => {
                         best = Some(h);
                         h.t
@@ -146,10 +165,15 @@ impl Accel {
         best
     }
 
-    /// Whether anything blocks the segment o + t·d, t in (0, ray.tmax).
+    /// Whether anything blocks the segment o + t·d, t in (0, ray.tmax),
+    /// every surface opaque.
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_with(ray, None)
+    }
+
+    fn occluded_with(&self, ray: &Ray, keep: Option<Keep<'_>>) -> bool {
         if let Some(b) = &self.fixed {
-            if b.any(ray.o, ray.d, ray.tmax) {
+            if b.any(ray.o, ray.d, ray.tmax, keep) {
                 return true;
             }
         }
@@ -160,7 +184,7 @@ impl Accel {
                 let Some(blas) = &self.mesh_blas[mv.mesh as usize] else { return f32::INFINITY };
                 let Some(inv) = object_from_world(&mv.transform, ray.time) else { return f32::INFINITY };
                 let (lo, ld) = (inv.transform_point3a(ray.o), inv.transform_vector3a(ray.d));
-                if blas.any(lo, ld, r.tmax) { 0.5 * r.tmax } else { f32::INFINITY }
+                if blas.any(lo, ld, r.tmax, keep) { 0.5 * r.tmax } else { f32::INFINITY }
             });
         }
         false

@@ -72,13 +72,13 @@ impl WindowView<'_> {
     /// The nearest surface along `ray`, with its surface point at the ray time.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, SurfacePoint)> {
-        let h = self.accel.intersect(ray)?;
+        let h = self.accel.intersect_in(&self.world.scene, ray)?;
         Some((h, self.accel.surface(&self.world.scene, &h, ray.time)))
     }
     /// Whether anything blocks `ray` within its extent.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.accel.occluded(ray)
+        self.accel.occluded_in(&self.world.scene, ray)
     }
 }
 

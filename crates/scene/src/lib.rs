@@ -21,4 +21,4 @@ pub use glass::{GlassDecision, GlassMode};
 pub use crate::gltf::{SceneFile, load, scene_files};
 pub use model::*;
 pub use punctual::{LightKind, LightUnits, PunctualLight};
-pub use texture::{Filter, Image, MaterialTextures, SceneTextures, TextureRef, UvTransform, Wrap};
+pub use texture::{AlphaMask, Filter, Image, MaterialTextures, SceneTextures, TextureRef, UvTransform, Wrap};

@@ -54,6 +54,22 @@ impl Scene {
         }
     }
 
+    /// Whether the surface exists at barycentrics (b1, b2) of triangle
+    /// `prim` of `instance`: false where an `alphaMode` MASK cuts it away
+    /// (alpha = baseColorFactor.a × baseColorTexture.a < alphaCutoff), so
+    /// that every ray passes through there.
+    #[inline]
+    pub fn is_present(&self, instance: u32, prim: u32, b1: f32, b2: f32) -> bool {
+        let (mesh, _, tex) = self.textured(instance);
+        let Some(t) = tex else { return true };
+        let Some(mask) = t.alpha_mask else { return true };
+        let a = match &t.base_color {
+            Some(r) => self.textures.sample(r, mesh.uv_at(r.tex_coord, prim, b1, b2))[3],
+            None => 1.0,
+        };
+        mask.factor * a >= mask.cutoff
+    }
+
     /// Emitted radiance at barycentrics (b1, b2) of triangle `prim` of
     /// `instance` toward its emitting side (emissiveFactor ×
     /// emissiveStrength × emissiveTexture).
@@ -61,6 +77,10 @@ impl Scene {
     pub fn emission_at(&self, instance: u32, prim: u32, b1: f32, b2: f32) -> Rgb {
         let (mesh, m, tex) = self.textured(instance);
         let e = self.materials[m as usize].emission;
+        if tex.is_some_and(|t| t.alpha_mask.is_some()) && !self.is_present(instance, prim, b1, b2) {
+            // A light sample on a masked-away texel: nothing is there.
+            return Rgb::BLACK;
+        }
         match tex.and_then(|t| t.emissive.as_ref()) {
             Some(r) if !e.is_black() => {
                 let c = self.textures.sample(r, mesh.uv_at(r.tex_coord, prim, b1, b2));

@@ -96,11 +96,28 @@ pub struct MaterialTextures {
     pub emissive: Option<TextureRef>,
     /// `normalTexture` (linear, tangent space) and its `scale`.
     pub normal: Option<(TextureRef, f32)>,
+    /// `alphaMode` MASK: where alpha (baseColorFactor's × the
+    /// baseColorTexture's) is below the cutoff the surface is not there.
+    pub alpha_mask: Option<AlphaMask>,
+}
+
+/// glTF `alphaMode` MASK (§3.9.4): the surface exists where
+/// `factor` × texel alpha ≥ `cutoff`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlphaMask {
+    /// baseColorFactor's alpha.
+    pub factor: f32,
+    /// `alphaCutoff` (default 0.5).
+    pub cutoff: f32,
 }
 
 impl MaterialTextures {
     pub fn is_empty(&self) -> bool {
-        self.base_color.is_none() && self.metallic_roughness.is_none() && self.emissive.is_none() && self.normal.is_none()
+        self.base_color.is_none()
+            && self.metallic_roughness.is_none()
+            && self.emissive.is_none()
+            && self.normal.is_none()
+            && self.alpha_mask.is_none()
     }
     /// Whether anything the BSDF reads is textured.
     pub fn shapes_bsdf(&self) -> bool {
@@ -123,6 +140,10 @@ impl SceneTextures {
     #[inline]
     pub fn of(&self, m: u32) -> Option<&MaterialTextures> {
         self.materials.get(m as usize).and_then(Option::as_ref)
+    }
+    /// Whether any material has an alpha mask (rays must then test it).
+    pub fn any_mask(&self) -> bool {
+        self.materials.iter().flatten().any(|t| t.alpha_mask.is_some())
     }
     /// Set the textures of material `m` (None or empty: untextured).
     pub fn set(&mut self, m: u32, t: Option<MaterialTextures>) {

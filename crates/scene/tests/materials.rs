@@ -228,6 +228,6 @@ fn what_is_still_approximated_is_one_warning_per_material() {
                                                        "attenuationColor": [1.0, 0.5, 0.5]}}}),
         "volume attenuation ignored",
     );
-    warned(json!({"pbrMetallicRoughness": factors([0.5, 0.5, 0.5], 0.0, 0.5), "alphaMode": "MASK"}), "alphaMode MASK ignored");
+    warned(json!({"pbrMetallicRoughness": factors([0.5, 0.5, 0.5], 0.0, 0.5), "alphaMode": "BLEND"}), "alphaMode BLEND ignored");
 }
 

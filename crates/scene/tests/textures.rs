@@ -251,3 +251,21 @@ fn base64(b: &[u8]) -> String {
     }
     s
 }
+
+#[test]
+fn alpha_mask_cuts_where_factor_times_texel_alpha_is_below_the_cutoff() {
+    // Texel (1, 0) has alpha 128/255 ≈ 0.502, the others 1; factor 0.9:
+    // 0.452 < cutoff 0.6 there only.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("t.png"), png(2, 2, &PNG_TEXELS)).unwrap();
+    let m = json!({"pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 0.9], "baseColorTexture": {"index": 0}, "metallicFactor": 0.0},
+                   "alphaMode": "MASK", "alphaCutoff": 0.6});
+    let s = load_ok(&write(dir.path(), &doc(m, json!([{"source": 0, "sampler": 0}]), json!([{"uri": "t.png"}]), nearest(), 0, &[]), &[]));
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let present = |u: f32, v: f32| {
+        let (p, b1, b2) = at(u, v);
+        s.is_present(0, p, b1, b2)
+    };
+    assert!(!present(0.75, 0.25));
+    assert!(present(0.25, 0.25) && present(0.25, 0.75) && present(0.75, 0.75));
+}

@@ -13,7 +13,7 @@ use super::{Loader, default_material, label};
 use crate::error::SceneError;
 use crate::glass::{GlassDecision, GlassMode, set_thin};
 use crate::model::{Material, MaterialKind, Pbr};
-use crate::texture::MaterialTextures;
+use crate::texture::{AlphaMask, MaterialTextures};
 use crate::watertight::Watertight;
 
 impl Loader<'_> {
@@ -108,7 +108,7 @@ impl Loader<'_> {
             }
             c
         }
-        let [r, g, b, _alpha] = pbr.base_color_factor.0;
+        let [r, g, b, alpha] = pbr.base_color_factor.0;
         let base = {
             let c = [r, g, b].map(|x| if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) });
             if c != [r, g, b] || [r, g, b].iter().any(|x| x.is_nan()) {
@@ -165,9 +165,20 @@ impl Loader<'_> {
             .unwrap_or(MaterialKind::Pbr(p));
 
         match m.alpha_mode {
-            Checked::Valid(AlphaMode::Mask) => notes.push("alphaMode MASK ignored (opaque)".into()),
             Checked::Valid(AlphaMode::Blend) => notes.push("alphaMode BLEND ignored (opaque)".into()),
             _ => {}
+        }
+        let mut textures = textures;
+        if let Checked::Valid(AlphaMode::Mask) = m.alpha_mode {
+            let cutoff = m.alpha_cutoff.map_or(0.5, |c| c.0);
+            let cutoff = if cutoff.is_finite() && cutoff >= 0.0 {
+                cutoff
+            } else {
+                notes.push(format!("alphaCutoff {cutoff} is not a non-negative number: 0.5 used"));
+                0.5
+            };
+            let factor = if alpha.is_finite() { alpha.clamp(0.0, 1.0) } else { 1.0 };
+            textures.alpha_mask = Some(AlphaMask { factor, cutoff });
         }
 
         // Emission = emissiveFactor × emissiveStrength.
@@ -225,6 +236,7 @@ impl Loader<'_> {
             metallic_roughness: self.texture_info(pbr.and_then(|p| p.get("metallicRoughnessTexture")), false, notes)?,
             emissive: self.texture_info(m.and_then(|m| m.get("emissiveTexture")), true, notes)?,
             normal: None,
+            alpha_mask: None,
         };
         let normal = m.and_then(|m| m.get("normalTexture"));
         if let Some(r) = self.texture_info(normal, false, notes)? {

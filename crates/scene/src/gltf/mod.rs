@@ -21,8 +21,8 @@
 //!   (`material::exact_kind`: e.g. Lambert needs `specularFactor` 0, since a
 //!   plain dielectric keeps its 4% specular layer). What is still
 //!   approximated gets one warning per material listing every value
-//!   changed: factors outside their range (clamped), `alphaMode` MASK/BLEND
-//!   (opaque), volume attenuation, an invalid `ior` (neither 0 nor ≥ 1:
+//!   changed: factors outside their range (clamped), `alphaMode` BLEND
+//!   (opaque; MASK is honoured: `Scene::is_present`), volume attenuation, an invalid `ior` (neither 0 nor ≥ 1:
 //!   1.5 is used), `KHR_materials_specular` on the transmissive part.
 //! * **Textures** ([`images`], `crate::texture`, `crate::shade`):
 //!   `baseColorTexture`, `metallicRoughnessTexture`, `emissiveTexture` and
