@@ -36,7 +36,7 @@ pub const SMOOTH_ALPHA: f32 = 1e-3;
 
 /// glTF 2.0 metallic-roughness parameters (spec §3.9.2 and appendix B;
 /// `KHR_materials_ior`, `_specular`, `_transmission`, `_volume`), after the
-/// loader has applied factors (and, once textures exist, texels):
+/// loader has applied factors (texels multiply them per point, `Scene::material_at`):
 /// material = mix(dielectric, metal, metallic) with
 /// metal = conductor GGX, F₀ = base_color (Schlick);
 /// dielectric = mix(fresnel_mix(diffuse, GGX), rough transmission, transmission).
