@@ -11,6 +11,7 @@ use sweep_math::{AnimatedTransform, Rgb, Vec3};
 
 use crate::glass::{GlassDecision, GlassMode};
 use crate::punctual::{LightUnits, PunctualLight};
+use crate::texture::SceneTextures;
 
 /// What a surface does to light. The four kinds of conventions.md,
 /// "Materials" (emission is orthogonal and lives on [`Material`]).
@@ -35,7 +36,7 @@ pub const SMOOTH_ALPHA: f32 = 1e-3;
 
 /// glTF 2.0 metallic-roughness parameters (spec §3.9.2 and appendix B;
 /// `KHR_materials_ior`, `_specular`, `_transmission`, `_volume`), after the
-/// loader has applied factors (and, once textures exist, texels):
+/// loader has applied factors (texels multiply them per point, `Scene::material_at`):
 /// material = mix(dielectric, metal, metallic) with
 /// metal = conductor GGX, F₀ = base_color (Schlick);
 /// dielectric = mix(fresnel_mix(diffuse, GGX), rough transmission, transmission).
@@ -156,6 +157,14 @@ pub struct Mesh {
     pub normals: Option<Vec<Vec3>>,
     pub triangles: Vec<[u32; 3]>,
     pub material: u32,
+    /// Per-vertex texture coordinates, `uvs[n]` = `TEXCOORD_n` (glTF's
+    /// convention: (0, 0) the image's top-left, v down). Empty for an
+    /// untextured mesh.
+    pub uvs: Vec<Vec<[f32; 2]>>,
+    /// Tangent frames per triangle corner (xyz: object-space tangent, w:
+    /// ±1, bitangent = w · normal × tangent, glTF's `TANGENT`), from the
+    /// file or MikkTSpace; only for meshes whose material has a normal map.
+    pub tangents: Option<Vec<[[f32; 4]; 3]>>,
 }
 
 /// A mesh placed in the world.
@@ -216,6 +225,9 @@ pub struct Scene {
     pub animation_end: f32,
     /// One line per thing approximated or skipped (the loader's warnings).
     pub warnings: Vec<String>,
+    /// Decoded images and each material's textures (crate::texture);
+    /// empty when nothing is textured.
+    pub textures: SceneTextures,
 }
 
 impl Scene {
