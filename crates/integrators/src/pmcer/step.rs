@@ -21,12 +21,29 @@ pub enum Step {
     /// No kernel applies to the chain's class: the chain stays.
     Frozen,
     /// Kernel `k` proposed a candidate accepted with probability `a`.
-    Proposed { k: usize, a: f32, moved: bool },
+    Proposed {
+        /// The kernel's index in the mixture.
+        k: usize,
+        /// The acceptance probability, α(Y′)/α(Y) ratio included.
+        a: f32,
+        /// Whether the candidate was accepted.
+        moved: bool,
+    },
     /// Kernel `k`'s candidate was accepted but has no valid colour: the
     /// chain stays (counted as a zero-contribution rejection).
-    Invalid { k: usize, a: f32 },
+    Invalid {
+        /// The kernel's index in the mixture.
+        k: usize,
+        /// The acceptance probability.
+        a: f32,
+    },
     /// Kernel `k` could not propose: the chain stays.
-    Rejected { k: usize, why: Reject },
+    Rejected {
+        /// The kernel's index in the mixture.
+        k: usize,
+        /// Why it could not propose.
+        why: Reject,
+    },
 }
 
 /// One step of the mixture `kernels` restricted to `set` (the kernels that
