@@ -78,6 +78,9 @@ pub fn reference_settings(base: &RenderSettings, spp_per_pass: u32) -> RenderSet
         iterations: 1,
         time_budget: None,
         seed: REF_SEED,
+        // Independent frames: a reference's frames need not share noise,
+        // and its cache key (below) predates frame-coherent seeds.
+        coherent_frames: 1,
         ..base.clone()
     }
 }

@@ -36,6 +36,10 @@ fn accuracy_quick_is_well_formed_monotone_and_equal_time() {
         .arg("--refs")
         .arg(&refs)
         .args(["--ref-spp", "1024"])
+        // Independent frames: with two frames sharing their noise (the
+        // command line's default B = 4) the frame-averaged relMSE of one
+        // run is a noisier statistic, and "2 s beats 1 s" is checked on it.
+        .args(["--coherent-frames", "1"])
         .status()
         .expect("run sweep-bench");
     assert!(status.success(), "sweep-bench accuracy failed: {status}");
