@@ -75,6 +75,57 @@ pub fn z_crit(m: usize) -> f64 {
     hi.max(4.0)
 }
 
+/// Two-sided tail probability P(|T| > t) of Student's t with `dof` (≥ 1)
+/// degrees of freedom, by the finite sums of Abramowitz & Stegun 26.7.3–4
+/// for A(t|ν) = P(|T| ≤ t), θ = atan(t/√ν):
+/// ν odd: (2/π)[θ + sinθ(cosθ + ⅔cos³θ + … + (2·4⋯(ν−3))/(1·3⋯(ν−2))cos^{ν−2}θ)],
+/// ν even: sinθ[1 + ½cos²θ + (1·3)/(2·4)cos⁴θ + … + (1·3⋯(ν−3))/(2·4⋯(ν−2))cos^{ν−2}θ].
+/// The tail is 1 − A, exact to ~1e-16 absolute (ample for p ≳ 1e-10).
+pub fn two_sided_t_p(t: f64, dof: u32) -> f64 {
+    let nu = dof.max(1);
+    let th = (t.abs() / (nu as f64).sqrt()).atan();
+    let (s, c) = th.sin_cos();
+    let a = if nu % 2 == 1 {
+        // term_k = (2·4⋯(2k))/(1·3⋯(2k+1)) cos^{2k+1}θ for k = 0 … (ν−3)/2.
+        let (mut term, mut sum) = (c, 0.0);
+        for k in 0..nu.saturating_sub(1) / 2 {
+            sum += term;
+            term *= c * c * (2 * k + 2) as f64 / (2 * k + 3) as f64;
+        }
+        2.0 / std::f64::consts::PI * (th + if nu > 1 { s * sum } else { 0.0 })
+    } else {
+        // term_k = (1·3⋯(2k−1))/(2·4⋯(2k)) cos^{2k}θ for k = 0 … (ν−2)/2.
+        let (mut term, mut sum) = (1.0, 0.0);
+        for k in 0..nu / 2 {
+            sum += term;
+            term *= c * c * (2 * k + 1) as f64 / (2 * k + 2) as f64;
+        }
+        s * sum
+    };
+    (1.0 - a).clamp(0.0, 1.0)
+}
+
+/// Critical |t| for `m` simultaneous two-sided comparisons of statistics
+/// distributed as Student's t with `dof` degrees of freedom: Bonferroni at
+/// [`FAMILY_ALPHA`] (the t counterpart of [`z_crit`], without its floor; a
+/// z-score whose standard error is estimated from k replicas is t with
+/// k − 1 dof, and far heavier-tailed than a normal at these levels: for
+/// k = 16 and 200 tests about 7 instead of 4.9).
+pub fn t_crit(m: usize, dof: u32) -> f64 {
+    t_quantile_two_sided(FAMILY_ALPHA / m.max(1) as f64, dof)
+}
+
+/// The |t| beyond which Student's t with `dof` degrees of freedom lies with
+/// probability `p` (two-sided), by bisection on [`two_sided_t_p`].
+pub fn t_quantile_two_sided(p: f64, dof: u32) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 1e7f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if two_sided_t_p(mid, dof) > p { lo = mid } else { hi = mid }
+    }
+    hi
+}
+
 /// Rec. 709 luminance of an f64 pixel (what block statistics are taken of).
 pub fn lum(p: [f64; 3]) -> f64 {
     0.212_671 * p[0] + 0.715_160 * p[1] + 0.072_169 * p[2]
