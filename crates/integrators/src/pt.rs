@@ -90,7 +90,7 @@ pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: 
         let mat = scene.material_of(hit.instance);
         let wo = -ray.d;
         if mat.is_emissive() {
-            let le = emitted(mat.emission, mat.double_sided, sp.ng, wo);
+            let le = emitted(scene.emission_at(sp.instance, sp.prim, sp.b1, sp.b2), mat.double_sided, sp.ng, wo);
             if !le.is_black() {
                 let contrib = if specular_bounce {
                     beta * le
@@ -109,7 +109,7 @@ pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: 
         if depth == s.max_depth || rec.done() {
             break;
         }
-        let bsdf = Bsdf::new(&mat.kind, sp.ns, sp.ng);
+        let bsdf = Bsdf::new(&scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2), sp.ns, sp.ng);
         if bsdf.is_delta() || !rec.wants_nee() {
             rng.skip(3);
         } else {
@@ -223,14 +223,17 @@ fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut Ta
     let pixel = (y * s.width + x) as u64;
     let n = s.spp;
     let first = key.iteration as u64 * n as u64;
-    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, key.frame as u64, key.iteration as u64, pixel]);
+    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, s.task_stream_frame(key.frame), key.iteration as u64, pixel]);
     let py = permutation(n, &mut prng);
     let pt = permutation(n, &mut prng);
     let timeline = s.timeline();
     let mut sum = [0.0f64; 3];
     let mut c = PathCounters::default();
     for i in 0..n {
-        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, key.frame as u64, pixel, first + i as u64]);
+        // Keyed by the frame, or by the block of frames that shares this
+        // sample's numbers (frame-coherent seeds, settings.coherent_frames).
+        let sf = s.stream_frame(key.frame, first + i as u64);
+        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]);
         let fx = (i as f32 + rng.next_f32()) / n as f32;
         let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
         let time = timeline.sample_time_stratified(key.frame, pt[i as usize], n, || rng.next_f32());

@@ -20,6 +20,7 @@ use sweep_core::path::{Path, Vertex, VertexKind};
 use sweep_core::world::{FrameViews, WindowView};
 use sweep_sampling::Stream;
 
+/// The lens perturbation with its radius range on the image plane.
 pub struct Lens {
     /// Largest image-plane offset, pixels.
     pub r2: f32,
@@ -28,6 +29,7 @@ pub struct Lens {
 }
 
 impl Lens {
+    /// Offsets up to `radius_px` pixels (the smallest is 0.1 px, or half the largest).
     pub fn new(radius_px: f32) -> Self {
         Lens { r2: radius_px, r1: 0.1f32.min(radius_px * 0.5) }
     }
@@ -69,7 +71,7 @@ impl Lens {
         let scene = &*view.world.scene;
         let mat = scene.material_of(sp.instance);
         let kind = x.v[c].kind;
-        if mat.kind.is_specular() || (kind == VertexKind::Light && !mat.is_emissive()) {
+        if scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2).is_specular() || (kind == VertexKind::Light && !mat.is_emissive()) {
             return Err(Reject::ConfigChange);
         }
         let yc = Vertex::on_surface(kind, &sp);
