@@ -7,7 +7,8 @@
 //! (`data/blender/lamps/frame_000f.exr`, 8192 spp over 4 seeds, with the
 //! per-pixel standard error of that mean in `frame_000f.stderr.exr`).
 //! `bench/blender/cycles_reference.py` made both; this test needs no
-//! Blender. docs/blender.md ("Matching Cycles") says which Cycles settings
+//! Blender. A second export, `checker.glb`, adds a checker-textured floor.
+//! docs/blender.md ("Matching Cycles") says which Cycles settings
 //! make it compute sweep's estimator and what was measured.
 //!
 //! The statistics are the ensemble bias test of sweep-metrics
@@ -170,11 +171,10 @@ fn pmcer_time_matches_cycles() {
 
 /// The same room with a checker-textured floor (`checker.glb`: an 8×8
 /// checker image of linear 0.7 and 0.2 through an Image Texture node with
-/// *Closest* interpolation; Cycles reference 4 seeds × 1024 spp). Needs
-/// `baseColorTexture`: until the loader reads textures it warns and
-/// renders the floor at the factor.
+/// *Closest* interpolation, which the exporter writes as nearest
+/// filtering; Cycles reference 4 seeds × 1024 spp): the texture path
+/// (sRGB decoding, UV orientation, sampler) against Cycles.
 #[test]
-#[ignore = "needs glTF textures (baseColorTexture, nearest sampling)"]
 fn checker_floor_pt_matches_cycles() {
     compare("checker", "pt", &runs("checker", IntegratorKind::Pt, 32, |s| s.spp = 8));
 }
