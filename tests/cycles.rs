@@ -179,6 +179,13 @@ fn checker_floor_pt_matches_cycles() {
     compare("checker", "pt", &runs("checker", IntegratorKind::Pt, 32, |s| s.spp = 8));
 }
 
+/// The textured floor through PMC-ER with time perturbation: seeds, chains
+/// and their deposits all read the texel through `Scene::material_at`.
+#[test]
+fn checker_floor_pmcer_time_matches_cycles() {
+    compare("checker", "pmcer-time", &runs("checker", IntegratorKind::PmcerTime, 32, |s| s.pmcer.preprocess_spp = 4));
+}
+
 /// The t tails [`t_crit`] relies on, against tabulated quantiles
 /// (Abramowitz & Stegun table 26.10) and the normal limit.
 #[test]
