@@ -41,6 +41,7 @@ use sweep_core::world::{WindowView, World};
 use sweep_sampling::Stream;
 
 use super::seeds::{Seed, SeedRecorder};
+use crate::pss::target::SeedClass;
 use super::{ChainStats, TAG_DIRECT};
 use crate::pt::{self, Recorder};
 
@@ -50,11 +51,7 @@ use crate::pt::{self, Recorder};
 /// which every path-space kernel keeps (module docs), so both are closed
 /// under the chains.
 pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
-    match mode {
-        DirectMode::Chains => false,
-        DirectMode::Separate => is_direct(p),
-        DirectMode::NonSpecular => !p.v.iter().any(|v| v.is_specular()),
-    }
+    SeedClass { direct: is_direct(p), non_specular: !p.v.iter().any(|v| v.is_specular()) }.deposited_directly(mode)
 }
 
 /// [Eye, Light] or [Eye, Diffuse, Light].

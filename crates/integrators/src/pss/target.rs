@@ -51,8 +51,9 @@ pub struct SeedClass {
 }
 
 impl SeedClass {
-    /// Whether `mode` deposits such a path without chains
-    /// (`direct::deposits_directly` on the path's vertex kinds).
+    /// Whether `mode` deposits such a path without chains (the one rule:
+    /// `pmcer::direct::deposits_directly` classifies a recorded path and
+    /// asks this).
     pub fn deposited_directly(self, mode: DirectMode) -> bool {
         match mode {
             DirectMode::Chains => false,
