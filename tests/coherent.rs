@@ -66,16 +66,11 @@ fn frames_in_one_block_share_their_numbers_and_no_others() {
     }
 }
 
-/// Per-pixel luminance of every iteration of `frame`.
-fn iterations(w: &World, frame: u32, k: u32) -> Runs {
-    render_runs(w, frame, k)
-}
-
 #[test]
 fn each_frame_keeps_its_mean_and_its_variance() {
     const K: u32 = 48;
-    let coherent = iterations(&scene_world(IntegratorKind::Pt, B, 11), 3, K);
-    let independent = iterations(&scene_world(IntegratorKind::Pt, 1, 12), 3, K);
+    let coherent = render_runs(&scene_world(IntegratorKind::Pt, B, 11), 3, K);
+    let independent = render_runs(&scene_world(IntegratorKind::Pt, 1, 12), 3, K);
     coherent.assert_clean("coherent");
     let z = compare_blocks(&coherent, &independent, 4);
     assert!(z.ok(), "means differ: {z:?}");
@@ -102,7 +97,7 @@ fn each_frame_keeps_its_mean_and_its_variance() {
 /// Mean over pixels of (Ī_f − Ī_{f+1})² (luminance of K-iteration means),
 /// and its relative standard error (the pixels are independent).
 fn frame_difference(w: &World, f: u32, k: u32) -> (f64, f64) {
-    let (a, b) = (iterations(w, f, k).mean(), iterations(w, f + 1, k).mean());
+    let (a, b) = (render_runs(w, f, k).mean(), render_runs(w, f + 1, k).mean());
     let d2: Vec<f64> = a.px.iter().zip(&b.px).map(|(x, y)| (lum(*x) - lum(*y)).powi(2)).collect();
     let s = Stats::of(d2.iter().copied());
     (s.mean, s.se() / s.mean)

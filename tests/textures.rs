@@ -95,14 +95,7 @@ fn a_tilted_normal_map_scales_the_sun_lit_radiance_by_the_tilts_cosine() {
     let mut mesh = floor("floor", 1.0, fl);
     mesh.tangents = sweep_scene::tangents::corner_tangents(&mesh, 0, None).0;
     add(&mut b, mesh);
-    b.light(sweep_scene::PunctualLight {
-        name: "sun".into(),
-        kind: sweep_scene::LightKind::Directional,
-        intensity: Rgb::splat(lux),
-        range: None,
-        // Node −Z turned to −Y: light travels straight down.
-        transform: AnimatedTransform::new(vec![trs(Vec3::new(0.0, 5.0, 0.0), Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2), Vec3::ONE)]),
-    });
+    b.light(zenith_sun(lux));
     b.camera_look_at(Vec3::new(0.0, 1.5, 0.2), Vec3::ZERO, -Vec3::Z, 0.8);
     let mut st = settings(16, 16, 4, 42);
     st.max_depth = 1;
@@ -122,6 +115,17 @@ fn a_tilted_normal_map_scales_the_sun_lit_radiance_by_the_tilts_cosine() {
     }
     // And the map is what changed it: without it the floor reads ρ/π·E.
     assert!((want - flat).abs() > 0.1 * flat);
+}
+
+/// A directional light of `lux` shining straight down (node −Z turned to −Y).
+fn zenith_sun(lux: f32) -> sweep_scene::PunctualLight {
+    sweep_scene::PunctualLight {
+        name: "sun".into(),
+        kind: sweep_scene::LightKind::Directional,
+        intensity: Rgb::splat(lux),
+        range: None,
+        transform: AnimatedTransform::new(vec![trs(Vec3::new(0.0, 5.0, 0.0), Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2), Vec3::ONE)]),
+    }
 }
 
 #[test]
@@ -146,13 +150,7 @@ fn alpha_masked_texels_let_camera_and_shadow_rays_through() {
     );
     add(&mut b, floor("floor", 3.0, fl));
     add(&mut b, sweep_scene::shapes::quad("sheet", Vec3::new(-1.0, 0.5, -1.0), Vec3::Z * 2.0, Vec3::X * 2.0, sh));
-    b.light(sweep_scene::PunctualLight {
-        name: "sun".into(),
-        kind: sweep_scene::LightKind::Directional,
-        intensity: Rgb::splat(lux),
-        range: None,
-        transform: AnimatedTransform::new(vec![trs(Vec3::new(0.0, 5.0, 0.0), Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2), Vec3::ONE)]),
-    });
+    b.light(zenith_sun(lux));
     b.camera_look_at(Vec3::new(0.0, 1.5, 0.0), Vec3::ZERO, -Vec3::Z, 0.8);
     let mut st = settings(16, 16, 4, 43);
     st.max_depth = 1;
