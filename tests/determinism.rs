@@ -126,7 +126,11 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// and re-recorded by the commit "pt: Russian roulette on β·η², rolled only
 /// below 1, from Mitsuba's rr_depth 5" (issue 11: a new estimator rule for pt
 /// and PMC-ER's seeds); the `separate` and `pss` cases added when `separate`
-/// became the default (the older cases pin `chains`): a change of structure must leave every byte of every
+/// became the default (the older cases pin `chains`); the PMC-ER cases
+/// re-recorded by the commit "PMC-ER: a member's chains are a function of
+/// the member" (session 6: each chain draws from its own stream
+/// (member, chain index), and the chain count is decided when the member
+/// joins, so the population schedule no longer changes the numbers): a change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
@@ -164,12 +168,12 @@ fn every_integrator_renders_the_recorded_bytes() {
     let want: &[(&str, &str)] = &[
         ("pt", "cc4485b23784705000c747d3765fe16a01d852a3a467aad05f1c1a7584d0b327"),
         ("pt-shutter", "df29f6f62b3e86bdf1f0ce7b105fc6e629c92392910dc5ac8fc52621bb4e0a8f"),
-        ("pmcer", "1a97be43b49d66e5c2425bd9605ba457afee45c452afc361f8984e05b97110e9"),
-        ("pmcer-uniform-caustics", "7cc4be15b881997a61a4f06677c63e146bc1a3b743e909b03d22f60c455d403b"),
-        ("pmcer-time", "9e20a72835dd1fecd8837cc7b7838534038b1034103cc7c875795083ac348ae4"),
-        ("pmcer-time-shutter", "bbef532a154716c006e8d11134ee08d00981121fe15ad0886afe0cb9787a5f0c"),
-        ("pmcer-time-separate", "f5405954ff3648e11dca4a7efcaf5c2392d9aaab66c584c721fcbb0f46e6151b"),
-        ("pmcer-time-pss", "bb351596f26fde97c78986b5930a33b08b916523755be1c710bff35817c6bca0"),
+        ("pmcer", "3c2e89f2cba71d3952c0ccade6b35505bef118a348be315ff6de6aea8ef3b00d"),
+        ("pmcer-uniform-caustics", "88befb371c73238ed7295a41d0a551910b6d35a72ec7ce03bca67eb50a962356"),
+        ("pmcer-time", "198177bb4b74e2d0638e21fb2082938858bd8ec9f1af78be712973f810624299"),
+        ("pmcer-time-shutter", "fa0987cfde0206dc2704a5cd3e566ffaf7b7ca8dd48df7c581e57c0da2ac84d4"),
+        ("pmcer-time-separate", "7479b521e94e08cc40b1968f8609ffca7bb3f9d0a63f2d5b146de0746838686b"),
+        ("pmcer-time-pss", "9573f314edd6c8ca8eeff41884b7e96bc27dbe5b624d46e0ecb8582bb2b8f8d0"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

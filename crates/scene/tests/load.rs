@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use glam::{Quat, Vec3};
-use serde_json::{Value, json};
+use serde_json::json;
 use sweep_scene::{MaterialKind, Scene, SceneError, load};
 
 // -------------------------------------------------------------- happy path

@@ -5,9 +5,9 @@
 mod common;
 
 use common::*;
-use glam::{Quat, Vec3};
-use serde_json::{Value, json};
-use sweep_scene::{MaterialKind, Scene, SceneError, load};
+use glam::Vec3;
+use serde_json::json;
+use sweep_scene::{SceneError, load};
 
 // -------------------------------------------------------------- bad input
 

@@ -33,7 +33,7 @@
 //! energy that next-event estimation already places well.
 
 use sweep_core::DirectMode;
-use sweep_core::path::{Path, Vertex, VertexKind};
+use sweep_core::path::{Path, Vertex};
 use sweep_math::Rgb;
 
 use sweep_core::task::{PathCounters, TaskKey, TaskStats};
@@ -51,20 +51,12 @@ use crate::pt::{self, Recorder};
 /// which every path-space kernel keeps (module docs), so both are closed
 /// under the chains.
 pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
-    SeedClass { direct: is_direct(p), non_specular: !p.v.iter().any(|v| v.is_specular()) }.deposited_directly(mode)
+    SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular())).deposited_directly(mode)
 }
 
-/// [Eye, Light] or [Eye, Diffuse, Light].
+/// [Eye, Light] or [Eye, Diffuse, Light] ([`SeedClass::of`]).
 pub fn is_direct(p: &Path) -> bool {
-    match p.v.as_slice() {
-        [e, l] => e.kind == VertexKind::Eye && l.kind == VertexKind::Light,
-        [e, d, l] => {
-            e.kind == VertexKind::Eye
-                && d.kind == VertexKind::Diffuse
-                && l.kind == VertexKind::Light
-        }
-        _ => false,
-    }
+    SeedClass::of(&p.v, &[], false).direct
 }
 
 /// Records a sample's seeds up to its first bounce — every direct-class
@@ -167,7 +159,7 @@ pub(super) fn direct_only_positions(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sweep_core::path::Vertex;
+    use sweep_core::path::{Vertex, VertexKind};
     use sweep_math::Vec3A;
 
     fn path(kinds: &[VertexKind]) -> Path {

@@ -540,13 +540,13 @@ fn run_block(
                     rs.skip(1);
                 }
                 let ray = world.camera.ray(u[0], u[1], time);
-                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
+                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)).splitting(p.direct);
                 let l = pt::trace(view, ray, &mut rs, &mut pc, &mut rec);
                 (l, rec, rs.coords)
             } else {
                 let time = timeline.sample_time(key.frame, || rng.next_f32());
                 let ray = world.camera.ray(u[0], u[1], time);
-                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
+                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)).splitting(p.direct);
                 let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
                 (l, rec, Vec::new())
             };
@@ -558,6 +558,25 @@ fn run_block(
             if !l.is_valid_radiance() {
                 ts.non_finite += 1;
                 continue;
+            }
+            // Seeds of the class `direct` deposits without chains (§15.2),
+            // kept apart by the recorder with no copy of their path: the
+            // path tracer's estimate R·w f/p at the sample's pixel and frame.
+            // Never caustic (a caustic has a specular vertex), so the extra
+            // caustic positions reject them.
+            if !extra && !rec.direct.is_empty() {
+                let dpx = Path { v: Vec::new(), pixel: u, time: 0.0, frame: None }.pixel_index(s.width, s.height);
+                for d in &rec.direct {
+                    let r = if separate && d.class.direct { 1.0 / (n + dk) as f64 } else { 1.0 / n as f64 };
+                    let e = d.contrib.luminance() as f64;
+                    seed_stats.seeds += 1;
+                    seed_stats.seed_energy += r * e;
+                    if let Some(pi) = dpx {
+                        seed_stats.direct_seeds += 1;
+                        seed_stats.direct_energy += r * e;
+                        direct_deposits.push((rec.frame(), pi, d.contrib * r as f32));
+                    }
+                }
             }
             for (si, sd) in rec.seeds.into_iter().enumerate() {
                 let caustic = sd.path.is_caustic();
@@ -617,7 +636,7 @@ fn run_block(
                 pending.push(Member {
                     seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels, scale, runs: Default::default(), pss },
                     remain,
-                    rng: Stream::from_keys(&ck),
+                    key: sweep_sampling::rng::hash_keys(&ck),
                 });
             }
             pending.reverse();

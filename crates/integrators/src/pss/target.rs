@@ -51,6 +51,21 @@ pub struct SeedClass {
 }
 
 impl SeedClass {
+    /// The class of the path `prefix` ++ `tail` (`prefix_specular`: whether
+    /// a vertex of `prefix` is specular, which the caller tracks): direct
+    /// when it is [Eye, Light] or [Eye, Diffuse, Light] (an area light; a
+    /// delta light's kind is not `Light`), non-specular when no vertex is.
+    /// The one definition; `pmcer::direct` classifies whole paths by it.
+    pub fn of(prefix: &[Vertex], tail: &[Vertex], prefix_specular: bool) -> SeedClass {
+        let at = |i: usize| if i < prefix.len() { prefix.get(i) } else { tail.get(i - prefix.len()) };
+        let kind = |i: usize| at(i).map(|v| v.kind);
+        let direct = match prefix.len() + tail.len() {
+            2 => kind(0) == Some(VertexKind::Eye) && kind(1) == Some(VertexKind::Light),
+            3 => kind(0) == Some(VertexKind::Eye) && kind(1) == Some(VertexKind::Diffuse) && kind(2) == Some(VertexKind::Light),
+            _ => false,
+        };
+        SeedClass { direct, non_specular: !(prefix_specular || tail.iter().any(|v| v.is_specular())) }
+    }
     /// Whether `mode` deposits such a path without chains (the one rule:
     /// `pmcer::direct::deposits_directly` classifies a recorded path and
     /// asks this).

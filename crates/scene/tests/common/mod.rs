@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use serde_json::{Value, json};
 use sweep_scene::{Scene, load};
 
