@@ -174,7 +174,8 @@ pub struct RenderFlags {
     /// (none: every seed redistributes), separate (direct lighting, [E,L]
     /// and [E,D,L], deposits its path-traced estimate at its pixel) or
     /// non-specular (every path with no specular vertex does; chains only
-    /// for caustics and what mirrors and glass show).
+    /// for caustics and what mirrors and glass show) or caustics (every
+    /// path but the caustic class E D S+ (D|L) does; chains only for caustics).
     #[arg(long)]
     pub direct: Option<String>,
     /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C
@@ -194,6 +195,11 @@ pub struct RenderFlags {
     /// direct lighting pooled from them and the ordinary positions (algorithm.md §15.2).
     #[arg(long)]
     pub direct_samples: Option<u32>,
+    /// PMC-ER: count the preprocess's path-traced samples in the image
+    /// (true, the default: each frame is (Σ iterations + c·P)/(n + c),
+    /// docs/method.md) or use them for the estimates only (false).
+    #[arg(long)]
+    pub preprocess_in_image: Option<bool>,
     /// Units of KHR_lights_punctual lights: blender (W/sr = cd/683, W/m² = lx/683,
     /// as Blender's exporter and Cycles mean them; the default unless the scene's
     /// `light_units` hint says otherwise) or literal (1 cd renders as 1 W/sr).

@@ -80,8 +80,13 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
         })
         .collect::<Result<_>>()?;
 
-    let mut acc: BTreeMap<u32, FrameBuffer> =
-        frames.iter().map(|&f| (f, FrameBuffer::new(settings.width, settings.height))).collect();
+    // Each frame's sum starts at the preparation's own estimate, if it has
+    // one (PMC-ER's preprocess samples, worth c iterations), as the
+    // service's merger starts it.
+    let mut acc: BTreeMap<u32, FrameBuffer> = frames
+        .iter()
+        .map(|&f| (f, integrator.prior(&world, f).unwrap_or_else(|| FrameBuffer::new(settings.width, settings.height))))
+        .collect();
     let mut reports: BTreeMap<u32, FrameReport> =
         frames.iter().map(|&f| (f, FrameReport { frame: f, ..Default::default() })).collect();
     (opts.progress)(Progress::Start { tasks_per_iteration: frames.len() as u64, iterations: settings.iterations });
@@ -130,7 +135,7 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
         done_iterations = iteration + 1;
         // The intermediate animation: every frame rewritten after each complete iteration.
         for (&f, buf) in &acc {
-            output::write_frame(out, f, &buf.scaled(1.0 / done_iterations as f64))?;
+            output::write_frame(out, f, &sweep_core::integrator::shown(&*integrator, &world, buf, done_iterations))?;
         }
         let elapsed = started.elapsed().as_secs_f64();
         (opts.progress)(Progress::IterationDone { iteration, elapsed });

@@ -17,7 +17,7 @@ pub enum ResolveError {
     Resolution(String),
     #[error("--alpha '{0}': expected adaptive or uniform")]
     Alpha(String),
-    #[error("--direct '{0}': expected chains, separate or non-specular")]
+    #[error("--direct '{0}': expected chains, separate, non-specular or caustics")]
     Direct(String),
     #[error("--radii '{0}': expected pixels or diagonal")]
     Radii(String),
@@ -201,6 +201,9 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
             return Err(ResolveError::Value { flag: "--direct-samples", value: d.to_string(), why: "must be at most 1024" });
         }
         pmcer.direct_samples = d;
+    }
+    if let Some(b) = f.preprocess_in_image {
+        pmcer.preprocess_in_image = b;
     }
     let light_units = match f.light_units.as_deref() {
         None => scene.light_units,

@@ -84,4 +84,24 @@ pub trait Integrator: Send + Sync {
     fn sweep_window(&self, _settings: &RenderSettings) -> Option<u32> {
         None
     }
+
+    /// What the preparation itself estimated of frame `frame`, as a sum
+    /// worth [`Integrator::prior_worth`] iterations (c × its estimate), or
+    /// `None`. Whoever merges adds it to the frame's sum once, before the
+    /// first iteration's results, and shows [`shown`]. Only the process
+    /// that ran [`Integrator::prepare`] has it (it is not in the wire form).
+    fn prior(&self, _world: &World, _frame: u32) -> Option<sweep_film::FrameBuffer> {
+        None
+    }
+
+    /// c: what the prior is worth in iterations (0 without one).
+    fn prior_worth(&self, _world: &World) -> f64 {
+        0.0
+    }
+}
+
+/// The frame an animation shows from `sum` (its prior, if any, plus the
+/// results of `iterations` iterations): sum / (iterations + c).
+pub fn shown(integrator: &dyn Integrator, world: &World, sum: &sweep_film::FrameBuffer, iterations: u32) -> sweep_film::FrameBuffer {
+    sum.scaled(1.0 / (iterations as f64 + integrator.prior_worth(world)))
 }

@@ -164,6 +164,13 @@ pub struct PmcerSettings {
     /// gets path-tracer-like sample counts at a fraction of a position's cost.
     #[serde(default)]
     pub direct_samples: u32,
+    /// Whether the preprocess's path-traced samples count in the image
+    /// (docs/method.md "The preprocess in the image"): the frame shown is
+    /// (Σ of the iterations + c·P)/(n + c), P the preprocess's own
+    /// estimate of the frame and c its worth in iterations. Absent in a
+    /// job folder written before it existed, hence `false` there.
+    #[serde(default)]
+    pub preprocess_in_image: bool,
 }
 
 /// Where PMC-ER's Markov chains move (algorithm.md §15.1).
@@ -255,6 +262,15 @@ pub enum DirectMode {
     /// class, closed under every kernel for the same reason (algorithm.md
     /// §15.2): a scene with nothing specular runs no chain at all.
     NonSpecular,
+    /// Every path outside the caustic class E D S+ (D|L)… deposits its own
+    /// estimate; chains run only on caustics, the one class the path
+    /// tracer finds by chance (light reaching a diffuse point through a
+    /// specular chain) and the caustic perturbation was made for. What the
+    /// eye sees in a mirror or through glass (E S+ D…), which no kernel
+    /// but the lens moves and which freezes most chains (issue 10), is
+    /// the path tracer's. The same split by a vertex-kind class, closed
+    /// under every kernel (algorithm.md §15.2).
+    Caustics,
 }
 
 impl DirectMode {
@@ -264,11 +280,12 @@ impl DirectMode {
             DirectMode::Chains => "chains",
             DirectMode::Separate => "separate",
             DirectMode::NonSpecular => "non-specular",
+            DirectMode::Caustics => "caustics",
         }
     }
     /// The mode a command-line name means, if any.
     pub fn from_name(name: &str) -> Option<Self> {
-        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular].into_iter().find(|m| m.name() == name)
+        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular, DirectMode::Caustics].into_iter().find(|m| m.name() == name)
     }
 }
 
@@ -305,6 +322,7 @@ impl Default for PmcerSettings {
             n_variance: 0,
             radii_px: vec![5.0, 10.0, 50.0],
             preprocess_spp: 16,
+            preprocess_in_image: true,
             lens: true,
             caustic: true,
             time_radii_s: vec![0.066, 0.165],

@@ -257,11 +257,16 @@ fn pmcer_and_pmcer_time_are_unbiased_with_delta_lobes_of_the_mixture() {
     // Not trivially: caustic moves through the Pbr delta lobes (E D S+ X
     // with S on the gold or the floor's mirror layer) are accepted, which
     // a ρ of 0 or a re-trace refusing a plastic's mirror layer would stop.
-    let mut s = settings(Integrator::Pmcer, 16, 7);
-    s.pmcer.n_equal = 50;
-    let (_, st) = task_with_stats(&World::new(still.clone(), s), TaskKey { iteration: 0, frame: 0 });
-    let caustic_accepted: u64 = st.accepted.iter().filter(|(k, _)| k.starts_with("caustic")).map(|(_, &n)| n).sum();
-    assert!(caustic_accepted > 100, "{st:?}");
+    // Three tasks (one task's count is a few dozen, and depends on which
+    // seeds carry energy in that realisation).
+    let mut caustic_accepted = 0u64;
+    for seed in 7..10 {
+        let mut s = settings(Integrator::Pmcer, 16, seed);
+        s.pmcer.n_equal = 50;
+        let (_, st) = task_with_stats(&World::new(still.clone(), s), TaskKey { iteration: 0, frame: 0 });
+        caustic_accepted += st.accepted.iter().filter(|(k, _)| k.starts_with("caustic")).map(|(_, &n)| n).sum::<u64>();
+    }
+    assert!(caustic_accepted > 100, "{caustic_accepted} caustic moves accepted in three tasks");
 
     let moving = Arc::new(room_with(Some([Vec3::new(0.45, 0.0, -0.4), Vec3::new(0.1, 0.0, -0.2)]), Some(0.0)));
     // 3 frames × 5 blocks = 15 tests: Bonferroni at family-wise 1e-3 ⇒ 5.0.

@@ -50,6 +50,18 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
     for k in pending {
         committed.entry(k.iteration).or_default().insert(k.frame, Instant::now());
     }
+    // Nothing is summed before the preparation is done: iteration 0 starts
+    // from its prior and every frame is shown over n + c (a resume may hold
+    // committed results of iteration 0 while the preprocess runs again).
+    while job.integrator.needs_preparation() && !*job.ready.borrow() {
+        match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(MergeMsg::Item(item)) => {
+                committed.entry(item.key.iteration).or_default().insert(item.key.frame, item.received);
+            }
+            Ok(MergeMsg::Check) | Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
+        }
+    }
     let state_dir = job.state_dir.clone();
     let report = |reports: &BTreeMap<u32, FrameReport>, iterations: u32| {
         RenderReport::from_frames(iterations, job.started.elapsed().as_secs_f64(), reports)
@@ -63,9 +75,8 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
         if *flushed == merged {
             return Ok(());
         }
-        let n = merged as f64;
         for (&f, buf) in acc.iter() {
-            crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n))?;
+            crate::output::write_frame(&job.out, f, &sweep_core::integrator::shown(&*job.integrator, &job.world, buf, merged))?;
         }
         journal::write_snapshot(&disk, &state_dir, merged, acc, reports)?;
         {
@@ -101,6 +112,16 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
             let it = *merged;
             let t0 = Instant::now();
             let arrivals = committed.remove(&it).unwrap_or_default();
+            if it == 0 {
+                // The preparation's own estimate first (as the direct loop
+                // starts its sums), once: a snapshot taken after iteration
+                // 0 holds it, so a resume never adds it again.
+                for &f in &frames {
+                    if let (Some(p), Some(a)) = (job.integrator.prior(&job.world, f), acc.get_mut(&f)) {
+                        a.merge(&p);
+                    }
+                }
+            }
             for &f in &frames {
                 let key = TaskKey { iteration: it, frame: f };
                 let bytes = lock(&job.store).read_result(key).ok_or_else(|| anyhow::anyhow!("result file of {key} vanished"))?;

@@ -191,17 +191,23 @@ mod tests {
     fn each_mode_deposits_its_class() {
         use VertexKind::*;
         let glass = Specular(sweep_shading::Lobe::Transmit);
-        let cases: [(&[VertexKind], [bool; 3]); 6] = [
-            (&[Eye, Light], [false, true, true]),
-            (&[Eye, Diffuse, Light], [false, true, true]),
-            (&[Eye, Diffuse, DeltaLight], [false, false, true]),
-            (&[Eye, Diffuse, Diffuse, Light], [false, false, true]),
-            (&[Eye, Diffuse, glass, glass, Light], [false, false, false]),
-            (&[Eye, glass, Diffuse, Light], [false, false, false]),
+        let cases: [(&[VertexKind], [bool; 4]); 9] = [
+            (&[Eye, Light], [false, true, true, true]),
+            (&[Eye, Diffuse, Light], [false, true, true, true]),
+            (&[Eye, Diffuse, DeltaLight], [false, false, true, true]),
+            (&[Eye, Diffuse, Diffuse, Light], [false, false, true, true]),
+            (&[Eye, Diffuse, glass, glass, Light], [false, false, false, false]),
+            (&[Eye, Diffuse, glass, Diffuse, Diffuse, DeltaLight], [false, false, false, false]),
+            (&[Eye, glass, Diffuse, Light], [false, false, false, true]),
+            (&[Eye, glass, Diffuse, glass, Light], [false, false, false, true]),
+            (&[Eye, Diffuse, Diffuse, glass, Light], [false, false, false, true]),
         ];
         for (kinds, want) in cases {
-            let got = [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular].map(|m| deposits_directly(m, &path(kinds)));
+            let p = path(kinds);
+            let got = [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular, DirectMode::Caustics].map(|m| deposits_directly(m, &p));
             assert_eq!(got, want, "{kinds:?}");
+            // The class's own definition of a caustic is the path's.
+            assert_eq!(!got[3], p.is_caustic(), "{kinds:?}");
         }
     }
 }

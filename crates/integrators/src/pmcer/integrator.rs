@@ -64,6 +64,13 @@ impl Integrator for Pmcer {
         // pmcer-time deposits over the whole sweep; pmcer frame by frame.
         (self.kind == IntegratorKind::PmcerTime).then_some(settings.pmcer.window)
     }
+    fn prior(&self, world: &World, frame: u32) -> Option<sweep_film::FrameBuffer> {
+        // Only a preprocess computed here has its image (the wire has none).
+        self.prepared.get()?.prior(frame, world.settings.width, world.settings.height)
+    }
+    fn prior_worth(&self, _world: &World) -> f64 {
+        self.prepared.get().map_or(0.0, |p| if p.frames.iter().all(|f| !f.image.is_empty()) { p.worth } else { 0.0 })
+    }
     fn prepared_summary(&self) -> Option<PreparedSummary> {
         self.prepared.get().map(|p| PreparedSummary {
             seconds: p.seconds,

@@ -48,7 +48,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use sweep_film::FrameBuffer;
-use sweep_math::Rgb;
+use sweep_math::{Rgb, Vec3A};
 use sweep_sampling::Stream;
 
 use sweep_core::path::Path;
@@ -495,6 +495,9 @@ fn run_block(
     // Direct seeds' own estimates (time, pixel, R·w f/p), deposited after
     // the population (the sink is the chains' while it runs).
     let mut direct_deposits: Vec<(Option<u32>, usize, Rgb)> = Vec::new();
+    // One recorder for every position of the block, reset per position, so
+    // a position allocates nothing for the seeds it deposits directly.
+    let mut recorder = SeedRecorder::new(Vec3A::ZERO, [0.0; 2], 0.0, None).splitting(p.direct);
     // Draw members from the pool (one position may yield several seed paths).
     let mut draw = || -> Option<Member<ChainSeed>> {
         while pending.is_empty() {
@@ -529,7 +532,8 @@ fn run_block(
             };
             let u = [x as f32 + fx, y as f32 + rng.next_f32()];
             let mut pc = PathCounters::default();
-            let (l, rec, coords) = if pss_mode {
+            let rec = &mut recorder;
+            let (l, coords) = if pss_mode {
                 // The same numbers, written down as the chains' state u
                 // (pss/replay.rs): coords[0] the shutter, then pt's draws.
                 let mut fill = keys.to_vec();
@@ -540,15 +544,15 @@ fn run_block(
                     rs.skip(1);
                 }
                 let ray = world.camera.ray(u[0], u[1], time);
-                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)).splitting(p.direct);
-                let l = pt::trace(view, ray, &mut rs, &mut pc, &mut rec);
-                (l, rec, rs.coords)
+                rec.reset(ray.o, u, time, timeline.frame_of(time));
+                let l = pt::trace(view, ray, &mut rs, &mut pc, &mut *rec);
+                (l, rs.coords)
             } else {
                 let time = timeline.sample_time(key.frame, || rng.next_f32());
                 let ray = world.camera.ray(u[0], u[1], time);
-                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time)).splitting(p.direct);
-                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
-                (l, rec, Vec::new())
+                rec.reset(ray.o, u, time, timeline.frame_of(time));
+                let l = pt::trace(view, ray, &mut rng, &mut pc, &mut *rec);
+                (l, Vec::new())
             };
             ts.samples += 1;
             ts.rays += pc.rays;
@@ -578,7 +582,7 @@ fn run_block(
                     }
                 }
             }
-            for (si, sd) in rec.seeds.into_iter().enumerate() {
+            for (si, sd) in rec.seeds.drain(..).enumerate() {
                 let caustic = sd.path.is_caustic();
                 if extra && !caustic {
                     // Rejection: the extras only regenerate caustics (no

@@ -5,6 +5,7 @@
 //! one pilot proposal per preprocess sample.
 
 use rayon::prelude::*;
+use sweep_film::FrameBuffer;
 use serde::{Deserialize, Serialize};
 use sweep_math::Rgb;
 use sweep_sampling::{Distribution1D, Stream};
@@ -38,6 +39,11 @@ pub struct FramePre {
     /// for bit. Not in `render.json`.
     #[serde(skip)]
     pub variance: Vec<f64>,
+    /// The frame's path-traced estimate from the samples after the first
+    /// of each pixel (RGB mean; empty unless `preprocess_in_image`, and in
+    /// a preprocess installed from the wire: only its maker has it).
+    #[serde(skip)]
+    pub image: Vec<[f32; 3]>,
 }
 
 /// PMC-ER's prepared state: the job-wide measurements of the 16-spp
@@ -56,9 +62,25 @@ pub struct Preprocess {
     /// `render.json`; see [`Preprocess::alpha_summary`]).
     #[serde(skip)]
     pub alpha: AlphaTable,
+    /// c: what the frames' `image`s are worth in iterations (0 without them).
+    pub worth: f64,
 }
 
 impl Preprocess {
+    /// c × the preprocess's estimate of frame `k` (the prior the merger
+    /// adds once; `Integrator::prior`), or `None` without an image.
+    pub fn prior(&self, k: u32, width: u32, height: u32) -> Option<FrameBuffer> {
+        let f = self.frame(k)?;
+        if self.worth == 0.0 || f.image.len() != (width * height) as usize {
+            return None;
+        }
+        let mut b = FrameBuffer::new(width, height);
+        for (i, c) in f.image.iter().enumerate() {
+            b.add_f64(i, [c[0] as f64 * self.worth, c[1] as f64 * self.worth, c[2] as f64 * self.worth]);
+        }
+        Some(b)
+    }
+
     /// The measurements of frame `k`.
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
@@ -154,10 +176,11 @@ impl Preprocess {
                 r_c2g: f.r_c2g,
                 gamma: Distribution1D::new(&f.variance),
                 variance: f.variance,
+                image: Vec::new(),
             });
         }
         table.validate(s.width, s.height, s.first_frame, frames.len())?;
-        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds, alpha: table })
+        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds, alpha: table, worth: 0.0 })
     }
 }
 
@@ -186,6 +209,89 @@ struct Wire {
     alpha_pilot_sum: Vec<f64>,
 }
 
+/// Per pixel of one frame: what its preprocess samples measured.
+#[derive(Default)]
+struct PixelPre {
+    /// Σ lum and Σ lum² over all samples (Ẽ, γ).
+    sum: f64,
+    sum2: f64,
+    /// Caustic seeds, all seeds (R_C2G).
+    caustic: u64,
+    seeds: u64,
+    /// Pilot proposals and Σ acceptance per kernel (α).
+    pilot_n: Vec<u64>,
+    pilot_a: Vec<f64>,
+    /// RGB sum of the samples after the first (the image).
+    rgb: [f64; 3],
+    /// The first sample's cost: rays of its trace, Σ E of its seeds that
+    /// run chains, rays and count of its pilot proposals (the worth c).
+    cost: Cost,
+}
+
+/// What the first preprocess sample of a pixel cost, for c.
+#[derive(Clone, Copy, Default)]
+struct Cost {
+    trace_rays: u64,
+    chain_energy: f64,
+    pilot_rays: u64,
+    pilot_n: u64,
+    n: u64,
+}
+
+impl Cost {
+    fn add(&mut self, o: &Cost) {
+        self.trace_rays += o.trace_rays;
+        self.chain_energy += o.chain_energy;
+        self.pilot_rays += o.pilot_rays;
+        self.pilot_n += o.pilot_n;
+        self.n += o.n;
+    }
+}
+
+/// c, the worth of the preprocess's image in iterations: its rays per
+/// pixel and frame over an iteration's, both estimated from the first
+/// sample of every pixel only, which the image leaves out. So c is
+/// independent of the image (samples 1…) and of the iterations (their
+/// own streams): E[(ΣM + c·P)/(n + c)] = I exactly, for any c
+/// (docs/method.md "The preprocess in the image"). Weighting by cost is
+/// what minimises the variance when both estimates have the same
+/// efficiency (error × time); it is not tuned to either.
+///
+/// An iteration's rays per position: the trace, plus E/Ẽ chains of
+/// N_equal steps for every seed that runs chains, a step costing the
+/// pilot's rays per proposal (or a trace's, without a pilot).
+///
+/// Only where the scene has no specular surface (effect analysis): there
+/// the preprocess's samples are the path tracer's and as good per ray as
+/// an iteration's. With glass or mirrors its 15 unstratified samples per
+/// pixel carry the path tracer's caustic fireflies, and weighted by cost
+/// they raised the error of a 6-iteration cornell-caustics render by 9%
+/// (docs/benchmarks.md §11), so they stay out of the image there.
+pub(crate) fn in_image(world: &World) -> bool {
+    world.settings.pmcer.preprocess_in_image && !world.effects.specular.enabled
+}
+
+fn worth(world: &World, spp: u32, e_tilde: f64, c: &Cost, npx_frames: f64) -> f64 {
+    let s = &world.settings;
+    if !in_image(world) || spp < 2 || c.n == 0 || !(e_tilde > 0.0) {
+        return 0.0;
+    }
+    let p = &s.pmcer;
+    let n = c.n as f64;
+    let trace = c.trace_rays as f64 / n;
+    let step = if c.pilot_n > 0 { c.pilot_rays as f64 / c.pilot_n as f64 } else { trace };
+    let chains = c.chain_energy / (e_tilde * n);
+    let position = trace + chains * p.n_equal.max(1) as f64 * step;
+    // Positions per pixel and frame per iteration: stratified, variance
+    // (shared over the animation), the caustic pool's extras and the
+    // direct-only ones (about a trace each at most).
+    let positions = p.n_uniform as f64 + p.n_variance as f64 / npx_frames;
+    let extras = (p.s_caustics as f64 * positions).max(0.0) + p.direct_samples as f64;
+    let iteration = positions * position + extras * trace;
+    let pre = (spp - 1) as f64 * trace;
+    if iteration > 0.0 && pre.is_finite() { pre / iteration } else { 0.0 }
+}
+
 /// Run the preprocess over the job's frames (deterministic: its streams
 /// derive from the seed only).
 pub fn run(world: &World) -> Preprocess {
@@ -202,6 +308,7 @@ pub fn run(world: &World) -> Preprocess {
     let mut frames = Vec::new();
     let mut pilots = Vec::new();
     let (mut sum_e, mut n) = (0.0f64, 0u64);
+    let mut cost = Cost::default();
     for k in s.frames() {
         // One sweep view per frame, so a moving scene holds only the
         // structures the pilot's time moves reach while this frame runs.
@@ -209,29 +316,45 @@ pub fn run(world: &World) -> Preprocess {
         let view = sv.frame(k);
         let timeline = s.timeline();
         let npx = (s.width * s.height) as usize;
-        // Per pixel: (Σ lum, Σ lum², caustic seeds, all seeds, pilot n, pilot Σa).
-        let per_px: Vec<(f64, f64, u64, u64, Vec<u64>, Vec<f64>)> = (0..npx)
+        let per_px: Vec<PixelPre> = (0..npx)
             .into_par_iter()
             .map(|pi| {
                 let (x, y) = ((pi as u32 % s.width) as f32, (pi as u32 / s.width) as f32);
-                let mut acc = (0.0, 0.0, 0u64, 0u64, vec![0u64; if pilot { nk } else { 0 }], vec![0f64; if pilot { nk } else { 0 }]);
+                let mut acc = PixelPre { pilot_n: vec![0u64; if pilot { nk } else { 0 }], pilot_a: vec![0f64; if pilot { nk } else { 0 }], ..PixelPre::default() };
                 for i in 0..spp {
-                    let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, k as u64, pi as u64, i as u64]);
+                    // Keyed by the block of frames sharing sample i's numbers
+                    // (frame-coherent seeds), so the image's noise is shared
+                    // as the iterations' is.
+                    let sf = s.stream_frame(k, i as u64);
+                    let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, sf, pi as u64, i as u64]);
                     let u = [x + rng.next_f32(), y + rng.next_f32()];
                     let time = timeline.sample_time(k, || rng.next_f32());
                     let ray = world.camera.ray(u[0], u[1], time);
                     let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
-                    let l: Rgb = pt::trace(view, ray, &mut rng, &mut PathCounters::default(), &mut rec);
-                    let e = if l.is_valid_radiance() { l.luminance() as f64 } else { 0.0 };
-                    acc.0 += e;
-                    acc.1 += e * e;
+                    let mut pc = PathCounters::default();
+                    let l: Rgb = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
+                    let valid = l.is_valid_radiance();
+                    let e = if valid { l.luminance() as f64 } else { 0.0 };
+                    acc.sum += e;
+                    acc.sum2 += e * e;
+                    if i == 0 {
+                        acc.cost.n += 1;
+                        acc.cost.trace_rays += pc.rays;
+                    } else if valid {
+                        acc.rgb[0] += l.r as f64;
+                        acc.rgb[1] += l.g as f64;
+                        acc.rgb[2] += l.b as f64;
+                    }
                     for sd in &rec.seeds {
-                        acc.3 += 1;
+                        acc.seeds += 1;
                         if sd.path.is_caustic() {
-                            acc.2 += 1;
+                            acc.caustic += 1;
+                        }
+                        if i == 0 && !super::direct::deposits_directly(s.pmcer.direct, &sd.path) {
+                            acc.cost.chain_energy += sd.contrib.luminance() as f64;
                         }
                     }
-                    if pilot && l.is_valid_radiance() {
+                    if pilot && valid {
                         // One pilot proposal per sample (its own stream, so
                         // Ẽ, γ and R_C2G are what they were without it):
                         // a uniformly chosen seed path that some kernel
@@ -249,9 +372,14 @@ pub fn run(world: &World) -> Preprocess {
                         if !cands.is_empty() {
                             let (j, set) = &cands[pr.next_below(cands.len() as u32) as usize];
                             let h = set[pr.next_below(set.len() as u32) as usize];
-                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr, &mut PathCounters::default()).map_or(0.0, |p| p.accept as f64);
-                            acc.4[h] += 1;
-                            acc.5[h] += a;
+                            let mut ppc = PathCounters::default();
+                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr, &mut ppc).map_or(0.0, |p| p.accept as f64);
+                            acc.pilot_n[h] += 1;
+                            acc.pilot_a[h] += a;
+                            if i == 0 {
+                                acc.cost.pilot_n += 1;
+                                acc.cost.pilot_rays += ppc.rays;
+                            }
                         }
                     }
                 }
@@ -264,18 +392,27 @@ pub fn run(world: &World) -> Preprocess {
                 let (x, y) = (pi as u32 % s.width, pi as u32 / s.width);
                 let t = ((y / tile) * tiles_x + x / tile) as usize;
                 for h in 0..nk {
-                    p.n[t * nk + h] += px.4[h];
-                    p.sum[t * nk + h] += px.5[h];
+                    p.n[t * nk + h] += px.pilot_n[h];
+                    p.sum[t * nk + h] += px.pilot_a[h];
                 }
             }
             pilots.push(p);
         }
         let nn = spp as f64;
         let var: Vec<f64> =
-            per_px.iter().map(|p| ((p.1 - p.0 * p.0 / nn) / (nn - 1.0)).max(0.0)).collect();
-        let fsum: f64 = per_px.iter().map(|p| p.0).sum();
-        let caus: u64 = per_px.iter().map(|p| p.2).sum();
-        let seeds: u64 = per_px.iter().map(|p| p.3).sum();
+            per_px.iter().map(|p| ((p.sum2 - p.sum * p.sum / nn) / (nn - 1.0)).max(0.0)).collect();
+        let fsum: f64 = per_px.iter().map(|p| p.sum).sum();
+        let caus: u64 = per_px.iter().map(|p| p.caustic).sum();
+        let seeds: u64 = per_px.iter().map(|p| p.seeds).sum();
+        for p in &per_px {
+            cost.add(&p.cost);
+        }
+        let image = if in_image(world) && spp >= 2 {
+            let m = 1.0 / (spp - 1) as f64;
+            per_px.iter().map(|p| [(p.rgb[0] * m) as f32, (p.rgb[1] * m) as f32, (p.rgb[2] * m) as f32]).collect()
+        } else {
+            Vec::new()
+        };
         sum_e += fsum;
         n += npx as u64 * spp as u64;
         frames.push(FramePre {
@@ -285,6 +422,7 @@ pub fn run(world: &World) -> Preprocess {
             r_c2g: if seeds > 0 { caus as f64 / seeds as f64 } else { 0.0 },
             gamma: Distribution1D::new(&var),
             variance: var,
+            image,
         });
     }
     let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
@@ -293,13 +431,15 @@ pub fn run(world: &World) -> Preprocess {
     } else {
         AlphaTable { tile, tiles_x, tiles_y: alpha::tiles(s.height, tile), first_frame: s.first_frame, pilot_n: vec![0; nk], pilot_sum: vec![0.0; nk], names, ..AlphaTable::default() }
     };
-    Preprocess {
-        e_tilde: if n > 0 { sum_e / n as f64 } else { 0.0 },
-        samples: n,
-        frames,
-        seconds: t.elapsed().as_secs_f64(),
-        alpha,
+    let e_tilde = if n > 0 { sum_e / n as f64 } else { 0.0 };
+    let npx_frames = (s.width as f64 * s.height as f64 * frames.len() as f64).max(1.0);
+    let worth = worth(world, spp, e_tilde, &cost, npx_frames);
+    if worth == 0.0 {
+        for f in &mut frames {
+            f.image = Vec::new();
+        }
     }
+    Preprocess { e_tilde, samples: n, frames, seconds: t.elapsed().as_secs_f64(), alpha, worth }
 }
 
 #[cfg(test)]

@@ -144,10 +144,18 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
-        sweep_core::DirectMode::NonSpecular => format!(
+        sweep_core::DirectMode::NonSpecular | sweep_core::DirectMode::Caustics => format!(
             "non-specular: every seed path with no specular vertex deposits its path-traced estimate at its own pixel, no chains; chains only for paths with a specular vertex (caustics, mirrors, glass); direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
+    };
+    let direct = if p.direct == sweep_core::DirectMode::Caustics {
+        format!(
+            "caustics: every seed path outside the caustic class E D S+ (D|L) deposits its path-traced estimate at its own pixel, no chains; chains only for caustics; direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
+            p.direct_samples
+        )
+    } else {
+        direct
     };
     let max_chains = if p.max_chains == 0 {
         "no cap: a seed runs E/Ẽ chains in expectation".to_string()
@@ -173,6 +181,19 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         "caustic_pool": caustic_pool,
         "time_perturbation": time_branch,
         "window_frames_each_side": world.settings.pmcer.window,
+        "preprocess_in_image": if pre.worth > 0.0 {
+            format!(
+                "yes: each frame is (Σ iterations + c·P)/(n + c), P the preprocess's estimate from its samples 2..{} per pixel, c = {:.4} iterations (by cost, from the first samples; docs/method.md)",
+                p.preprocess_spp.max(2),
+                pre.worth
+            )
+        } else if p.preprocess_in_image && world.effects.specular.enabled {
+            "no: the scene has specular surfaces, whose caustic paths make the preprocess's few samples per pixel heavy-tailed (docs/benchmarks.md §11)".to_string()
+        } else if p.preprocess_in_image {
+            "no: nothing to add (fewer than 2 preprocess samples, a black animation, or a preprocess received from the coordinator)".to_string()
+        } else {
+            "no (preprocess_in_image = false)".to_string()
+        },
         "preprocess": {
             "e_tilde": pre.e_tilde,
             "e_d": pre.e_tilde / world.settings.pmcer.n_equal.max(1) as f64,

@@ -52,6 +52,18 @@ impl SeedRecorder {
     pub fn new(eye: Vec3A, pixel: [f32; 2], time: f32, frame: Option<u32>) -> Self {
         SeedRecorder { prefix: vec![Vertex::eye(eye)], pixel, time, frame, prefix_specular: false, split: None, seeds: Vec::new(), direct: Vec::new() }
     }
+    /// Start the next sample (as [`SeedRecorder::new`], keeping the split
+    /// and the capacity of every list: no allocation once warm).
+    pub fn reset(&mut self, eye: Vec3A, pixel: [f32; 2], time: f32, frame: Option<u32>) {
+        self.prefix.clear();
+        self.prefix.push(Vertex::eye(eye));
+        self.pixel = pixel;
+        self.time = time;
+        self.frame = frame;
+        self.prefix_specular = false;
+        self.seeds.clear();
+        self.direct.clear();
+    }
     /// The rendered frame of the sample (`None` between frames).
     pub fn frame(&self) -> Option<u32> {
         self.frame
@@ -123,8 +135,8 @@ mod tests {
     fn the_split_keeps_apart_what_the_whole_path_rule_deposits() {
         use VertexKind::*;
         let glass = Specular(sweep_shading::Lobe::Transmit);
-        let runs: [&[VertexKind]; 5] = [&[Diffuse, Diffuse, Diffuse], &[glass, Diffuse, Diffuse], &[Diffuse, glass, glass, Diffuse], &[Diffuse], &[glass, glass]];
-        for mode in [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular] {
+        let runs: [&[VertexKind]; 6] = [&[Diffuse, Diffuse, Diffuse], &[glass, Diffuse, Diffuse], &[Diffuse, glass, glass, Diffuse], &[Diffuse], &[glass, glass], &[Diffuse, glass]];
+        for mode in [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular, DirectMode::Caustics] {
             for bounces in runs {
                 for light in [Light, DeltaLight] {
                     let new = || SeedRecorder::new(Vec3A::ZERO, [0.5, 0.5], 0.0, Some(0));

@@ -38,6 +38,8 @@ pub struct TechniqueRecorder {
     first_delta: Option<bool>,
     /// Whether any bounce so far took a delta lobe (for `non-specular`).
     any_delta: bool,
+    /// Whether the second bounce was a delta lobe (for the caustic class).
+    second_delta: Option<bool>,
     found: Option<(Rgb, SeedClass)>,
 }
 
@@ -48,6 +50,8 @@ pub struct SeedClass {
     pub direct: bool,
     /// No specular vertex.
     pub non_specular: bool,
+    /// The caustic class E D S+ (D|L)… (`Path::is_caustic`).
+    pub caustic: bool,
 }
 
 impl SeedClass {
@@ -64,7 +68,14 @@ impl SeedClass {
             3 => kind(0) == Some(VertexKind::Eye) && kind(1) == Some(VertexKind::Diffuse) && kind(2) == Some(VertexKind::Light),
             _ => false,
         };
-        SeedClass { direct, non_specular: !(prefix_specular || tail.iter().any(|v| v.is_specular())) }
+        // E D S+ then a non-specular vertex: vertex 1 diffuse, vertex 2
+        // specular, and some later vertex not specular.
+        let n = prefix.len() + tail.len();
+        let caustic = n >= 4
+            && kind(1) == Some(VertexKind::Diffuse)
+            && at(2).is_some_and(|v| v.is_specular())
+            && (3..n).any(|i| at(i).is_some_and(|v| !v.is_specular()));
+        SeedClass { direct, non_specular: !(prefix_specular || tail.iter().any(|v| v.is_specular())), caustic }
     }
     /// Whether `mode` deposits such a path without chains (the one rule:
     /// `pmcer::direct::deposits_directly` classifies a recorded path and
@@ -74,6 +85,7 @@ impl SeedClass {
             DirectMode::Chains => false,
             DirectMode::Separate => self.direct,
             DirectMode::NonSpecular => self.non_specular,
+            DirectMode::Caustics => !self.caustic,
         }
     }
 }
@@ -81,12 +93,22 @@ impl SeedClass {
 impl TechniqueRecorder {
     /// A recorder that keeps only `want`'s contribution.
     pub fn new(want: Technique) -> Self {
-        TechniqueRecorder { want, depth: 0, first_delta: None, any_delta: false, found: None }
+        TechniqueRecorder { want, depth: 0, first_delta: None, any_delta: false, second_delta: None, found: None }
     }
     /// The event's contribution and the classes of pmcer/direct.rs its path
     /// belongs to.
     pub fn found(&self) -> Option<(Rgb, SeedClass)> {
         self.found
+    }
+}
+
+impl TechniqueRecorder {
+    /// The classes of the event's path (E, the bounces so far, the light):
+    /// caustic when the first bounce is non-delta and the second delta (the
+    /// light, or a later bounce, ends the specular run).
+    fn class(&self, direct: bool) -> SeedClass {
+        let caustic = self.first_delta == Some(false) && self.second_delta == Some(true);
+        SeedClass { direct, non_specular: !self.any_delta, caustic }
     }
 }
 
@@ -98,18 +120,20 @@ impl Recorder for TechniqueRecorder {
                 1 => self.first_delta == Some(false),
                 _ => false,
             };
-            self.found = Some((contrib, SeedClass { direct, non_specular: !self.any_delta }));
+            self.found = Some((contrib, self.class(direct)));
         }
     }
     fn nee(&mut self, _v: &Vertex, light: &Vertex, contrib: Rgb) {
         if self.want.nee && self.depth == self.want.depth {
             let direct = self.depth == 0 && light.kind == VertexKind::Light;
-            self.found = Some((contrib, SeedClass { direct, non_specular: !self.any_delta }));
+            self.found = Some((contrib, self.class(direct)));
         }
     }
     fn scattered(&mut self, v: Vertex) {
         if self.depth == 0 {
             self.first_delta = Some(v.is_specular());
+        } else if self.depth == 1 {
+            self.second_delta = Some(v.is_specular());
         }
         self.any_delta |= v.is_specular();
         self.depth += 1;
