@@ -8,9 +8,11 @@ end-to-end comparison tests/cycles.rs.
         [--out tests/data/blender] [--variant lamps|checker] [--no-render]
         [--distribution GGX|MULTI_GGX] [--frames 1,2,3]
 
-The committed references: `--spp 2048 --seeds 4` (lamps) and
-`--variant checker --spp 1024 --seeds 4` (checker); about 20 and 10 minutes
-on 2 busy cores.
+The committed references: `--spp 2048 --seeds 4` (lamps),
+`--variant checker --spp 1024 --seeds 4` (checker), about 20 and 10 minutes
+on 2 busy cores, and `--variant principled --spp 1024 --seeds 8 --frames 1`
+(principled: the room lit by the point lamp alone, nothing in it but a box
+at Principled's defaults).
 
 Writes into --out: `<variant>.glb` (the export) and, for each Blender frame
 f of FRAMES, `<variant>/frame_000f.exr` (the mean of --seeds independent
@@ -137,9 +139,13 @@ def build(variant):
     white = principled("white", (0.7, 0.7, 0.7), roughness=1.0, specular=0.0)
     red = principled("red", (0.7, 0.08, 0.06), roughness=1.0, specular=0.0)
     green = principled("green", (0.1, 0.55, 0.12), roughness=1.0, specular=0.0)
-    # Specular IOR Level 0: Lambertian. At Principled's defaults (a GGX layer
-    # over diffuse) sweep and Cycles differ by a model choice (docs/blender.md).
-    box = principled("box", (0.6, 0.6, 0.55), specular=0.0)
+    # Specular IOR Level 0: Lambertian, except in the `principled` variant,
+    # where the box is at Principled's defaults (roughness 0.5, IOR 1.5,
+    # Specular IOR Level 0.5: a GGX layer over diffuse) and the point lamp
+    # lights its front faces at 70-80 degrees: the case of sweep's `--layering`
+    # (docs/blender.md, "Matching Cycles").
+    box = principled("box", (0.6, 0.6, 0.55), specular=0.5 if variant == "principled" else 0.0)
+    only_point = variant == "principled"
     gold = principled("gold", (1.0, 0.766, 0.336), metallic=1.0, roughness=0.3)
     glass = principled("glass", (1.0, 1.0, 1.0), roughness=0.0, ior=1.5, transmission=1.0)
     panel = principled("panel", (0.0, 0.0, 0.0), roughness=1.0, specular=0.0, emission=(1.0, 0.9, 0.75), strength=4.0)
@@ -158,7 +164,8 @@ def build(variant):
     cv = [(-1, -1, 2), (1, -1, 2), (1, 1, 2), (-1, 1, 2), (-h, -h, 2), (h, -h, 2), (h, h, 2), (-h, h, 2)]
     cf = [(0, 4, 5, 1), (1, 5, 6, 2), (2, 6, 7, 3), (3, 7, 4, 0)]
     mesh_object("ceiling", cv, cf, white)
-    quad("panel", (-h, -h, 2), (0, 2 * h, 0), (2 * h, 0, 0), panel)  # faces -Z
+    if not only_point:
+        quad("panel", (-h, -h, 2), (0, 2 * h, 0), (2 * h, 0, 0), panel)  # faces -Z
 
     bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.42, 0.3, 0.35))
     ob = bpy.context.active_object
@@ -167,18 +174,19 @@ def build(variant):
     ob.rotation_euler = (0, 0, math.radians(25))
     ob.data.materials.append(box)
 
-    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.3, location=(0.45, 0.4, 0.3))
-    ob = bpy.context.active_object
-    ob.name = "gold"
-    ob.data.materials.append(gold)
+    if not only_point:
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.3, location=(0.45, 0.4, 0.3))
+        ob = bpy.context.active_object
+        ob.name = "gold"
+        ob.data.materials.append(gold)
 
-    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.22, location=(0.0, -0.3, 0.22))
-    ob = bpy.context.active_object
-    ob.name = "glass"
-    ob.data.materials.append(glass)
-    for f, x in zip(FRAMES, [-0.15, 0.0, 0.15]):
-        ob.location.x = x
-        ob.keyframe_insert("location", frame=f)
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.22, location=(0.0, -0.3, 0.22))
+        ob = bpy.context.active_object
+        ob.name = "glass"
+        ob.data.materials.append(glass)
+        for f, x in zip(FRAMES, [-0.15, 0.0, 0.15]):
+            ob.location.x = x
+            ob.keyframe_insert("location", frame=f)
 
     for ob in scene.objects:
         if ob.type == "MESH":
@@ -194,17 +202,18 @@ def build(variant):
     ob.location = (-0.45, -0.25, 1.35)
     scene.collection.objects.link(ob)
 
-    sp = bpy.data.lights.new("spot", "SPOT")
-    sp.energy = 150.0
-    sp.color = (1.0, 0.95, 0.85)
-    sp.shadow_soft_size = 0.0
-    sp.use_soft_falloff = False
-    sp.spot_size = math.radians(40.0)
-    sp.spot_blend = 0.0
-    ob = bpy.data.objects.new("spot", sp)
-    ob.location = (0.8, -0.7, 1.8)
-    scene.collection.objects.link(ob)
-    aim(ob, (0.4, 0.35, 0.25))
+    if not only_point:
+        sp = bpy.data.lights.new("spot", "SPOT")
+        sp.energy = 150.0
+        sp.color = (1.0, 0.95, 0.85)
+        sp.shadow_soft_size = 0.0
+        sp.use_soft_falloff = False
+        sp.spot_size = math.radians(40.0)
+        sp.spot_blend = 0.0
+        ob = bpy.data.objects.new("spot", sp)
+        ob.location = (0.8, -0.7, 1.8)
+        scene.collection.objects.link(ob)
+        aim(ob, (0.4, 0.35, 0.25))
 
     cam = bpy.data.cameras.new("camera")
     cam.lens_unit = "FOV"
@@ -340,7 +349,7 @@ def render(scene, out_dir, spp, seeds, frames):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "../../tests/data/blender"))
-    ap.add_argument("--variant", default="lamps", choices=["lamps", "checker"])
+    ap.add_argument("--variant", default="lamps", choices=["lamps", "checker", "principled"])
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--distribution", default="GGX", choices=["GGX", "MULTI_GGX"])

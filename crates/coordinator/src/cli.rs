@@ -204,4 +204,10 @@ pub struct RenderFlags {
     /// default) or thin (the glTF specification's reading: thin-walled everywhere).
     #[arg(long)]
     pub glass: Option<String>,
+    /// How a glTF dielectric's diffuse base is weighted under its specular
+    /// layer: cycles (one minus the layer's albedo seen from the eye, as
+    /// Cycles' Principled BSDF does; the default) or reciprocal (by the
+    /// Fresnel transmission of both directions; darker under grazing light).
+    #[arg(long)]
+    pub layering: Option<String>,
 }

@@ -84,6 +84,14 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
                     "meshes": d.meshes,
                 })).collect::<Vec<_>>(),
             },
+            // The weighting of glTF dielectrics' diffuse base in force.
+            "layering": {
+                "in_force": s.layering.name(),
+                "meaning": match s.layering {
+                    sweep_scene::Layering::Cycles => "glTF dielectric base weighted by 1 − s·Ê(cos θo), Ê the specular layer's albedo seen from the eye (as Cycles' Principled BSDF; not reciprocal)",
+                    sweep_scene::Layering::Reciprocal => "glTF dielectric base weighted by (1 − s·F(cos θo))(1 − s·F(cos θi))/(1 − s·F_avg) (reciprocal; darker than Cycles under grazing light)",
+                },
+            },
             // The images the materials' textures decoded (once per job;
             // one entry per image and colour space).
             "textures": {

@@ -27,6 +27,8 @@ pub enum ResolveError {
     LightUnits(String),
     #[error("--glass '{0}': expected auto or thin")]
     Glass(String),
+    #[error("--layering '{0}': expected cycles or reciprocal")]
+    Layering(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -210,6 +212,10 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         None => scene.glass_mode,
         Some(s) => sweep_scene::GlassMode::parse(s).ok_or_else(|| ResolveError::Glass(s.to_string()))?,
     };
+    let layering = match f.layering.as_deref() {
+        None => scene.layering,
+        Some(s) => sweep_scene::Layering::parse(s).ok_or_else(|| ResolveError::Layering(s.to_string()))?,
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -228,6 +234,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         pmcer,
         light_units,
         glass,
+        layering,
         coherent_frames,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
@@ -317,6 +324,16 @@ mod tests {
         assert_eq!(get(Some("thin")).unwrap().glass, GlassMode::Thin);
         assert_eq!(get(Some("auto")).unwrap().glass, GlassMode::Auto);
         assert!(get(Some("solid")).unwrap_err().to_string().contains("--glass"));
+    }
+
+    #[test]
+    fn layering_flag() {
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { layering: v.map(str::to_string), ..Default::default() });
+        assert_eq!(get(None).unwrap().layering, sweep_scene::Layering::Cycles);
+        assert_eq!(get(Some("reciprocal")).unwrap().layering, sweep_scene::Layering::Reciprocal);
+        assert_eq!(get(Some("cycles")).unwrap().layering, sweep_scene::Layering::Cycles);
+        assert!(get(Some("kelemen")).unwrap_err().to_string().contains("--layering"));
     }
 
     #[test]

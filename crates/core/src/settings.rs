@@ -74,6 +74,15 @@ pub struct RenderSettings {
     /// (journals, job files) read and re-serialise unchanged.
     #[serde(default, skip_serializing_if = "is_auto_glass")]
     pub glass: sweep_scene::GlassMode,
+    /// How a glTF dielectric's diffuse base is weighted under its specular
+    /// layer (sweep_scene::layering, docs/method.md "Plastic"): as Cycles
+    /// does (the default) or reciprocally. Applied to the scene by
+    /// [`crate::World::new`]. Settings written before it existed rendered
+    /// reciprocally, so they read as `Reciprocal` (a resumed job keeps its
+    /// bytes) and re-serialise unchanged: the field is written only when it
+    /// is not `Reciprocal`.
+    #[serde(default = "reciprocal", skip_serializing_if = "is_reciprocal")]
+    pub layering: sweep_scene::Layering,
     /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): the
     /// j-th sample (pt) or seed position (PMC-ER) of the frames f with the
     /// same ⌊(f + j)/B⌋ is drawn from the same random numbers
@@ -93,6 +102,14 @@ fn one() -> u32 {
 
 fn is_one(b: &u32) -> bool {
     *b == 1
+}
+
+fn reciprocal() -> sweep_scene::Layering {
+    sweep_scene::Layering::Reciprocal
+}
+
+fn is_reciprocal(l: &sweep_scene::Layering) -> bool {
+    *l == sweep_scene::Layering::Reciprocal
 }
 
 fn is_auto_glass(g: &sweep_scene::GlassMode) -> bool {
@@ -393,6 +410,7 @@ impl Default for RenderSettings {
             pmcer: PmcerSettings::default(),
             light_units: sweep_scene::LightUnits::Blender,
             glass: sweep_scene::GlassMode::Auto,
+            layering: sweep_scene::Layering::Cycles,
             coherent_frames: 1,
         }
     }

@@ -47,6 +47,10 @@ impl World {
         if scene.glass_mode != settings.glass {
             Arc::make_mut(&mut scene).set_glass_mode(settings.glass);
         }
+        // And the weighting of a glTF dielectric's base under its layer.
+        if scene.layering != settings.layering {
+            Arc::make_mut(&mut scene).set_layering(settings.layering);
+        }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
         let lights = LightSet::new(&scene, window.0);
@@ -160,5 +164,36 @@ mod tests {
         assert!(thin(&forced), "thin forces the glTF reading");
         assert_eq!(forced.scene.glass_mode, GlassMode::Thin);
         assert!(!matches!(s.materials[0].kind, MaterialKind::Glass { thin: true, .. }), "the shared scene is not changed");
+    }
+
+    #[test]
+    fn the_layering_in_force_is_applied_to_the_scene() {
+        use sweep_scene::{Layering, Pbr};
+        let mut s = scene();
+        s.materials[0].kind = MaterialKind::Pbr(Pbr { metallic: 0.0, roughness: 0.5, ..Pbr::default() });
+        let s = Arc::new(s);
+        let layering = |w: &World| match &w.scene.materials[0].kind {
+            MaterialKind::Pbr(p) => p.layering,
+            k => panic!("{k:?}"),
+        };
+        assert_eq!(layering(&World::new(s.clone(), RenderSettings::default())), Layering::Cycles);
+        let r = World::new(s.clone(), RenderSettings { layering: Layering::Reciprocal, ..RenderSettings::default() });
+        assert_eq!((layering(&r), r.scene.layering), (Layering::Reciprocal, Layering::Reciprocal));
+    }
+
+    /// Settings serialised before the layering existed (no field) rendered
+    /// reciprocally and read so; `Cycles` is written out and read back.
+    #[test]
+    fn settings_without_a_layering_read_as_reciprocal() {
+        use sweep_scene::Layering;
+        let cycles = serde_json::to_string(&RenderSettings::default()).unwrap();
+        assert!(cycles.contains("\"layering\":\"cycles\""), "{cycles}");
+        let back: RenderSettings = serde_json::from_str(&cycles).unwrap();
+        assert_eq!(back.layering, Layering::Cycles);
+        let old = serde_json::to_string(&RenderSettings { layering: Layering::Reciprocal, ..RenderSettings::default() }).unwrap();
+        assert!(!old.contains("layering"), "{old}");
+        let back: RenderSettings = serde_json::from_str(&old).unwrap();
+        assert_eq!(back.layering, Layering::Reciprocal);
+        assert_eq!(serde_json::to_string(&back).unwrap(), old, "re-serialises unchanged");
     }
 }

@@ -148,6 +148,7 @@ impl SceneBuilder {
             lights: self.lights,
             light_units: Default::default(),
             glass_mode: Default::default(),
+            layering: Default::default(),
             glass: Vec::new(),
             animation_end,
             warnings: Vec::new(),

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use sweep_math::{AnimatedTransform, Rgb, Vec3};
 
 use crate::glass::{GlassDecision, GlassMode};
+use crate::layering::Layering;
 use crate::punctual::{LightUnits, PunctualLight};
 use crate::texture::SceneTextures;
 
@@ -59,6 +60,10 @@ pub struct Pbr {
     pub transmission: f32,
     /// No `KHR_materials_volume` (or thickness 0): thin-walled transmission.
     pub thin: bool,
+    /// How the diffuse base is weighted under the specular layer (not a
+    /// glTF parameter: the renderer's setting, applied by
+    /// [`Scene::set_layering`]).
+    pub layering: Layering,
 }
 
 impl Default for Pbr {
@@ -74,6 +79,7 @@ impl Default for Pbr {
             specular_color: Rgb::WHITE,
             transmission: 0.0,
             thin: true,
+            layering: Layering::default(),
         }
     }
 }
@@ -217,6 +223,10 @@ pub struct Scene {
     /// the setting in force (`RenderSettings::glass`) with
     /// [`Scene::set_glass_mode`].
     pub glass_mode: GlassMode,
+    /// The base weighting of `materials`' glTF dielectrics (the loader's is
+    /// [`Layering::Cycles`]); the renderer applies the setting in force
+    /// (`RenderSettings::layering`) with [`Scene::set_layering`].
+    pub layering: Layering,
     /// The materials whose solidity the file leaves open, with the
     /// loader's finding for each ([`crate::glass`]).
     pub glass: Vec<GlassDecision>,

@@ -78,6 +78,7 @@ impl MetallicRoughness {
                 unit(p.specular),
                 p.specular_color,
                 ggx,
+                p.layering,
             ),
             dielectric: RoughDielectric {
                 ior,

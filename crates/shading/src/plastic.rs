@@ -8,34 +8,52 @@
 //! fresnel_mix weights the base by 1 − s·max F(ωo·h), which is not energy
 //! conserving: at roughness 0 a white plastic seen at 60° reflects 2.5%
 //! more than it receives (the mirror takes F(cos θo), the base loses only
-//! F(ωo·h) ≤ F(cos θo); measured by the furnace test). We couple the two as
-//! Kelemen & Szirmay-Kalos 2001 (and Ashikhmin & Shirley 2000) do, with the
-//! macro-surface cosines,
+//! F(ωo·h) ≤ F(cos θo); measured by the furnace test). Two couplings are
+//! offered ([`Layering`], `--layering`; F̂ = max over channels, Schlick
+//! being monotone in F₀ so F̂ is Schlick of max F₀):
 //!
-//!   f_base = c/π · (1 − s·F̂(cos θo))(1 − s·F̂(cos θi)) / (1 − s·F̂_avg),
+//! - **Cycles** (the default), as Blender's Principled BSDF weights its
+//!   base: one minus the layer's albedo seen from ωo, whatever ωi,
 //!
-//! F̂ = max over channels (Schlick is monotone in F₀, so F̂ is Schlick of
-//! max F₀), F̂_avg = 2∫F̂(μ)μ dμ = F̂₀ + (1 − F̂₀)/21 (∫(1−μ)⁵μ dμ = 1/42). It is
-//! symmetric (reciprocal), a white base under a smooth layer has albedo
-//! exactly s·F(θo) + (1 − s·F(θo)) = 1, and a rough layer (which reflects
-//! less than F(θo)) stays below 1. Like Cycles' Principled BSDF the base
-//! then receives what the layer does not reflect; no multiple-scattering
-//! compensation of the layer itself.
+//!     f_base = c/π · (1 − s·Ê(cos θo)),   Ê = F̂₀ + (1 − F̂₀)·S(cos θo, r)
+//!
+//!   (layer_albedo.rs: S is the Schlick weight averaged over the normals
+//!   visible from ωo; Ê = F̂(cos θo) for a smooth layer). Not reciprocal:
+//!   f(ωo, ωi) ≠ f(ωi, ωo). Every integrator here evaluates f with ωo
+//!   toward the eye (pt's NEE and MIS, and PMC-ER's path contribution
+//!   `sweep_core::path::vertex_color`, which the perturbations re-evaluate),
+//!   so that is the BRDF rendered. A white base under a smooth layer has
+//!   albedo s·F(θo) + (1 − s·F(θo)) = 1; under a rough one less (the
+//!   layer's masking loss is not given to the base, as in Cycles with its
+//!   single-scattering GGX).
+//! - **Reciprocal**, Kelemen & Szirmay-Kalos 2001 (and Ashikhmin & Shirley
+//!   2000) with the macro-surface cosines,
+//!
+//!     f_base = c/π · (1 − s·F̂(cos θo))(1 − s·F̂(cos θi)) / (1 − s·F̂_avg),
+//!
+//!   F̂_avg = 2∫F̂(μ)μ dμ = F̂₀ + (1 − F̂₀)/21 (∫(1−μ)⁵μ dμ = 1/42).
+//!   Symmetric; a white base under a smooth layer again has albedo exactly
+//!   1. Light arriving at a grazing angle reaches the base less than in
+//!   Cycles (12–17% darker per block on the Blender comparison's box).
+//!
+//! Neither compensates the layer's own multiple scattering.
 //!
 //! Sampling is one-sample MIS of the two lobes: the specular lobe by visible
 //! normals with probability P_s ∝ s·max F(cos θo) against the diffuse
 //! lobe's (1 − s·max F(cos θo))·max(c), the cosine lobe otherwise; the pdf
-//! is the mixture, so every sample's weight is f·cos/pdf of the whole BRDF.
-//! With α < SMOOTH_ALPHA the specular layer is a delta mirror of weight
-//! s·F(cos θo) beside the diffuse lobe (a material with both an "S" and a
-//! "D" lobe).
+//! is the mixture, so every sample's weight is f·cos/pdf of the whole BRDF
+//! (whichever base weighting). With α < SMOOTH_ALPHA the specular layer is
+//! a delta mirror of weight s·F(cos θo) beside the diffuse lobe (a material
+//! with both an "S" and a "D" lobe).
 
 use crate::bsdf::Lobe;
+use crate::layer_albedo::layer_albedo;
 use crate::local::LocalSample;
 use crate::microfacet::{Ggx, reflect, schlick};
 use std::f32::consts::FRAC_1_PI;
 use sweep_math::{Rgb, Vec3A};
 use sweep_sampling::warp;
+use sweep_scene::Layering;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Plastic {
@@ -45,10 +63,12 @@ pub struct Plastic {
     /// specularFactor s.
     pub specular: f32,
     pub ggx: Ggx,
+    /// How the base is weighted under the layer (module docs).
+    pub layering: Layering,
 }
 
 impl Plastic {
-    pub fn new(base: Rgb, ior: f32, specular: f32, specular_color: Rgb, ggx: Ggx) -> Self {
+    pub fn new(base: Rgb, ior: f32, specular: f32, specular_color: Rgb, ggx: Ggx, layering: Layering) -> Self {
         let r = (1.0 - ior) / (1.0 + ior);
         let r0 = if r.is_finite() { r * r } else { 1.0 };
         let f0 = Rgb::new(
@@ -61,6 +81,7 @@ impl Plastic {
             f0,
             specular: specular.clamp(0.0, 1.0),
             ggx,
+            layering,
         }
     }
 
@@ -80,13 +101,28 @@ impl Plastic {
     /// Diffuse term · cos θi (the coupled base of the header).
     fn diffuse(&self, wo: Vec3A, wi: Vec3A) -> Rgb {
         let f0 = self.f0.max_component();
-        let sf = |c: f32| self.specular * (f0 + (1.0 - f0) * (1.0 - c.min(1.0)).powi(5));
-        let norm = 1.0 - self.specular * (f0 + (1.0 - f0) / 21.0);
-        if norm <= 0.0 {
-            return Rgb::BLACK;
+        let w = match self.layering {
+            Layering::Cycles => (1.0 - self.specular * self.layer_albedo(f0, wo.z)).max(0.0),
+            Layering::Reciprocal => {
+                let sf = |c: f32| self.specular * (f0 + (1.0 - f0) * (1.0 - c.min(1.0)).powi(5));
+                let norm = 1.0 - self.specular * (f0 + (1.0 - f0) / 21.0);
+                if norm <= 0.0 {
+                    return Rgb::BLACK;
+                }
+                (1.0 - sf(wo.z)).max(0.0) * (1.0 - sf(wi.z)).max(0.0) / norm
+            }
+        };
+        self.base * (w * wi.z * FRAC_1_PI)
+    }
+
+    /// Ê(cos θo) for a scalar F₀: the smooth layer's mirror weight F(cos θo),
+    /// else the table of layer_albedo.rs at r = √α.
+    fn layer_albedo(&self, f0: f32, mu: f32) -> f32 {
+        if self.ggx.is_smooth() {
+            f0 + (1.0 - f0) * (1.0 - mu.clamp(0.0, 1.0)).powi(5)
+        } else {
+            layer_albedo(f0, mu, self.ggx.alpha.sqrt())
         }
-        self.base
-            * ((1.0 - sf(wo.z)).max(0.0) * (1.0 - sf(wi.z)).max(0.0) / norm * wi.z * FRAC_1_PI)
     }
 
     /// f·cos θi of the non-delta lobes.

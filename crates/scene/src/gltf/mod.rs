@@ -376,6 +376,7 @@ impl<'a> Loader<'a> {
             lights: self.lights,
             light_units,
             glass_mode: GlassMode::Auto,
+            layering: crate::Layering::Cycles,
             glass: self.glass,
             animation_end: self.animation_end,
             warnings: self.warnings,
