@@ -8,7 +8,7 @@
 use sweep_math::{Rgb, Vec3A};
 use sweep_sampling::Stream;
 use sweep_sampling::chi2::{Chi2Test, Draw, Quadrature, SphereDomain, chi2_discrete, quadrature};
-use sweep_scene::{MaterialKind, Pbr};
+use sweep_scene::{Layering, MaterialKind, Pbr};
 use sweep_shading::Bsdf;
 use sweep_shading::bsdf::{Lobe, Mode};
 use sweep_shading::fresnel::fr_dielectric;
@@ -265,9 +265,12 @@ fn sphere(s: &mut Stream) -> Vec3A {
 #[test]
 fn reflection_is_reciprocal_and_transmission_obeys_the_eta_squared_relation() {
     let mut s = Stream::from_keys(&[41]);
+    // The plastic with the reciprocal base coupling; Cycles' (the default)
+    // is not reciprocal (its base weight follows ωo alone): see
+    // `cycles_layering_is_reciprocal_but_for_its_base_weight`.
     let kinds = [
         metal(Rgb::new(0.9, 0.6, 0.3), 0.4),
-        plastic(Rgb::new(0.5, 0.7, 0.2), 0.3),
+        Pbr { layering: Layering::Reciprocal, ..plastic(Rgb::new(0.5, 0.7, 0.2), 0.3) },
         glass(0.4, 1.5, false),
         glass(0.4, 1.5, true),
     ];
@@ -312,6 +315,35 @@ fn reflection_is_reciprocal_and_transmission_obeys_the_eta_squared_relation() {
         }
     }
     assert!(checked[0] > 10_000 && checked[1] > 5_000, "{checked:?}");
+}
+
+/// Cycles' base weighting breaks reciprocity only through the base: with
+/// the base black the plastic (its GGX layer alone) is reciprocal, and with
+/// a base c the swap changes f by c/π·s·(Ê(cos θo) − Ê(cos θi)), which is
+/// not zero (so the default BRDF is the non-reciprocal one the integrators
+/// must evaluate with ωo toward the eye).
+#[test]
+fn cycles_layering_is_reciprocal_but_for_its_base_weight() {
+    let mut s = Stream::from_keys(&[43]);
+    let c = Rgb::new(0.5, 0.7, 0.2);
+    let (with, layer) = (pbr(plastic(c, 0.3)), pbr(plastic(Rgb::BLACK, 0.3)));
+    let mut largest = 0.0f32;
+    for _ in 0..5_000 {
+        let (wo, wi) = (sphere(&mut s), sphere(&mut s));
+        if wo.z < 1e-2 || wi.z < 1e-2 {
+            continue;
+        }
+        let f = |b: &Bsdf, a: Vec3A, w: Vec3A| b.eval_cos(a, w) * (1.0 / w.z);
+        let (l_oi, l_io) = (f(&layer, wo, wi), f(&layer, wi, wo));
+        assert!((l_oi.g - l_io.g).abs() <= 2e-3 * l_oi.g.max(l_io.g) + 1e-6, "layer: {l_oi:?} vs {l_io:?}");
+        // The base's share: f(wo, wi) − layer = c/π·(1 − s·Ê(cos θo)).
+        let base_o = (f(&with, wo, wi).g - l_oi.g) * std::f32::consts::PI / c.g;
+        let base_i = (f(&with, wi, wo).g - l_io.g) * std::f32::consts::PI / c.g;
+        let e = |mu: f32| sweep_shading::layer_albedo::layer_albedo(0.04, mu, 0.3);
+        assert!((base_o - (1.0 - e(wo.z))).abs() < 1e-4 && (base_i - (1.0 - e(wi.z))).abs() < 1e-4, "{base_o} {base_i}");
+        largest = largest.max((base_o - base_i).abs());
+    }
+    assert!(largest > 0.1, "grazing pairs differ by far more than the noise of f32: {largest}");
 }
 
 /// Mean sample weight (the directional albedo, delta lobes included) and
@@ -371,6 +403,7 @@ fn white_furnace_energy_bounds() {
             let cases = [
                 ("white metal", pbr(metal(Rgb::WHITE, r)), Mode::Radiance),
                 ("white plastic", pbr(plastic(Rgb::WHITE, r)), Mode::Radiance),
+                ("white reciprocal plastic", pbr(Pbr { layering: Layering::Reciprocal, ..plastic(Rgb::WHITE, r) }), Mode::Radiance),
                 // Energy (flux) is what the importance-mode weight carries:
                 // radiance transmitted into glass is scaled by η², flux is not.
                 ("clear glass", pbr(glass(r, 1.5, false)), Mode::Importance),
@@ -409,6 +442,51 @@ fn white_furnace_energy_bounds() {
                 }
             }
         }
+    }
+}
+
+/// Ê(μo) = F₀ + (1 − F₀)·S by Monte Carlo of the layer itself, with
+/// cosine-distributed ωi (independent of the table and of the visible-
+/// normal sampler): S = E[(1 − ωo·h)⁵ D_ωo(h) / (4 ωo·h) / p(ωi)]. Returns
+/// (Ê, its standard error).
+fn layer_estimate_by_monte_carlo(f0: f64, wo: Vec3A, roughness: f32, n: usize, seed: u64) -> (f64, f64) {
+    let ggx = sweep_shading::microfacet::Ggx::from_roughness(roughness);
+    let mut s = Stream::from_keys(&[44, seed]);
+    let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let wi = sweep_sampling::warp::cosine_hemisphere(s.next_2d());
+        let h = (wo + wi).normalize();
+        let c = wo.dot(h);
+        let p = sweep_sampling::warp::cosine_hemisphere_pdf(wi.z);
+        let v = if c > 0.0 && p > 0.0 { ((1.0 - c).powi(5) * ggx.d_visible(wo, h) / (4.0 * c) / p) as f64 } else { 0.0 };
+        sum += v;
+        sum2 += v * v;
+    }
+    let m = sum / n as f64;
+    let se = ((sum2 / n as f64 - m * m).max(0.0) / n as f64).sqrt();
+    (f0 + (1.0 - f0) * m, (1.0 - f0) * se)
+}
+
+/// Furnace of Cycles' layering: a white plastic reflects its layer's
+/// single-scattering albedo (the same plastic with a black base) plus a
+/// base of albedo exactly 1 − Ê(cos θo), Ê the layer's albedo estimate,
+/// here by Monte Carlo of the layer (not the table the BRDF reads).
+/// All three by independent Monte Carlo; tolerance 4 combined standard
+/// errors plus the table's stated accuracy (2e-3, layer_albedo.rs).
+/// Breaking the base weight (e.g. dropping the table's S) fails it.
+#[test]
+fn cycles_base_receives_one_minus_the_layer_albedo() {
+    let n = 200_000;
+    for (k, (r, a)) in [(0.3f32, 0.0f32), (0.5, 45.0), (0.5, 75.0), (0.8, 60.0), (0.5, 85.0)].into_iter().enumerate() {
+        let wo = dir(a, true);
+        let (white, se_w) = albedo_by_sampling(&pbr(plastic(Rgb::WHITE, r)), wo, Mode::Radiance, n, 900 + k as u64);
+        let (layer, se_l) = albedo_by_sampling(&pbr(plastic(Rgb::BLACK, r)), wo, Mode::Radiance, n, 950 + k as u64);
+        let (e, se_e) = layer_estimate_by_monte_carlo(0.04, wo, r, 4 * n, k as u64);
+        let se = (se_w * se_w + se_l * se_l + se_e * se_e).sqrt();
+        let (got, want) = (white - layer, 1.0 - e);
+        eprintln!("r {r} θ {a}: base albedo {got:.4}, 1 − Ê {want:.4} ± {se:.4}; layer {layer:.4}");
+        assert!((got - want).abs() < 4.0 * se + 2e-3, "r {r} θ {a}: base albedo {got} vs 1 − Ê = {want} (± {se})");
+        assert!(white <= 1.0 + 4.0 * se_w, "r {r} θ {a}: {white}");
     }
 }
 
