@@ -7,7 +7,10 @@
 //! (`data/blender/lamps/frame_000f.exr`, 8192 spp over 4 seeds, with the
 //! per-pixel standard error of that mean in `frame_000f.stderr.exr`).
 //! `bench/blender/cycles_reference.py` made both; this test needs no
-//! Blender. A second export, `checker.glb`, adds a checker-textured floor.
+//! Blender. A second export, `checker.glb`, adds a checker-textured floor;
+//! a third, `principled.glb`, is the room with only a box at Principled's
+//! defaults lit from the side by the point lamp (the base weighting of
+//! `--layering cycles`, sweep_scene::layering).
 //! docs/blender.md ("Matching Cycles") says which Cycles settings
 //! make it compute sweep's estimator and what was measured.
 //!
@@ -39,6 +42,11 @@ use sweep_tests::{FAMILY_ALPHA, t_crit, t_quantile_two_sided, two_sided_p, two_s
 const FPS: f32 = 24.0;
 /// Blender frames 1, 2, 3 (sweep frame k is Blender frame k at the same fps).
 const FRAMES: std::ops::Range<u32> = 1..4;
+
+/// The frames a variant's references cover (`principled`: Blender frame 1).
+fn frames(variant: &str) -> std::ops::Range<u32> {
+    if variant == "principled" { 1..2 } else { FRAMES }
+}
 const RES: u32 = 64;
 const BLOCK: u32 = 8;
 
@@ -50,7 +58,8 @@ fn scene(variant: &str) -> Arc<Scene> {
     let path = data().join(format!("{variant}.glb"));
     let scene = sweep_scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(scene.warnings.is_empty(), "a Blender export of lamps, rough metal and glass must load as it is: {:?}", scene.warnings);
-    assert_eq!(scene.lights.len(), 2, "the point and the spot lamp");
+    let lamps = if variant == "principled" { 1 } else { 2 };
+    assert_eq!(scene.lights.len(), lamps, "the point lamp (and the spot lamp)");
     Arc::new(scene)
 }
 
@@ -66,17 +75,17 @@ fn reference(variant: &str) -> (Vec<Image>, Vec<Image>) {
         assert_eq!((w, h), (RES, RES), "{}", p.display());
         image(px.into_iter())
     };
-    FRAMES.map(|f| (read(format!("frame_{f:04}.exr")), read(format!("frame_{f:04}.stderr.exr")))).unzip()
+    frames(variant).map(|f| (read(format!("frame_{f:04}.exr")), read(format!("frame_{f:04}.stderr.exr")))).unzip()
 }
 
-fn settings(integrator: IntegratorKind, seed: u64) -> RenderSettings {
+fn settings(variant: &str, integrator: IntegratorKind, seed: u64) -> RenderSettings {
     RenderSettings {
         integrator,
         width: RES,
         height: RES,
         fps: FPS,
-        first_frame: FRAMES.start,
-        end_frame: FRAMES.end,
+        first_frame: frames(variant).start,
+        end_frame: frames(variant).end,
         seed,
         ..RenderSettings::default()
     }
@@ -96,14 +105,16 @@ fn render(world: &World) -> Vec<Image> {
     acc.values().map(|b| image(b.px.iter().map(|p| p.map(|v| v as f32)))).collect()
 }
 
-fn compare(variant: &str, name: &str, runs: &[Vec<Image>]) -> EnsembleBias {
+/// The ensemble statistics of `runs` against the variant's Cycles
+/// reference, with the block and global critical values of the module docs.
+fn against_cycles(variant: &str, name: &str, runs: &[Vec<Image>]) -> (EnsembleBias, f64, f64) {
     let (mean, se) = reference(variant);
     let lit = mean.iter().flat_map(|im| &im.px).filter(|p| sweep_metrics::luminance(**p) > 0.0).count();
     assert!(lit * 10 > 9 * mean.len() * (RES * RES) as usize, "reference mostly black: the test would be vacuous");
     let eb = ensemble_bias(runs, &mean, Some(&se), BLOCK);
     if let Some(dir) = std::env::var_os("SWEEP_CYCLES_DUMP") {
         // The mean over the runs, per frame, for looking at the difference.
-        for (k, f) in FRAMES.enumerate() {
+        for (k, f) in frames(variant).enumerate() {
             let px: Vec<[f32; 3]> = (0..(RES * RES) as usize)
                 .map(|i| [0, 1, 2].map(|c| runs.iter().map(|r| r[k].px[i][c]).sum::<f32>() / runs.len() as f32))
                 .collect();
@@ -125,6 +136,11 @@ fn compare(variant: &str, name: &str, runs: &[Vec<Image>]) -> EnsembleBias {
         eb.critical_z,
         eb.over_critical
     );
+    (eb, crit, gcrit)
+}
+
+fn compare(variant: &str, name: &str, runs: &[Vec<Image>]) -> EnsembleBias {
+    let (eb, crit, gcrit) = against_cycles(variant, name, runs);
     assert!(eb.max_abs_z < crit, "{name}: a block differs from Cycles beyond |t| = {crit:.2}: {eb:?}");
     assert!(eb.global_z.abs() < gcrit, "{name}: global difference beyond |t| = {gcrit:.2}: {eb:?}");
     assert!(eb.global_rel.abs() <= 0.01, "{name}: global bias {:.3}% over 1%: {eb:?}", 100.0 * eb.global_rel);
@@ -138,7 +154,7 @@ fn runs(variant: &str, integrator: IntegratorKind, k: u64, tweak: impl Fn(&mut R
     let scene = scene(variant);
     (0..k)
         .map(|r| {
-            let mut s = settings(integrator, 7100 + r);
+            let mut s = settings(variant, integrator, 7100 + r);
             tweak(&mut s);
             render(&World::new(scene.clone(), s))
         })
@@ -184,6 +200,36 @@ fn checker_floor_pt_matches_cycles() {
 #[test]
 fn checker_floor_pmcer_time_matches_cycles() {
     compare("checker", "pmcer-time", &runs("checker", IntegratorKind::PmcerTime, 32, |s| s.pmcer.preprocess_spp = 4));
+}
+
+/// A box at Principled's defaults (roughness 0.5, IOR 1.5, Specular IOR
+/// Level 0.5: the GGX layer over a diffuse base) in the room lit by the
+/// point lamp alone, which reaches the box's front faces at 70–80° from
+/// their normals (`principled.glb`; Cycles reference 16 seeds × 2048 spp of
+/// Blender frame 1). With Cycles' base weighting (the default
+/// `--layering cycles`) sweep matches; the guard below shows the
+/// comparison resolves the reciprocal coupling's difference.
+#[test]
+fn principled_default_box_pt_matches_cycles() {
+    compare("principled", "pt", &runs("principled", IntegratorKind::Pt, 32, |s| s.spp = 16));
+}
+
+#[test]
+fn principled_default_box_pmcer_time_matches_cycles() {
+    compare("principled", "pmcer-time", &runs("principled", IntegratorKind::PmcerTime, 32, |s| s.pmcer.preprocess_spp = 4));
+}
+
+/// The same render with the reciprocal coupling (`--layering
+/// reciprocal`, sweep's model before) is far outside the critical value
+/// on the box's blocks: the comparison above would catch it.
+#[test]
+fn principled_reciprocal_layering_is_caught_by_the_comparison() {
+    let runs = runs("principled", IntegratorKind::Pt, 16, |s| {
+        s.spp = 16;
+        s.layering = sweep_scene::Layering::Reciprocal;
+    });
+    let (eb, crit, _) = against_cycles("principled", "pt, reciprocal", &runs);
+    assert!(eb.max_abs_z > 2.0 * crit, "the reciprocal base should differ from Cycles by far more than the noise: {eb:?}");
 }
 
 /// The t tails [`t_crit`] relies on, against tabulated quantiles

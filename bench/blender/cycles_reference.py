@@ -27,7 +27,8 @@ ceiling, red left and green right walls (Principled with Specular IOR Level
 0: pure Lambertian in both renderers); a Lambertian box too (at
 Principled's defaults, a GGX layer over diffuse, sweep renders it 12-17%
 darker than Cycles under grazing light: a model difference, docs/blender.md,
-which the comparison would otherwise trip on); a rough gold
+which the comparison would otherwise trip on; the `principled` variant
+is that case, matched since `--layering cycles`); a rough gold
 sphere (metallic 1, roughness 0.3); a smooth solid glass sphere
 (transmission 1, IOR 1.5, a closed ico-sphere) that moves between the
 frames; a camera that moves too. Light: a point lamp, a spot lamp and a
