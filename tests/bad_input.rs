@@ -493,28 +493,34 @@ fn glass_without_volume_is_read_per_mesh_and_the_flag_forces_thin() {
         }
     }
     c.set_json(&v);
-    let glass_of = |out: &Path| -> Value {
+    let scene_of = |out: &Path, key: &str| -> Value {
         let rj: Value = serde_json::from_slice(&std::fs::read(out.join("render.json")).unwrap()).unwrap();
-        rj["scene"]["glass"].clone()
+        rj["scene"][key].clone()
     };
+    let glass_of = |out: &Path| scene_of(out, "glass");
     let o = c.render(&c.scene(), &c.path("auto"), &["--spp", "8"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let g = glass_of(&c.path("auto"));
     assert_eq!(g["in_force"], "auto", "{g}");
+    // The plastic base weighting in force is recorded too (default cycles).
+    assert_eq!(scene_of(&c.path("auto"), "layering")["in_force"], "cycles");
     let reading = |g: &Value, mesh: &str| -> String {
         let ms = g["materials"].as_array().unwrap();
         let m = ms.iter().find(|m| m["meshes"].as_array().unwrap().iter().any(|x| x == mesh)).unwrap_or_else(|| panic!("{mesh}: {g}"));
         m["reading"].as_str().unwrap().to_string()
     };
     assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("solid".into(), "thin".into()), "{g}");
-    let o = c.render(&c.scene(), &c.path("thin"), &["--spp", "8", "--glass", "thin"]);
+    let o = c.render(&c.scene(), &c.path("thin"), &["--spp", "8", "--glass", "thin", "--layering", "reciprocal"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let g = glass_of(&c.path("thin"));
     assert_eq!(g["in_force"], "thin", "{g}");
+    assert_eq!(scene_of(&c.path("thin"), "layering")["in_force"], "reciprocal");
     assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("thin".into(), "thin".into()), "{g}");
     // The two readings render differently (refraction through the cube).
     assert_frame_finite(&c.path("auto/frame_0000.exr"), true);
     assert_ne!(std::fs::read(c.path("auto/frame_0000.exr")).unwrap(), std::fs::read(c.path("thin/frame_0000.exr")).unwrap());
     let o = c.render(&c.scene(), &c.path("bad"), &["--glass", "solid"]);
     assert_one_line_error(&o, &["--glass", "solid"]);
+    let o = c.render(&c.scene(), &c.path("bad2"), &["--layering", "kelemen"]);
+    assert_one_line_error(&o, &["--layering", "kelemen"]);
 }
