@@ -504,17 +504,19 @@ fn glass_without_volume_is_read_per_mesh_and_the_flag_forces_thin() {
     assert_eq!(g["in_force"], "auto", "{g}");
     // The plastic base weighting in force is recorded too (default cycles).
     assert_eq!(scene_of(&c.path("auto"), "layering")["in_force"], "cycles");
+    assert_eq!(scene_of(&c.path("auto"), "multiscatter")["in_force"], false);
     let reading = |g: &Value, mesh: &str| -> String {
         let ms = g["materials"].as_array().unwrap();
         let m = ms.iter().find(|m| m["meshes"].as_array().unwrap().iter().any(|x| x == mesh)).unwrap_or_else(|| panic!("{mesh}: {g}"));
         m["reading"].as_str().unwrap().to_string()
     };
     assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("solid".into(), "thin".into()), "{g}");
-    let o = c.render(&c.scene(), &c.path("thin"), &["--spp", "8", "--glass", "thin", "--layering", "reciprocal"]);
+    let o = c.render(&c.scene(), &c.path("thin"), &["--spp", "8", "--glass", "thin", "--layering", "reciprocal", "--multiscatter"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let g = glass_of(&c.path("thin"));
     assert_eq!(g["in_force"], "thin", "{g}");
     assert_eq!(scene_of(&c.path("thin"), "layering")["in_force"], "reciprocal");
+    assert_eq!(scene_of(&c.path("thin"), "multiscatter")["in_force"], true);
     assert_eq!((reading(&g, "cube"), reading(&g, "floor")), ("thin".into(), "thin".into()), "{g}");
     // The two readings render differently (refraction through the cube).
     assert_frame_finite(&c.path("auto/frame_0000.exr"), true);

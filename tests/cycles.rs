@@ -45,7 +45,7 @@ const FRAMES: std::ops::Range<u32> = 1..4;
 
 /// The frames a variant's references cover (`principled`: Blender frame 1).
 fn frames(variant: &str) -> std::ops::Range<u32> {
-    if variant == "principled" { 1..2 } else { FRAMES }
+    if variant == "principled" || variant == "metal" { 1..2 } else { FRAMES }
 }
 const RES: u32 = 64;
 const BLOCK: u32 = 8;
@@ -58,7 +58,7 @@ fn scene(variant: &str) -> Arc<Scene> {
     let path = data().join(format!("{variant}.glb"));
     let scene = sweep_scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(scene.warnings.is_empty(), "a Blender export of lamps, rough metal and glass must load as it is: {:?}", scene.warnings);
-    let lamps = if variant == "principled" { 1 } else { 2 };
+    let lamps = if variant == "principled" || variant == "metal" { 1 } else { 2 };
     assert_eq!(scene.lights.len(), lamps, "the point lamp (and the spot lamp)");
     Arc::new(scene)
 }
@@ -230,6 +230,36 @@ fn principled_reciprocal_layering_is_caught_by_the_comparison() {
     });
     let (eb, crit, _) = against_cycles("principled", "pt, reciprocal", &runs);
     assert!(eb.max_abs_z > 2.0 * crit, "the reciprocal base should differ from Cycles by far more than the noise: {eb:?}");
+}
+
+/// One rough gold sphere (metallic 1, roughness 0.5) in the room lit by the
+/// point lamp, rendered by Cycles with Blender's default *Multiscatter
+/// GGX* (`metal.glb`; 16 seeds × 2048 spp of Blender frame 1): sweep with
+/// `--multiscatter` (sweep_shading::ggx_energy) matches it.
+#[test]
+fn metal_multiscatter_pt_matches_cycles() {
+    compare("metal", "pt --multiscatter", &runs("metal", IntegratorKind::Pt, 32, |s| {
+        s.spp = 16;
+        s.multiscatter = true;
+    }));
+}
+
+#[test]
+fn metal_multiscatter_pmcer_time_matches_cycles() {
+    compare("metal", "pmcer-time --multiscatter", &runs("metal", IntegratorKind::PmcerTime, 32, |s| {
+        s.pmcer.preprocess_spp = 4;
+        s.multiscatter = true;
+    }));
+}
+
+/// Without the compensation (single-scattering GGX, the default) the
+/// sphere's blocks are darker than Cycles' Multiscatter GGX beyond the
+/// critical value: the comparison above resolves what the setting changes.
+#[test]
+fn metal_single_scattering_is_caught_by_the_comparison() {
+    let runs = runs("metal", IntegratorKind::Pt, 16, |s| s.spp = 16);
+    let (eb, crit, _) = against_cycles("metal", "pt, single scattering", &runs);
+    assert!(eb.max_abs_z > crit, "single-scattering GGX should differ from Cycles' Multiscatter GGX beyond the noise: {eb:?}");
 }
 
 /// The t tails [`t_crit`] relies on, against tabulated quantiles

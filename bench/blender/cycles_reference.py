@@ -12,7 +12,9 @@ The committed references: `--spp 2048 --seeds 4` (lamps),
 `--variant checker --spp 1024 --seeds 4` (checker), about 20 and 10 minutes
 on 2 busy cores, and `--variant principled --spp 1024 --seeds 8 --frames 1`
 (principled: the room lit by the point lamp alone, nothing in it but a box
-at Principled's defaults).
+at Principled's defaults), and `--variant metal --distribution MULTI_GGX
+--spp 2048 --seeds 16 --frames 1` (metal: the same room with one rough gold
+sphere, roughness 0.5, Blender's default Multiscatter GGX).
 
 Writes into --out: `<variant>.glb` (the export) and, for each Blender frame
 f of FRAMES, `<variant>/frame_000f.exr` (the mean of --seeds independent
@@ -146,7 +148,7 @@ def build(variant):
     # lights its front faces at 70-80 degrees: the case of sweep's `--layering`
     # (docs/blender.md, "Matching Cycles").
     box = principled("box", (0.6, 0.6, 0.55), specular=0.5 if variant == "principled" else 0.0)
-    only_point = variant == "principled"
+    only_point = variant in ("principled", "metal")
     gold = principled("gold", (1.0, 0.766, 0.336), metallic=1.0, roughness=0.3)
     glass = principled("glass", (1.0, 1.0, 1.0), roughness=0.0, ior=1.5, transmission=1.0)
     panel = principled("panel", (0.0, 0.0, 0.0), roughness=1.0, specular=0.0, emission=(1.0, 0.9, 0.75), strength=4.0)
@@ -168,12 +170,22 @@ def build(variant):
     if not only_point:
         quad("panel", (-h, -h, 2), (0, 2 * h, 0), (2 * h, 0, 0), panel)  # faces -Z
 
-    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.42, 0.3, 0.35))
-    ob = bpy.context.active_object
-    ob.name = "box"
-    ob.scale = (0.5, 0.5, 0.7)
-    ob.rotation_euler = (0, 0, math.radians(25))
-    ob.data.materials.append(box)
+    if variant == "metal":
+        # One large rough gold sphere (roughness 0.5) in the room lit by the
+        # point lamp: Cycles' Multiscatter GGX against sweep's --multiscatter
+        # (render with --distribution MULTI_GGX).
+        gold5 = principled("gold", (1.0, 0.766, 0.336), metallic=1.0, roughness=0.5)
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=48, ring_count=24, radius=0.5, location=(0.1, 0.2, 0.5))
+        ob = bpy.context.active_object
+        ob.name = "gold"
+        ob.data.materials.append(gold5)
+    else:
+        bpy.ops.mesh.primitive_cube_add(size=1.0, location=(-0.42, 0.3, 0.35))
+        ob = bpy.context.active_object
+        ob.name = "box"
+        ob.scale = (0.5, 0.5, 0.7)
+        ob.rotation_euler = (0, 0, math.radians(25))
+        ob.data.materials.append(box)
 
     if not only_point:
         bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=3, radius=0.3, location=(0.45, 0.4, 0.3))
@@ -350,7 +362,7 @@ def render(scene, out_dir, spp, seeds, frames):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "../../tests/data/blender"))
-    ap.add_argument("--variant", default="lamps", choices=["lamps", "checker", "principled"])
+    ap.add_argument("--variant", default="lamps", choices=["lamps", "checker", "principled", "metal"])
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--distribution", default="GGX", choices=["GGX", "MULTI_GGX"])

@@ -92,6 +92,15 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
                     sweep_scene::Layering::Reciprocal => "glTF dielectric base weighted by (1 − s·F(cos θo))(1 − s·F(cos θi))/(1 − s·F_avg) (reciprocal; darker than Cycles under grazing light)",
                 },
             },
+            // Multiple-scattering compensation of glTF metals in force.
+            "multiscatter": {
+                "in_force": s.multiscatter,
+                "meaning": if s.multiscatter {
+                    "glTF metals' GGX lobe × (1 + F_ms·(1 − E(cos θo))/E(cos θo)) (Kulla–Conty as Cycles' Multiscatter GGX; a white metal reflects 1)"
+                } else {
+                    "single-scattering GGX (the glTF specification's BRDF; a rough metal loses the inter-reflections between microfacets)"
+                },
+            },
             // The images the materials' textures decoded (once per job;
             // one entry per image and colour space).
             "textures": {

@@ -235,6 +235,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         light_units,
         glass,
         layering,
+        multiscatter: f.multiscatter || scene.multiscatter,
         coherent_frames,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
@@ -334,6 +335,13 @@ mod tests {
         assert_eq!(get(Some("reciprocal")).unwrap().layering, sweep_scene::Layering::Reciprocal);
         assert_eq!(get(Some("cycles")).unwrap().layering, sweep_scene::Layering::Cycles);
         assert!(get(Some("kelemen")).unwrap_err().to_string().contains("--layering"));
+    }
+
+    #[test]
+    fn multiscatter_flag() {
+        let sc = scene();
+        let get = |on: bool| resolve_settings(&sc, &RenderFlags { multiscatter: on, ..Default::default() }).unwrap().multiscatter;
+        assert_eq!((get(false), get(true)), (false, true));
     }
 
     #[test]

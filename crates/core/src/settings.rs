@@ -83,6 +83,12 @@ pub struct RenderSettings {
     /// is not `Reciprocal`.
     #[serde(default = "reciprocal", skip_serializing_if = "is_reciprocal")]
     pub layering: sweep_scene::Layering,
+    /// Multiple-scattering energy compensation of glTF metals' GGX lobe
+    /// (sweep_shading::ggx_energy), as Cycles' *Multiscatter GGX*; off by
+    /// default (the glTF specification's single-scattering BRDF). Applied
+    /// to the scene by [`crate::World::new`]; written only when on.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub multiscatter: bool,
     /// Frame-coherent seeds, B (docs/method.md, "Frame-coherent seeds"): the
     /// j-th sample (pt) or seed position (PMC-ER) of the frames f with the
     /// same ⌊(f + j)/B⌋ is drawn from the same random numbers
@@ -102,6 +108,10 @@ fn one() -> u32 {
 
 fn is_one(b: &u32) -> bool {
     *b == 1
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 fn reciprocal() -> sweep_scene::Layering {
@@ -411,6 +421,7 @@ impl Default for RenderSettings {
             light_units: sweep_scene::LightUnits::Blender,
             glass: sweep_scene::GlassMode::Auto,
             layering: sweep_scene::Layering::Cycles,
+            multiscatter: false,
             coherent_frames: 1,
         }
     }

@@ -51,6 +51,9 @@ impl World {
         if scene.layering != settings.layering {
             Arc::make_mut(&mut scene).set_layering(settings.layering);
         }
+        if scene.multiscatter != settings.multiscatter {
+            Arc::make_mut(&mut scene).set_multiscatter(settings.multiscatter);
+        }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
         let lights = LightSet::new(&scene, window.0);

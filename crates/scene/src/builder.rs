@@ -149,6 +149,7 @@ impl SceneBuilder {
             light_units: Default::default(),
             glass_mode: Default::default(),
             layering: Default::default(),
+            multiscatter: false,
             glass: Vec::new(),
             animation_end,
             warnings: Vec::new(),

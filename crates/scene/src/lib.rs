@@ -8,6 +8,7 @@ pub mod glass;
 pub mod layering;
 pub mod gltf;
 pub mod model;
+pub mod multiscatter;
 pub mod punctual;
 pub mod shade;
 pub mod shapes;

@@ -64,6 +64,9 @@ pub struct Pbr {
     /// glTF parameter: the renderer's setting, applied by
     /// [`Scene::set_layering`]).
     pub layering: Layering,
+    /// Multiple-scattering energy compensation of the metal's GGX lobe
+    /// (the renderer's setting, applied by [`Scene::set_multiscatter`]).
+    pub multiscatter: bool,
 }
 
 impl Default for Pbr {
@@ -80,6 +83,7 @@ impl Default for Pbr {
             transmission: 0.0,
             thin: true,
             layering: Layering::default(),
+            multiscatter: false,
         }
     }
 }
@@ -227,6 +231,9 @@ pub struct Scene {
     /// [`Layering::Cycles`]); the renderer applies the setting in force
     /// (`RenderSettings::layering`) with [`Scene::set_layering`].
     pub layering: Layering,
+    /// Whether `materials`' metals are compensated for multiple scattering
+    /// (the loader's: no); the renderer applies `RenderSettings::multiscatter`.
+    pub multiscatter: bool,
     /// The materials whose solidity the file leaves open, with the
     /// loader's finding for each ([`crate::glass`]).
     pub glass: Vec<GlassDecision>,

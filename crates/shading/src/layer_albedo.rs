@@ -22,7 +22,8 @@
 //!
 //! The table is computed here, once per process, by the midpoint rule over
 //! the visible-normal sampler's unit square: S = ∫[0,1]² (1 − ωo·h(u))⁵ ·
-//! [valid] du, since h(u) is distributed as D_ωo for uniform u. Its nodes
+//! [valid] du, since h(u) is distributed as D_ωo for uniform u (with the
+//! radial coordinate substituted, [`visible_normal_average`]). Its nodes
 //! are μ = j/(N − 1) (μ = 0 taken at 1e-4, the limit), r = i/(N − 1);
 //! lookups are bilinear. `tests` bounds the table's error against a finer
 //! quadrature and against Monte Carlo of the layer itself.
@@ -38,21 +39,37 @@ const K: usize = 64;
 
 /// S(μ, r) by the midpoint rule with `k`×`k` points (see the module docs).
 pub fn schlick_weight_average(mu: f32, roughness: f32, k: usize) -> f64 {
+    if roughness.clamp(0.0, 1.0) == 0.0 {
+        return f64::from(1.0 - mu.clamp(1e-4, 1.0)).powi(5);
+    }
+    visible_normal_average(mu, roughness, k, |_, wo, h, _| f64::from(1.0 - wo.dot(h).min(1.0)).powi(5))
+}
+
+/// ∫ g(ggx, ωo, h, ωi) D_ωo(h) dh over the normals h visible from ωo
+/// (cos θo = μ, clamped to ≥ 1e-4) whose reflection ωi is above the
+/// surface, by the midpoint rule with `k`×`k` points over the visible-
+/// normal sampler's unit square (h(u) is distributed as D_ωo for uniform
+/// u). The radial coordinate is substituted, u₀ = 1 − (1 − t)³ (Jacobian
+/// 3(1 − t)²): near u₀ = 1 lie the far-tilted normals of GGX's tail, whose
+/// reflections cross the horizon within a band far thinner than a uniform
+/// cell, and the plain midpoint rule does not converge there (its K = 64
+/// and K = 128 values differed by 7e-3 at μ = 0.93, r = 0.27; substituted,
+/// K = 64 is within 1e-4 of K = 1024). Roughness must be > 0.
+pub(crate) fn visible_normal_average(mu: f32, roughness: f32, k: usize, g: impl Fn(&Ggx, Vec3A, Vec3A, Vec3A) -> f64) -> f64 {
     let mu = mu.clamp(1e-4, 1.0);
     let r = roughness.clamp(0.0, 1.0);
-    if r == 0.0 {
-        return f64::from(1.0 - mu).powi(5);
-    }
     let ggx = Ggx { alpha: r * r };
     let wo = Vec3A::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
     let mut sum = 0.0f64;
     for a in 0..k {
+        let t = (a as f64 + 0.5) / k as f64;
+        let u0 = 1.0 - (1.0 - t).powi(3);
+        let jac = 3.0 * (1.0 - t) * (1.0 - t);
         for b in 0..k {
-            let u = [(a as f32 + 0.5) / k as f32, (b as f32 + 0.5) / k as f32];
-            let h = ggx.sample_visible(wo, u);
-            let c = wo.dot(h);
-            if c > 0.0 && reflect(wo, h).z > 0.0 {
-                sum += f64::from(1.0 - c.min(1.0)).powi(5);
+            let h = ggx.sample_visible(wo, [u0 as f32, (b as f32 + 0.5) / k as f32]);
+            let wi = reflect(wo, h);
+            if wo.dot(h) > 0.0 && wi.z > 0.0 {
+                sum += jac * g(&ggx, wo, h, wi);
             }
         }
     }
@@ -159,7 +176,7 @@ mod tests {
     /// At r = 0 the layer is a mirror: S = (1 − μ)⁵ exactly (at the nodes).
     #[test]
     fn smooth_limit_is_schlick() {
-        for mu in [0.0f32, 3.0 / 31.0, 15.0 / 31.0, 1.0] {
+        for mu in [0.0f32, 3.0, 15.0, 31.0].map(|j: f32| (j / 31.0) * (j / 31.0)) {
             let want = (1.0 - mu.max(1e-4)).powi(5);
             assert!((schlick_weight(mu, 0.0) - want).abs() < 1e-6);
         }

@@ -6,6 +6,7 @@
 pub mod bsdf;
 pub mod conductor;
 pub mod fresnel;
+pub mod ggx_energy;
 pub mod layer_albedo;
 pub mod lights;
 pub mod local;

@@ -71,6 +71,7 @@ impl MetallicRoughness {
             conductor: Conductor {
                 f0: p.base_color,
                 ggx,
+                multiscatter: p.multiscatter,
             },
             plastic: Plastic::new(
                 p.base_color,

@@ -139,6 +139,33 @@ fn conductor_sampling_matches_its_pdf() {
             );
         }
     }
+    // Multiple-scattering compensation scales f by a factor of ωo: the pdf
+    // is unchanged and every weight must still be f·cos/pdf.
+    let wo = dir(45.0, true);
+    let b = pbr(Pbr { multiscatter: true, ..metal(Rgb::new(1.0, 0.78, 0.34), 0.6) });
+    chi2("multiscatter conductor r 0.6 θ 45", &b, wo, mirror(wo), 0.36, |_| true);
+}
+
+/// White furnace of the multiple-scattering compensation: a white rough
+/// conductor reflects 1 at every roughness and angle (single scattering
+/// alone: 0.31–0.99, `white_furnace_energy_bounds`). Tolerance: 4 standard
+/// errors plus the E table's error bound 2.5e-3 (ggx_energy.rs) relative to
+/// E, since the factor is 1/E there. Dropping the factor, or using E_avg
+/// in place of E(μo), fails it.
+#[test]
+fn multiscatter_white_metal_reflects_everything() {
+    let n = 200_000;
+    for r in [0.05f32, 0.3, 0.6, 1.0] {
+        for a in [0.0f32, 45.0, 80.0] {
+            let wo = dir(a, true);
+            let b = pbr(Pbr { multiscatter: true, ..metal(Rgb::WHITE, r) });
+            let (m, se) = albedo_by_sampling(&b, wo, Mode::Radiance, n, 700 + (r.to_bits() as u64) ^ a as u64);
+            let e = sweep_shading::ggx_energy::single_scatter_albedo(wo.z, r, 64);
+            let tol = 4.0 * se + 2.5e-3 / e;
+            eprintln!("multiscatter white metal r {r} θ {a}: {m:.4} ± {se:.4} (E {e:.3})");
+            assert!((m - 1.0).abs() < tol, "r {r} θ {a}: albedo {m} ± {se}, want 1 within {tol}");
+        }
+    }
 }
 
 #[test]

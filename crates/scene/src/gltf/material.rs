@@ -147,7 +147,7 @@ impl Loader<'_> {
         {
             notes.push("volume attenuation ignored".into());
         }
-        let p = Pbr { base_color: base, metallic, roughness, ior, specular, specular_color, transmission, thin, layering: crate::Layering::Cycles };
+        let p = Pbr { base_color: base, metallic, roughness, ior, specular, specular_color, transmission, thin, layering: crate::Layering::Cycles, multiscatter: false };
         if transmission > 0.0 && metallic < 1.0 && (specular != 1.0 || specular_color != Rgb::WHITE) {
             // metallic_roughness.rs applies the specular layer's
             // parameters to the opaque part only.

@@ -377,6 +377,7 @@ impl<'a> Loader<'a> {
             light_units,
             glass_mode: GlassMode::Auto,
             layering: crate::Layering::Cycles,
+            multiscatter: false,
             glass: self.glass,
             animation_end: self.animation_end,
             warnings: self.warnings,
