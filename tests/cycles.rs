@@ -10,7 +10,9 @@
 //! Blender. A second export, `checker.glb`, adds a checker-textured floor;
 //! a third, `principled.glb`, is the room with only a box at Principled's
 //! defaults lit from the side by the point lamp (the base weighting of
-//! `--layering cycles`, sweep_scene::layering).
+//! `--layering cycles`, sweep_scene::layering); a fourth, `metal.glb`, one
+//! rough gold sphere rendered by Cycles with Multiscatter GGX (sweep's
+//! `--multiscatter`).
 //! docs/blender.md ("Matching Cycles") says which Cycles settings
 //! make it compute sweep's estimator and what was measured.
 //!
