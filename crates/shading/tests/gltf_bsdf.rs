@@ -439,8 +439,12 @@ fn white_furnace_energy_bounds() {
             for (name, b, mode) in cases {
                 let (m, se) =
                     albedo_by_sampling(&b, wo, mode, n, (r.to_bits() as u64) << 8 | a as u64);
+                // Cycles' base weight 1 − Ê reads Ê from a table accurate
+                // to 2e-3 (layer_albedo.rs): a nearly lossless layer (small
+                // r) may then exceed 1 by up to that much.
+                let table = if name == "white plastic" { 2e-3 } else { 0.0 };
                 assert!(
-                    m <= 1.0 + 4.0 * se + 1e-6,
+                    m <= 1.0 + 4.0 * se + 1e-6 + table,
                     "{name} r {r} θ {a}: albedo {m} ± {se}"
                 );
                 if r == 0.0 {
