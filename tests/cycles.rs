@@ -47,7 +47,7 @@ const FRAMES: std::ops::Range<u32> = 1..4;
 
 /// The frames a variant's references cover (`principled`: Blender frame 1).
 fn frames(variant: &str) -> std::ops::Range<u32> {
-    if variant == "principled" || variant == "metal" { 1..2 } else { FRAMES }
+    if variant.starts_with("principled") || variant == "metal" { 1..2 } else { FRAMES }
 }
 const RES: u32 = 64;
 const BLOCK: u32 = 8;
@@ -56,11 +56,17 @@ fn data() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("data/blender")
 }
 
+/// The export a variant's references render (`principled_multiscatter`:
+/// `principled.glb` rendered by Cycles with Multiscatter GGX).
+fn glb(variant: &str) -> &str {
+    variant.strip_suffix("_multiscatter").unwrap_or(variant)
+}
+
 fn scene(variant: &str) -> Arc<Scene> {
-    let path = data().join(format!("{variant}.glb"));
+    let path = data().join(format!("{}.glb", glb(variant)));
     let scene = sweep_scene::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert!(scene.warnings.is_empty(), "a Blender export of lamps, rough metal and glass must load as it is: {:?}", scene.warnings);
-    let lamps = if variant == "principled" || variant == "metal" { 1 } else { 2 };
+    let lamps = if variant.starts_with("principled") || variant == "metal" { 1 } else { 2 };
     assert_eq!(scene.lights.len(), lamps, "the point lamp (and the spot lamp)");
     Arc::new(scene)
 }
@@ -262,6 +268,22 @@ fn metal_single_scattering_is_caught_by_the_comparison() {
     let runs = runs("metal", IntegratorKind::Pt, 16, |s| s.spp = 16);
     let (eb, crit, _) = against_cycles("metal", "pt, single scattering", &runs);
     assert!(eb.max_abs_z > crit, "single-scattering GGX should differ from Cycles' Multiscatter GGX beyond the noise: {eb:?}");
+}
+
+/// The default-Principled box against Cycles' default distribution,
+/// Multiscatter GGX (`principled_multiscatter/`: `principled.glb` rendered
+/// with it, 16 seeds × 2048 spp): with `--multiscatter` the layer's lobe
+/// and the base's weight follow Cycles' (plastic.rs) and agree. On this
+/// scene the distribution's effect is below the comparison's resolution
+/// (single scattering against the same reference: global −0.08%, worst
+/// |z| 2.63), so this checks consistency only; the furnace tests of
+/// crates/shading/tests/gltf_bsdf.rs carry the compensation itself.
+#[test]
+fn principled_multiscatter_pt_matches_cycles() {
+    compare("principled_multiscatter", "pt --multiscatter", &runs("principled_multiscatter", IntegratorKind::Pt, 32, |s| {
+        s.spp = 16;
+        s.multiscatter = true;
+    }));
 }
 
 /// The t tails [`t_crit`] relies on, against tabulated quantiles

@@ -14,7 +14,9 @@ on 2 busy cores, and `--variant principled --spp 1024 --seeds 8 --frames 1`
 (principled: the room lit by the point lamp alone, nothing in it but a box
 at Principled's defaults), and `--variant metal --distribution MULTI_GGX
 --spp 2048 --seeds 16 --frames 1` (metal: the same room with one rough gold
-sphere, roughness 0.5, Blender's default Multiscatter GGX).
+sphere, roughness 0.5, Blender's default Multiscatter GGX); the principled
+variant once more with `--distribution MULTI_GGX --render-dir
+tests/data/blender/principled_multiscatter`.
 
 Writes into --out: `<variant>.glb` (the export) and, for each Blender frame
 f of FRAMES, `<variant>/frame_000f.exr` (the mean of --seeds independent

@@ -210,10 +210,11 @@ pub struct RenderFlags {
     /// Fresnel transmission of both directions; darker under grazing light).
     #[arg(long)]
     pub layering: Option<String>,
-    /// Compensate glTF metals' GGX lobe for multiple scattering, as Cycles'
-    /// Multiscatter GGX (Blender's default distribution) does: a white rough
-    /// metal then reflects everything. Off: single-scattering GGX (the glTF
-    /// specification's BRDF; rough metals darker).
+    /// Compensate glTF metals' and dielectric layers' GGX lobes for multiple
+    /// scattering, as Cycles' Multiscatter GGX (Blender's default
+    /// distribution) does: a white rough metal then reflects everything.
+    /// Off: single-scattering GGX (the glTF specification's BRDF; rough
+    /// metals darker). Rough glass is not compensated.
     #[arg(long)]
     pub multiscatter: bool,
 }

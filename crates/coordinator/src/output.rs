@@ -96,7 +96,7 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
             "multiscatter": {
                 "in_force": s.multiscatter,
                 "meaning": if s.multiscatter {
-                    "glTF metals' GGX lobe × (1 + F_ms·(1 − E(cos θo))/E(cos θo)) (Kulla–Conty as Cycles' Multiscatter GGX; a white metal reflects 1)"
+                    "glTF metals' and dielectric layers' GGX lobes × (1 + F_ms·(1 − E(cos θo))/E(cos θo)) (Kulla–Conty as Cycles' Multiscatter GGX; a white metal reflects 1; rough glass not compensated)"
                 } else {
                     "single-scattering GGX (the glTF specification's BRDF; a rough metal loses the inter-reflections between microfacets)"
                 },

@@ -83,8 +83,9 @@ pub struct RenderSettings {
     /// is not `Reciprocal`.
     #[serde(default = "reciprocal", skip_serializing_if = "is_reciprocal")]
     pub layering: sweep_scene::Layering,
-    /// Multiple-scattering energy compensation of glTF metals' GGX lobe
-    /// (sweep_shading::ggx_energy), as Cycles' *Multiscatter GGX*; off by
+    /// Multiple-scattering energy compensation of glTF metals' and
+    /// dielectric layers' GGX lobes (sweep_shading::ggx_energy; not rough
+    /// glass), as Cycles' *Multiscatter GGX*; off by
     /// default (the glTF specification's single-scattering BRDF). Applied
     /// to the scene by [`crate::World::new`]; written only when on.
     #[serde(default, skip_serializing_if = "is_false")]

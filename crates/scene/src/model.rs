@@ -64,7 +64,7 @@ pub struct Pbr {
     /// glTF parameter: the renderer's setting, applied by
     /// [`Scene::set_layering`]).
     pub layering: Layering,
-    /// Multiple-scattering energy compensation of the metal's GGX lobe
+    /// Multiple-scattering energy compensation of the metal's and the layer's GGX lobes
     /// (the renderer's setting, applied by [`Scene::set_multiscatter`]).
     pub multiscatter: bool,
 }
@@ -231,7 +231,7 @@ pub struct Scene {
     /// [`Layering::Cycles`]); the renderer applies the setting in force
     /// (`RenderSettings::layering`) with [`Scene::set_layering`].
     pub layering: Layering,
-    /// Whether `materials`' metals are compensated for multiple scattering
+    /// Whether `materials`' metals and dielectric layers are compensated for multiple scattering
     /// (the loader's: no); the renderer applies `RenderSettings::multiscatter`.
     pub multiscatter: bool,
     /// The materials whose solidity the file leaves open, with the

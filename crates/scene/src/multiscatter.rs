@@ -1,4 +1,5 @@
-//! Multiple-scattering energy compensation of the glTF metal's GGX lobe
+//! Multiple-scattering energy compensation of the glTF metal's and the
+//! dielectric layer's GGX lobes
 //! (sweep_shading::ggx_energy; docs/method.md, "Materials"): off by
 //! default (single-scattering GGX, the glTF specification's BRDF), on to
 //! match Cycles' *Multiscatter GGX*, Blender's default distribution. Not a

@@ -1,4 +1,5 @@
-//! Multiple-scattering energy compensation of the GGX conductor, as Cycles
+//! Multiple-scattering energy compensation of the GGX conductor (and of
+//! the plastic's specular layer, plastic.rs), as Cycles
 //! applies it for *Multiscatter GGX* (Blender's default Principled
 //! distribution; `RenderSettings::multiscatter`, `--multiscatter`): the
 //! single-scattering lobe scaled by a factor of the viewing direction

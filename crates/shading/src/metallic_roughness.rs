@@ -67,20 +67,15 @@ impl MetallicRoughness {
         } else {
             1.5
         };
+        let mut plastic = Plastic::new(p.base_color, layer_ior, unit(p.specular), p.specular_color, ggx, p.layering);
+        plastic.multiscatter = p.multiscatter;
         MetallicRoughness {
             conductor: Conductor {
                 f0: p.base_color,
                 ggx,
                 multiscatter: p.multiscatter,
             },
-            plastic: Plastic::new(
-                p.base_color,
-                layer_ior,
-                unit(p.specular),
-                p.specular_color,
-                ggx,
-                p.layering,
-            ),
+            plastic,
             dielectric: RoughDielectric {
                 ior,
                 tint: p.base_color,

@@ -36,7 +36,14 @@
 //!   1. Light arriving at a grazing angle reaches the base less than in
 //!   Cycles (12–17% darker per block on the Blender comparison's box).
 //!
-//! Neither compensates the layer's own multiple scattering.
+//! With `multiscatter` (`--multiscatter`, off by default) the layer's lobe
+//! is compensated as Cycles' Multiscatter GGX does it (ggx_energy.rs):
+//! × k(μo) = 1 + F_ms(1 − E)/E, and Cycles then scales the layer's closure
+//! weight by d = E·k (its "darkening"; the lobe keeps the net factor k),
+//! which also scales the albedo estimate its base is weighted by, so the
+//! `cycles` base becomes c/π·(1 − s·d(μo)·Ê(μo)) — a little brighter
+//! (d < 1 for a dielectric's small F). The `reciprocal` base is left as
+//! it is. The smooth layer's mirror is not compensated (E = 1).
 //!
 //! Sampling is one-sample MIS of the two lobes: the specular lobe by visible
 //! normals with probability P_s ∝ s·max F(cos θo) against the diffuse
@@ -47,6 +54,7 @@
 //! with both an "S" and a "D" lobe).
 
 use crate::bsdf::Lobe;
+use crate::ggx_energy::{self, compensation};
 use crate::layer_albedo::layer_albedo;
 use crate::local::LocalSample;
 use crate::microfacet::{Ggx, reflect, schlick};
@@ -65,6 +73,8 @@ pub struct Plastic {
     pub ggx: Ggx,
     /// How the base is weighted under the layer (module docs).
     pub layering: Layering,
+    /// Cycles' Multiscatter GGX on the layer (module docs, ggx_energy.rs).
+    pub multiscatter: bool,
 }
 
 impl Plastic {
@@ -82,6 +92,7 @@ impl Plastic {
             specular: specular.clamp(0.0, 1.0),
             ggx,
             layering,
+            multiscatter: false,
         }
     }
 
@@ -102,7 +113,7 @@ impl Plastic {
     fn diffuse(&self, wo: Vec3A, wi: Vec3A) -> Rgb {
         let f0 = self.f0.max_component();
         let w = match self.layering {
-            Layering::Cycles => (1.0 - self.specular * self.layer_albedo(f0, wo.z)).max(0.0),
+            Layering::Cycles => (1.0 - self.specular * self.darkening(f0, wo.z) * self.layer_albedo(f0, wo.z)).max(0.0),
             Layering::Reciprocal => {
                 let sf = |c: f32| self.specular * (f0 + (1.0 - f0) * (1.0 - c.min(1.0)).powi(5));
                 let norm = 1.0 - self.specular * (f0 + (1.0 - f0) / 21.0);
@@ -125,6 +136,28 @@ impl Plastic {
         }
     }
 
+    /// Multiscatter GGX's factor of the layer's lobe for ωo, per channel
+    /// (1 without it or for a smooth layer).
+    fn energy(&self, wo: Vec3A) -> Rgb {
+        if !self.multiscatter || self.ggx.is_smooth() {
+            return Rgb::WHITE;
+        }
+        let r = self.ggx.alpha.sqrt();
+        let k = |f0: f32| compensation(f0, wo.z, r);
+        Rgb::new(k(self.f0.r), k(self.f0.g), k(self.f0.b))
+    }
+
+    /// The weight d = E·k = E + F_ms(1 − E) by which Cycles' Multiscatter
+    /// GGX scales the layer's closure weight, and so the albedo estimate the
+    /// base is weighted by (1 without it).
+    fn darkening(&self, f0: f32, mu: f32) -> f32 {
+        if !self.multiscatter || self.ggx.is_smooth() {
+            return 1.0;
+        }
+        let r = self.ggx.alpha.sqrt();
+        ggx_energy::albedo(mu, r) * compensation(f0, mu, r)
+    }
+
     /// f·cos θi of the non-delta lobes.
     pub fn eval(&self, wo: Vec3A, wi: Vec3A) -> Rgb {
         if wo.z <= 0.0 || wi.z <= 0.0 {
@@ -133,7 +166,7 @@ impl Plastic {
         let mut v = self.diffuse(wo, wi);
         if !self.ggx.is_smooth() {
             let h = (wo + wi).normalize();
-            v += schlick(self.f0, wo.dot(h))
+            v += schlick(self.f0, wo.dot(h)) * self.energy(wo)
                 * (self.specular * self.ggx.d(h) * self.ggx.g2(wo, wi) / (4.0 * wo.z));
         }
         v

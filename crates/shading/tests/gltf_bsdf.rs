@@ -144,6 +144,8 @@ fn conductor_sampling_matches_its_pdf() {
     let wo = dir(45.0, true);
     let b = pbr(Pbr { multiscatter: true, ..metal(Rgb::new(1.0, 0.78, 0.34), 0.6) });
     chi2("multiscatter conductor r 0.6 θ 45", &b, wo, mirror(wo), 0.36, |_| true);
+    let b = pbr(Pbr { multiscatter: true, ..plastic(Rgb::new(0.8, 0.4, 0.2), 0.6) });
+    chi2("multiscatter plastic r 0.6 θ 45", &b, wo, mirror(wo), 0.36, |_| true);
 }
 
 /// White furnace of the multiple-scattering compensation: a white rough
@@ -165,6 +167,25 @@ fn multiscatter_white_metal_reflects_everything() {
             eprintln!("multiscatter white metal r {r} θ {a}: {m:.4} ± {se:.4} (E {e:.3})");
             assert!((m - 1.0).abs() < tol, "r {r} θ {a}: albedo {m} ± {se}, want 1 within {tol}");
         }
+    }
+}
+
+/// A white plastic with Multiscatter GGX on its layer (the lobe × k ≥ 1,
+/// the base's weight 1 − s·d·Ê with d = E·k ≤ 1) reflects at least what
+/// it does without (both parts gain) and no more than 1, within 4
+/// combined standard errors plus the two tables' stated errors (2e-3 for
+/// Ê, 2.5e-3 for E).
+#[test]
+fn multiscatter_white_plastic_gains_but_stays_within_one() {
+    let n = 200_000;
+    for (k, (r, a)) in [(0.3f32, 0.0f32), (0.5, 45.0), (0.5, 80.0), (1.0, 60.0)].into_iter().enumerate() {
+        let wo = dir(a, true);
+        let (ms, se_m) = albedo_by_sampling(&pbr(Pbr { multiscatter: true, ..plastic(Rgb::WHITE, r) }), wo, Mode::Radiance, n, 800 + k as u64);
+        let (ss, se_s) = albedo_by_sampling(&pbr(plastic(Rgb::WHITE, r)), wo, Mode::Radiance, n, 850 + k as u64);
+        let se = (se_m * se_m + se_s * se_s).sqrt();
+        eprintln!("white plastic r {r} θ {a}: multiscatter {ms:.4} ± {se_m:.4}, single {ss:.4} ± {se_s:.4}");
+        assert!(ms <= 1.0 + 4.0 * se_m + 4.5e-3, "r {r} θ {a}: {ms} ± {se_m}");
+        assert!(ms >= ss - 4.0 * se, "r {r} θ {a}: {ms} below single scattering's {ss} (± {se})");
     }
 }
 
