@@ -84,6 +84,23 @@ pub fn write_render_json(out: &Path, scene: &Scene, world: &World, integrator: &
                     "meshes": d.meshes,
                 })).collect::<Vec<_>>(),
             },
+            // The weighting of glTF dielectrics' diffuse base in force.
+            "layering": {
+                "in_force": s.layering.name(),
+                "meaning": match s.layering {
+                    sweep_scene::Layering::Cycles => "glTF dielectric base weighted by 1 − s·Ê(cos θo), Ê the specular layer's albedo seen from the eye (as Cycles' Principled BSDF; not reciprocal)",
+                    sweep_scene::Layering::Reciprocal => "glTF dielectric base weighted by (1 − s·F(cos θo))(1 − s·F(cos θi))/(1 − s·F_avg) (reciprocal; darker than Cycles under grazing light)",
+                },
+            },
+            // Multiple-scattering compensation of glTF metals in force.
+            "multiscatter": {
+                "in_force": s.multiscatter,
+                "meaning": if s.multiscatter {
+                    "glTF metals' and dielectric layers' GGX lobes × (1 + F_ms·(1 − E(cos θo))/E(cos θo)) (Kulla–Conty as Cycles' Multiscatter GGX; a white metal reflects 1; rough glass not compensated)"
+                } else {
+                    "single-scattering GGX (the glTF specification's BRDF; a rough metal loses the inter-reflections between microfacets)"
+                },
+            },
             // The images the materials' textures decoded (once per job;
             // one entry per image and colour space).
             "textures": {

@@ -148,6 +148,8 @@ impl SceneBuilder {
             lights: self.lights,
             light_units: Default::default(),
             glass_mode: Default::default(),
+            layering: Default::default(),
+            multiscatter: false,
             glass: Vec::new(),
             animation_end,
             warnings: Vec::new(),

@@ -8,7 +8,7 @@
 use sweep_math::{Rgb, Vec3A};
 use sweep_sampling::Stream;
 use sweep_sampling::chi2::{Chi2Test, Draw, Quadrature, SphereDomain, chi2_discrete, quadrature};
-use sweep_scene::{MaterialKind, Pbr};
+use sweep_scene::{Layering, MaterialKind, Pbr};
 use sweep_shading::Bsdf;
 use sweep_shading::bsdf::{Lobe, Mode};
 use sweep_shading::fresnel::fr_dielectric;
@@ -139,6 +139,54 @@ fn conductor_sampling_matches_its_pdf() {
             );
         }
     }
+    // Multiple-scattering compensation scales f by a factor of ωo: the pdf
+    // is unchanged and every weight must still be f·cos/pdf.
+    let wo = dir(45.0, true);
+    let b = pbr(Pbr { multiscatter: true, ..metal(Rgb::new(1.0, 0.78, 0.34), 0.6) });
+    chi2("multiscatter conductor r 0.6 θ 45", &b, wo, mirror(wo), 0.36, |_| true);
+    let b = pbr(Pbr { multiscatter: true, ..plastic(Rgb::new(0.8, 0.4, 0.2), 0.6) });
+    chi2("multiscatter plastic r 0.6 θ 45", &b, wo, mirror(wo), 0.36, |_| true);
+}
+
+/// White furnace of the multiple-scattering compensation: a white rough
+/// conductor reflects 1 at every roughness and angle (single scattering
+/// alone: 0.31–0.99, `white_furnace_energy_bounds`). Tolerance: 4 standard
+/// errors plus the E table's error bound 2.5e-3 (ggx_energy.rs) relative to
+/// E, since the factor is 1/E there. Dropping the factor, or using E_avg
+/// in place of E(μo), fails it.
+#[test]
+fn multiscatter_white_metal_reflects_everything() {
+    let n = 200_000;
+    for r in [0.05f32, 0.3, 0.6, 1.0] {
+        for a in [0.0f32, 45.0, 80.0] {
+            let wo = dir(a, true);
+            let b = pbr(Pbr { multiscatter: true, ..metal(Rgb::WHITE, r) });
+            let (m, se) = albedo_by_sampling(&b, wo, Mode::Radiance, n, 700 + (r.to_bits() as u64) ^ a as u64);
+            let e = sweep_shading::ggx_energy::single_scatter_albedo(wo.z, r, 64);
+            let tol = 4.0 * se + 2.5e-3 / e;
+            eprintln!("multiscatter white metal r {r} θ {a}: {m:.4} ± {se:.4} (E {e:.3})");
+            assert!((m - 1.0).abs() < tol, "r {r} θ {a}: albedo {m} ± {se}, want 1 within {tol}");
+        }
+    }
+}
+
+/// A white plastic with Multiscatter GGX on its layer (the lobe × k ≥ 1,
+/// the base's weight 1 − s·d·Ê with d = E·k ≤ 1) reflects at least what
+/// it does without (both parts gain) and no more than 1, within 4
+/// combined standard errors plus the two tables' stated errors (2e-3 for
+/// Ê, 2.5e-3 for E).
+#[test]
+fn multiscatter_white_plastic_gains_but_stays_within_one() {
+    let n = 200_000;
+    for (k, (r, a)) in [(0.3f32, 0.0f32), (0.5, 45.0), (0.5, 80.0), (1.0, 60.0)].into_iter().enumerate() {
+        let wo = dir(a, true);
+        let (ms, se_m) = albedo_by_sampling(&pbr(Pbr { multiscatter: true, ..plastic(Rgb::WHITE, r) }), wo, Mode::Radiance, n, 800 + k as u64);
+        let (ss, se_s) = albedo_by_sampling(&pbr(plastic(Rgb::WHITE, r)), wo, Mode::Radiance, n, 850 + k as u64);
+        let se = (se_m * se_m + se_s * se_s).sqrt();
+        eprintln!("white plastic r {r} θ {a}: multiscatter {ms:.4} ± {se_m:.4}, single {ss:.4} ± {se_s:.4}");
+        assert!(ms <= 1.0 + 4.0 * se_m + 4.5e-3, "r {r} θ {a}: {ms} ± {se_m}");
+        assert!(ms >= ss - 4.0 * se, "r {r} θ {a}: {ms} below single scattering's {ss} (± {se})");
+    }
 }
 
 #[test]
@@ -265,9 +313,12 @@ fn sphere(s: &mut Stream) -> Vec3A {
 #[test]
 fn reflection_is_reciprocal_and_transmission_obeys_the_eta_squared_relation() {
     let mut s = Stream::from_keys(&[41]);
+    // The plastic with the reciprocal base coupling; Cycles' (the default)
+    // is not reciprocal (its base weight follows ωo alone): see
+    // `cycles_layering_is_reciprocal_but_for_its_base_weight`.
     let kinds = [
         metal(Rgb::new(0.9, 0.6, 0.3), 0.4),
-        plastic(Rgb::new(0.5, 0.7, 0.2), 0.3),
+        Pbr { layering: Layering::Reciprocal, ..plastic(Rgb::new(0.5, 0.7, 0.2), 0.3) },
         glass(0.4, 1.5, false),
         glass(0.4, 1.5, true),
     ];
@@ -312,6 +363,35 @@ fn reflection_is_reciprocal_and_transmission_obeys_the_eta_squared_relation() {
         }
     }
     assert!(checked[0] > 10_000 && checked[1] > 5_000, "{checked:?}");
+}
+
+/// Cycles' base weighting breaks reciprocity only through the base: with
+/// the base black the plastic (its GGX layer alone) is reciprocal, and with
+/// a base c the swap changes f by c/π·s·(Ê(cos θo) − Ê(cos θi)), which is
+/// not zero (so the default BRDF is the non-reciprocal one the integrators
+/// must evaluate with ωo toward the eye).
+#[test]
+fn cycles_layering_is_reciprocal_but_for_its_base_weight() {
+    let mut s = Stream::from_keys(&[43]);
+    let c = Rgb::new(0.5, 0.7, 0.2);
+    let (with, layer) = (pbr(plastic(c, 0.3)), pbr(plastic(Rgb::BLACK, 0.3)));
+    let mut largest = 0.0f32;
+    for _ in 0..5_000 {
+        let (wo, wi) = (sphere(&mut s), sphere(&mut s));
+        if wo.z < 1e-2 || wi.z < 1e-2 {
+            continue;
+        }
+        let f = |b: &Bsdf, a: Vec3A, w: Vec3A| b.eval_cos(a, w) * (1.0 / w.z);
+        let (l_oi, l_io) = (f(&layer, wo, wi), f(&layer, wi, wo));
+        assert!((l_oi.g - l_io.g).abs() <= 2e-3 * l_oi.g.max(l_io.g) + 1e-6, "layer: {l_oi:?} vs {l_io:?}");
+        // The base's share: f(wo, wi) − layer = c/π·(1 − s·Ê(cos θo)).
+        let base_o = (f(&with, wo, wi).g - l_oi.g) * std::f32::consts::PI / c.g;
+        let base_i = (f(&with, wi, wo).g - l_io.g) * std::f32::consts::PI / c.g;
+        let e = |mu: f32| sweep_shading::layer_albedo::layer_albedo(0.04, mu, 0.3);
+        assert!((base_o - (1.0 - e(wo.z))).abs() < 1e-4 && (base_i - (1.0 - e(wi.z))).abs() < 1e-4, "{base_o} {base_i}");
+        largest = largest.max((base_o - base_i).abs());
+    }
+    assert!(largest > 0.1, "grazing pairs differ by far more than the noise of f32: {largest}");
 }
 
 /// Mean sample weight (the directional albedo, delta lobes included) and
@@ -371,6 +451,7 @@ fn white_furnace_energy_bounds() {
             let cases = [
                 ("white metal", pbr(metal(Rgb::WHITE, r)), Mode::Radiance),
                 ("white plastic", pbr(plastic(Rgb::WHITE, r)), Mode::Radiance),
+                ("white reciprocal plastic", pbr(Pbr { layering: Layering::Reciprocal, ..plastic(Rgb::WHITE, r) }), Mode::Radiance),
                 // Energy (flux) is what the importance-mode weight carries:
                 // radiance transmitted into glass is scaled by η², flux is not.
                 ("clear glass", pbr(glass(r, 1.5, false)), Mode::Importance),
@@ -379,8 +460,12 @@ fn white_furnace_energy_bounds() {
             for (name, b, mode) in cases {
                 let (m, se) =
                     albedo_by_sampling(&b, wo, mode, n, (r.to_bits() as u64) << 8 | a as u64);
+                // Cycles' base weight 1 − Ê reads Ê from a table accurate
+                // to 2e-3 (layer_albedo.rs): a nearly lossless layer (small
+                // r) may then exceed 1 by up to that much.
+                let table = if name == "white plastic" { 2e-3 } else { 0.0 };
                 assert!(
-                    m <= 1.0 + 4.0 * se + 1e-6,
+                    m <= 1.0 + 4.0 * se + 1e-6 + table,
                     "{name} r {r} θ {a}: albedo {m} ± {se}"
                 );
                 if r == 0.0 {
@@ -409,6 +494,51 @@ fn white_furnace_energy_bounds() {
                 }
             }
         }
+    }
+}
+
+/// Ê(μo) = F₀ + (1 − F₀)·S by Monte Carlo of the layer itself, with
+/// cosine-distributed ωi (independent of the table and of the visible-
+/// normal sampler): S = E[(1 − ωo·h)⁵ D_ωo(h) / (4 ωo·h) / p(ωi)]. Returns
+/// (Ê, its standard error).
+fn layer_estimate_by_monte_carlo(f0: f64, wo: Vec3A, roughness: f32, n: usize, seed: u64) -> (f64, f64) {
+    let ggx = sweep_shading::microfacet::Ggx::from_roughness(roughness);
+    let mut s = Stream::from_keys(&[44, seed]);
+    let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let wi = sweep_sampling::warp::cosine_hemisphere(s.next_2d());
+        let h = (wo + wi).normalize();
+        let c = wo.dot(h);
+        let p = sweep_sampling::warp::cosine_hemisphere_pdf(wi.z);
+        let v = if c > 0.0 && p > 0.0 { ((1.0 - c).powi(5) * ggx.d_visible(wo, h) / (4.0 * c) / p) as f64 } else { 0.0 };
+        sum += v;
+        sum2 += v * v;
+    }
+    let m = sum / n as f64;
+    let se = ((sum2 / n as f64 - m * m).max(0.0) / n as f64).sqrt();
+    (f0 + (1.0 - f0) * m, (1.0 - f0) * se)
+}
+
+/// Furnace of Cycles' layering: a white plastic reflects its layer's
+/// single-scattering albedo (the same plastic with a black base) plus a
+/// base of albedo exactly 1 − Ê(cos θo), Ê the layer's albedo estimate,
+/// here by Monte Carlo of the layer (not the table the BRDF reads).
+/// All three by independent Monte Carlo; tolerance 4 combined standard
+/// errors plus the table's stated accuracy (2e-3, layer_albedo.rs).
+/// Breaking the base weight (e.g. dropping the table's S) fails it.
+#[test]
+fn cycles_base_receives_one_minus_the_layer_albedo() {
+    let n = 200_000;
+    for (k, (r, a)) in [(0.3f32, 0.0f32), (0.5, 45.0), (0.5, 75.0), (0.8, 60.0), (0.5, 85.0)].into_iter().enumerate() {
+        let wo = dir(a, true);
+        let (white, se_w) = albedo_by_sampling(&pbr(plastic(Rgb::WHITE, r)), wo, Mode::Radiance, n, 900 + k as u64);
+        let (layer, se_l) = albedo_by_sampling(&pbr(plastic(Rgb::BLACK, r)), wo, Mode::Radiance, n, 950 + k as u64);
+        let (e, se_e) = layer_estimate_by_monte_carlo(0.04, wo, r, 4 * n, k as u64);
+        let se = (se_w * se_w + se_l * se_l + se_e * se_e).sqrt();
+        let (got, want) = (white - layer, 1.0 - e);
+        eprintln!("r {r} θ {a}: base albedo {got:.4}, 1 − Ê {want:.4} ± {se:.4}; layer {layer:.4}");
+        assert!((got - want).abs() < 4.0 * se + 2e-3, "r {r} θ {a}: base albedo {got} vs 1 − Ê = {want} (± {se})");
+        assert!(white <= 1.0 + 4.0 * se_w, "r {r} θ {a}: {white}");
     }
 }
 
