@@ -170,6 +170,12 @@ pub struct RenderFlags {
     /// memory). The estimate is checked before anything is written (docs/distributed.md, "Limits").
     #[arg(long, env = "SWEEP_MAX_MEMORY")]
     pub max_memory: Option<String>,
+    /// Memory for the frames' accumulators, e.g. 4G or 512M (default 1G): as many
+    /// frames as fit stay in memory, the others wait on disk in OUT/.sweep/accum
+    /// and are read back to be merged. Any value gives the same frames, bit for bit
+    /// (docs/distributed.md, "Accumulators on disk").
+    #[arg(long, env = "SWEEP_ACCUMULATOR_MEMORY")]
+    pub accumulator_memory: Option<String>,
     /// PMC-ER seeds deposited without chains (algorithm.md §15.2): chains
     /// (none: every seed redistributes), separate (direct lighting, [E,L]
     /// and [E,D,L], deposits its path-traced estimate at its pixel) or

@@ -5,7 +5,8 @@
 //! OUT/.sweep/manifest.json        scene digest + settings: a resume must match it
 //! OUT/.sweep/journal.log          append-only, CRC-checked records (sweep_job::journal)
 //! OUT/.sweep/results/i_f.bin      committed results not yet folded into a snapshot
-//! OUT/.sweep/accum/snapshot.bin  every frame's accumulator after N whole iterations + reports
+//! OUT/.sweep/accum/index.bin      iterations merged, each frame's accumulator file digest, reports
+//! OUT/.sweep/accum/frame_F.G.acc  frame F's accumulator after G whole iterations (accum.rs)
 //! OUT/.sweep/addr                 the address the server is listening on
 //! ```
 //!
@@ -226,12 +227,42 @@ struct SnapReport {
     counters: sweep_core::Counters,
 }
 
+/// The per-frame reports as the snapshot and the accumulator index store them (JSON).
+pub(crate) fn encode_reports(reports: &BTreeMap<u32, FrameReport>) -> Vec<u8> {
+    let reps: Vec<SnapReport> = reports
+        .values()
+        .map(|r| SnapReport {
+            frame: r.frame,
+            iterations: r.iterations,
+            stats: r.stats.clone(),
+            task_seconds: r.task_seconds.clone(),
+            counters: r.counters.clone(),
+        })
+        .collect();
+    serde_json::to_vec(&reps).expect("reports always encode")
+}
+
+/// [`encode_reports`] read back (None: not reports).
+pub(crate) fn decode_reports(b: &[u8]) -> Option<BTreeMap<u32, FrameReport>> {
+    let reps: Vec<SnapReport> = serde_json::from_slice(b).ok()?;
+    Some(
+        reps.into_iter()
+            .map(|r| {
+                (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, counters: r.counters })
+            })
+            .collect(),
+    )
+}
+
+/// The single snapshot file of versions before per-frame accumulator files
+/// (accum.rs): read (and converted) on resume.
 pub fn snapshot_path(state_dir: &Path) -> PathBuf {
     state_dir.join("accum").join("snapshot.bin")
 }
 
 /// The accumulators of every frame after `merged` whole iterations, and the
-/// per-frame reports, in one file (so frames can never disagree on it):
+/// per-frame reports, in one file, as versions before accum.rs wrote them
+/// (now written only to test their conversion):
 /// magic, u32 merged, u32 frames, u32 width, u32 height, per frame (u32
 /// index, f64 LE RGB), u32 length + JSON reports, SHA-256 of all before.
 pub fn write_snapshot(
@@ -251,17 +282,7 @@ pub fn write_snapshot(
         b.extend_from_slice(&f.to_le_bytes());
         b.extend_from_slice(&sweep_proto::codec::encode_f64le(&buf.px));
     }
-    let reps: Vec<SnapReport> = reports
-        .values()
-        .map(|r| SnapReport {
-            frame: r.frame,
-            iterations: r.iterations,
-            stats: r.stats.clone(),
-            task_seconds: r.task_seconds.clone(),
-            counters: r.counters.clone(),
-        })
-        .collect();
-    let j = serde_json::to_vec(&reps)?;
+    let j = encode_reports(reports);
     b.extend_from_slice(&(j.len() as u32).to_le_bytes());
     b.extend_from_slice(&j);
     let d = sweep_proto::codec::sha256(&b);
@@ -306,14 +327,7 @@ pub fn read_snapshot(state_dir: &Path, frames: std::ops::Range<u32>, width: u32,
         return Err(bad("the snapshot holds other frames"));
     }
     let jl = u(at)? as usize;
-    let reps: Vec<SnapReport> =
-        serde_json::from_slice(body.get(at + 4..at + 4 + jl).ok_or_else(|| bad("truncated"))?).map_err(|_| bad("bad reports"))?;
-    let reports = reps
-        .into_iter()
-        .map(|r| {
-            (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, counters: r.counters })
-        })
-        .collect();
+    let reports = decode_reports(body.get(at + 4..at + 4 + jl).ok_or_else(|| bad("truncated"))?).ok_or_else(|| bad("bad reports"))?;
     Ok(Some((merged, acc, reports)))
 }
 

@@ -8,6 +8,7 @@
 //! for in-memory scenes (tests, benchmarks): the same tasks and merge
 //! order, so all three give the same bytes for the same flags.
 
+pub mod accum;
 pub mod cli;
 pub mod cluster;
 pub mod conn;

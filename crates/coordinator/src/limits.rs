@@ -128,6 +128,20 @@ pub fn memory_limit(flag: Option<&str>) -> Result<(u64, &'static str), String> {
     }
 }
 
+/// Frame accumulators kept in memory by default (`--accumulator-memory`):
+/// every frame of a 256² × 60-frame job (94 MiB) and more, 45 frames at
+/// 1280×720; beyond it they wait on disk (accum.rs).
+pub const DEFAULT_ACCUMULATOR_MEMORY: u64 = 1 << 30;
+
+/// The accumulator budget in force (`--accumulator-memory`, or the default).
+pub fn accumulator_memory(flag: Option<&str>) -> Result<u64, String> {
+    match flag {
+        Some(s) => parse_bytes(s)
+            .ok_or_else(|| format!("--accumulator-memory '{s}': expected a size such as 4G, 512M or a number of bytes")),
+        None => Ok(DEFAULT_ACCUMULATOR_MEMORY),
+    }
+}
+
 /// What a job holds in memory at its peak, by part (bytes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MemoryEstimate {
@@ -156,20 +170,23 @@ pub fn result_bytes(s: &RenderSettings) -> u64 {
     buffer.saturating_mul(per_task)
 }
 
-/// The coordinator's peak: every frame's f64 accumulator, the snapshot's
-/// copy of them while it is written, one result being merged (decoded and
-/// encoded) and one being received and checked (the same), the scene bundle
-/// (files, encoded copy, the loaded scene); plus, for `render`, each
-/// in-process worker's task (its buffers, the encoded result, the copy kept
-/// until the coordinator answers).
-pub fn estimate(s: &RenderSettings, local_workers: u32, bundle_bytes: u64) -> MemoryEstimate {
-    let frames = s.frames().len() as u64;
-    let buffer = s.width as u64 * s.height as u64 * 24;
-    let acc = buffer.saturating_mul(frames);
+/// The coordinator's peak: the frame accumulators in memory (as many as
+/// `acc_budget` holds, at least one; the others wait on disk), a frame's
+/// file and images being written or read back (its encoded bytes, a scaled
+/// copy, the f32 image: about three accumulators), one result being merged
+/// (decoded and encoded) and one being received and checked (the same), the
+/// scene bundle (files, encoded copy, the loaded scene); plus, for `render`,
+/// each in-process worker's task (its buffers, the encoded result, the copy
+/// kept until the coordinator answers).
+pub fn estimate(s: &RenderSettings, local_workers: u32, bundle_bytes: u64, acc_budget: u64) -> MemoryEstimate {
+    let frames = s.frames().len();
+    let buffer = crate::accum::frame_bytes(s.width, s.height);
+    let resident = crate::accum::capacity(acc_budget, s.width, s.height, frames) as u64;
     let r = result_bytes(s);
+    let on_disk = if resident < frames as u64 { format!(" (the other {} on disk)", frames as u64 - resident) } else { String::new() };
     let mut parts = vec![
-        (format!("{frames} frame accumulators of {}x{} f64 RGB", s.width, s.height), acc),
-        ("the snapshot being written".to_string(), acc),
+        (format!("{resident} frame accumulators of {}x{} f64 RGB in memory{on_disk}", s.width, s.height), buffer.saturating_mul(resident)),
+        ("a frame being written or read back".to_string(), buffer.saturating_mul(3)),
         ("results being merged and received".to_string(), r.saturating_mul(4)),
         ("the scene".to_string(), bundle_bytes.saturating_mul(3)),
     ];
@@ -189,15 +206,17 @@ pub fn check_memory(
     local_workers: u32,
     bundle_bytes: u64,
     flag: Option<&str>,
+    acc_budget: u64,
 ) -> Result<MemoryEstimate, String> {
     let (limit, source) = memory_limit(flag)?;
-    let e = estimate(s, local_workers, bundle_bytes);
+    let e = estimate(s, local_workers, bundle_bytes, acc_budget);
     let need = e.total();
     if need > limit {
-        // The biggest part (the first of equals: the accumulators before their snapshot copy).
-        let (what, b) = e.parts.iter().rev().max_by_key(|(_, b)| *b).cloned().unwrap_or_default();
+        // The biggest part (the first of equals).
+        let (i, (what, b)) = e.parts.iter().enumerate().rev().max_by_key(|(_, (_, b))| *b).map(|(i, p)| (i, p.clone())).unwrap_or_default();
+        let lower = if i == 0 { "lower --accumulator-memory (the other frames wait on disk), " } else { "" };
         return Err(format!(
-            "the job needs about {} of memory ({what}: {}), more than the limit of {} ({source}): lower --resolution or --frames, or raise the limit with --max-memory SIZE (or SWEEP_MAX_MEMORY)",
+            "the job needs about {} of memory ({what}: {}), more than the limit of {} ({source}): {lower}lower --resolution or --frames, or raise the limit with --max-memory SIZE (or SWEEP_MAX_MEMORY)",
             human(need),
             human(b),
             human(limit)
@@ -286,17 +305,34 @@ mod tests {
 
     #[test]
     fn the_estimate_counts_accumulators_and_windows() {
-        // pt, 100x100, 10 frames: accumulators 10·100·100·24 = 2.4 MB, twice
-        // (snapshot); results 4 · 240 kB; no scene, no local workers.
-        let e = estimate(&settings(100, 100, 10, Integrator::Pt), 0, 0);
-        assert_eq!(e.total(), 2 * 2_400_000 + 4 * 240_000);
+        // pt, 100x100, 10 frames, all in memory: accumulators 10·100·100·24
+        // = 2.4 MB, a frame being written 3 · 240 kB, results 4 · 240 kB; no
+        // scene, no local workers.
+        let pt = settings(100, 100, 10, Integrator::Pt);
+        let e = estimate(&pt, 0, 0, DEFAULT_ACCUMULATOR_MEMORY);
+        assert_eq!(e.total(), 2_400_000 + 3 * 240_000 + 4 * 240_000);
+        // A budget of 2.5 frames keeps 2 in memory; less than one keeps one.
+        assert_eq!(estimate(&pt, 0, 0, 600_000).total(), 2 * 240_000 + 3 * 240_000 + 4 * 240_000);
+        assert_eq!(estimate(&pt, 0, 0, 1000).total(), 240_000 + 3 * 240_000 + 4 * 240_000);
         // pmcer-time: a result carries the window, 1 + 2·min(20, 9) = 19 buffers.
         assert_eq!(result_bytes(&settings(100, 100, 10, Integrator::PmcerTime)), 19 * 240_000);
-        // The sizes are refused under a 16 GiB limit, a small job passes.
+        // The sizes are refused under a 16 GiB limit with every
+        // accumulator in memory; a small job passes.
+        let all = u64::MAX;
         for (w, h, f) in [(16384, 16384, 1), (8192, 8192, 60), (64, 64, 1_000_000)] {
-            let err = check_memory(&settings(w, h, f, Integrator::Pt), 1, 0, Some("16G")).unwrap_err();
+            let err = check_memory(&settings(w, h, f, Integrator::Pt), 1, 0, Some("16G"), all).unwrap_err();
             assert!(err.contains("--max-memory") && err.contains("16.0 GiB"), "{err}");
         }
-        assert!(check_memory(&settings(64, 64, 4, Integrator::Pt), 1, 1 << 20, Some("16G")).is_ok());
+        // With the default budget, 8192² × 60 frames (96 GB of accumulators)
+        // fits: one accumulator of 1.6 GB in memory, the other 59 on disk.
+        let big = settings(8192, 8192, 60, Integrator::Pt);
+        let e = check_memory(&big, 0, 0, Some("16G"), DEFAULT_ACCUMULATOR_MEMORY).unwrap();
+        assert!(e.parts[0].0.starts_with("1 frame accumulators") && e.parts[0].0.contains("other 59 on disk"), "{:?}", e.parts);
+        // A budget that is the biggest part says so.
+        let err = check_memory(&settings(2048, 2048, 100, Integrator::Pt), 0, 0, Some("2G"), 8 << 30).unwrap_err();
+        assert!(err.contains("lower --accumulator-memory"), "{err}");
+        assert!(check_memory(&settings(64, 64, 4, Integrator::Pt), 1, 1 << 20, Some("16G"), all).is_ok());
+        assert_eq!(accumulator_memory(Some("64M")), Ok(64 << 20));
+        assert!(accumulator_memory(Some("lots")).unwrap_err().contains("--accumulator-memory"));
     }
 }

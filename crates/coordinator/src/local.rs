@@ -26,6 +26,8 @@ pub struct LocalOptions<'a> {
     pub workers: u32,
     /// Render threads in all (None: every core), split between the workers.
     pub threads: Option<usize>,
+    /// Bytes of frame accumulators kept in memory (`--accumulator-memory`).
+    pub accumulator_memory: u64,
     /// Called a few times a second with the job's status (the dashboard's feed).
     pub progress: &'a (dyn Fn(&pb::JobStatus) + Sync),
 }
@@ -53,7 +55,7 @@ pub fn render_local(
     opts: &LocalOptions<'_>,
 ) -> Result<Outcome, ServeError> {
     let token = one_time_token();
-    let cfg = ServeConfig { token: Some(token.clone()), linger_ms: 500, ..ServeConfig::default() };
+    let cfg = ServeConfig { token: Some(token.clone()), linger_ms: 500, accumulator_memory: opts.accumulator_memory, ..ServeConfig::default() };
     let (addr_tx, addr_rx) = std::sync::mpsc::channel::<SocketAddr>();
     let serve_opts = ServeOptions {
         listen: "127.0.0.1:0".into(),

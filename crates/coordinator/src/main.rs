@@ -78,17 +78,19 @@ impl From<ServeError> for Failure {
 /// Before anything is written: the scene's files are checked by size (a
 /// buffer file far larger than its declared byteLength is refused before the
 /// loader reads it), and the job's memory estimate against the limit
-/// (limits.rs), with `local_workers` in-process workers.
+/// (limits.rs), with `local_workers` in-process workers. Also returns the
+/// accumulator budget in force (`--accumulator-memory`).
 fn load_job(
     path: &std::path::Path,
     flags: &sweep_coordinator::cli::RenderFlags,
     local_workers: u32,
-) -> Result<(sweep_scene::Scene, sweep_core::RenderSettings), Failure> {
+) -> Result<(sweep_scene::Scene, sweep_core::RenderSettings, u64), Failure> {
     use sweep_coordinator::limits;
     let bad = |m: String| Failure::BadInput(anyhow::anyhow!(m));
     let scene_bytes = limits::scene_files(path).map_err(bad)?;
     // The limit's own syntax first: a typo in --max-memory is not a scene problem.
     limits::memory_limit(flags.max_memory.as_deref()).map_err(bad)?;
+    let acc_budget = limits::accumulator_memory(flags.accumulator_memory.as_deref()).map_err(bad)?;
     let scene = sweep_scene::load(path).map_err(|e| Failure::BadInput(e.into()))?;
     if !scene.has_emitter() {
         // conventions.md: never a silent black render.
@@ -101,11 +103,11 @@ fn load_job(
     for w in &scene.warnings {
         tracing::warn!("{}: {w}", path.display());
     }
-    limits::check_memory(&settings, local_workers, scene_bytes, flags.max_memory.as_deref()).map_err(bad)?;
+    limits::check_memory(&settings, local_workers, scene_bytes, flags.max_memory.as_deref(), acc_budget).map_err(bad)?;
     if let Some(w) = sweep_coordinator::resolve::frames_past_the_end(&scene, &settings, flags) {
         tracing::warn!("{}: {w}", path.display());
     }
-    Ok((scene, settings))
+    Ok((scene, settings, acc_budget))
 }
 
 /// One line saying what the job is, before any work.
@@ -122,7 +124,7 @@ fn log_job(what: &str, path: &std::path::Path, settings: &sweep_core::RenderSett
 }
 
 fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
-    let (scene, settings) = load_job(&args.scene, &args.flags, args.workers.max(1))?;
+    let (scene, settings, accumulator_memory) = load_job(&args.scene, &args.flags, args.workers.max(1))?;
     sweep_coordinator::output::prepare_out_dir(&args.out).map_err(Failure::BadInput)?;
     log_job("rendering", &args.scene, &settings);
     let bar = if std::io::stderr().is_terminal() {
@@ -167,7 +169,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         }
     };
     let started = std::time::Instant::now();
-    let opts = LocalOptions { workers: args.workers, threads: None, progress: &progress };
+    let opts = LocalOptions { workers: args.workers, threads: None, accumulator_memory, progress: &progress };
     let outcome = render_local(&args.scene, Arc::new(scene), settings, &args.out, &opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -199,7 +201,7 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
 fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
     use sweep_coordinator::cluster::ServeConfig;
     use sweep_coordinator::serve::{ServeOptions, serve};
-    let (scene, settings) = load_job(&args.scene, &args.flags, 0)?;
+    let (scene, settings, accumulator_memory) = load_job(&args.scene, &args.flags, 0)?;
     let cfg = ServeConfig {
         heartbeat_ms: args.heartbeat_ms.max(1),
         lease_ms: args.lease_ms,
@@ -210,6 +212,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         max_connections: args.max_connections.max(1),
         max_workers: args.max_workers.max(1),
         linger_ms: args.linger_ms,
+        accumulator_memory,
         ..ServeConfig::default()
     };
     log_job("serving", &args.scene, &settings);

@@ -9,7 +9,6 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
-use sweep_film::FrameBuffer;
 use sweep_job::journal::Record;
 use sweep_job::{Config, Scheduler, TaskKey};
 use sweep_proto::bundle::Bundle;
@@ -20,7 +19,7 @@ use sweep_scene::Scene;
 use tonic::service::interceptor::InterceptedService;
 
 use crate::cluster::{FrameState, Job, MergerInit, Outcome, ServeConfig, Svc, run_merger};
-use crate::embedded::FrameReport;
+use crate::accum::Accumulators;
 use crate::error::ServeError;
 use crate::journal::{Manifest, Store, hex};
 
@@ -116,14 +115,29 @@ fn prepare_locked(
     };
     let mut sched = Scheduler::new(sched_cfg, settings.frames(), settings.iterations, replay.epoch);
     let (w, h) = (settings.width, settings.height);
-    let snap = if replay.resumed { crate::journal::read_snapshot(store.dir(), settings.frames(), w, h)? } else { None };
-    let (merged, acc, reports) = snap.unwrap_or_else(|| {
-        (
-            0,
-            settings.frames().map(|f| (f, FrameBuffer::new(w, h))).collect(),
-            settings.frames().map(|f| (f, FrameReport { frame: f, ..Default::default() })).collect(),
-        )
-    });
+    let (acc, reports) =
+        Accumulators::open(store.dir(), store.disk.clone(), settings.frames(), w, h, cfg.accumulator_memory).map_err(ServeError::Internal)?;
+    let merged = acc.merged();
+    let n = settings.frames().len();
+    if acc.capacity() < n {
+        tracing::info!(
+            resident = acc.capacity(),
+            frames = n,
+            budget = crate::limits::human(cfg.accumulator_memory),
+            "accumulators: {} of {n} frames in memory (--accumulator-memory), the others on disk in {}",
+            acc.capacity(),
+            store.dir().join("accum").display()
+        );
+        let reach = sweep_integrators::for_settings(&settings).sweep_window(&settings).map_or(1, |w| 1 + 2 * w as usize);
+        if acc.capacity() < reach.min(n) {
+            tracing::warn!(
+                "accumulators: a task's result reaches {} frames but only {} fit in --accumulator-memory: each merge reads and writes some of them several times (raise it to at least {})",
+                reach.min(n),
+                acc.capacity(),
+                crate::limits::human(reach.min(n) as u64 * crate::accum::frame_bytes(w, h))
+            );
+        }
+    }
     let mut pending = Vec::new();
     let mut seen = std::collections::BTreeSet::new();
     let mut held = None;
@@ -144,6 +158,8 @@ fn prepare_locked(
         if key.iteration < merged {
             sched.commit(*key, Some(*lease), *sha256);
             resumed_commits += 1;
+            // Merged before a crash that came before its deletion.
+            store.remove_result(*key);
             continue;
         }
         match store.read_result(*key) {
@@ -189,7 +205,7 @@ fn prepare_locked(
         frames,
         lease_key,
     ));
-    Ok(Prepared { job, init: MergerInit { merged, acc, reports, pending }, resumed_commits })
+    Ok(Prepared { job, init: MergerInit { acc, reports, pending }, resumed_commits })
 }
 
 fn is_loopback(addr: &SocketAddr) -> bool {

@@ -26,6 +26,6 @@ pub use camera::CameraModel;
 pub use integrator::{Integrator, PrepareError, PreparedSummary};
 pub use settings::{AlphaMode, DirectMode, IntegratorKind, KernelSpace, PmcerSettings, RadiiUnit, RenderSettings};
 pub use sparse::SparseFrame;
-pub use task::{Counters, TaskKey, TaskResult, TaskStats};
+pub use task::{Counters, FrameShare, TaskKey, TaskResult, TaskStats};
 pub use timeline::Timeline;
 pub use world::World;

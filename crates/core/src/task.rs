@@ -110,4 +110,123 @@ impl TaskResult {
             }
         }
     }
+
+    /// This result's additions, grouped by the frame they go into
+    /// (ascending). Each share makes, into its frame's accumulator, exactly
+    /// the additions [`TaskResult::merge_into`] makes into it and in the same
+    /// order (the dense buffer, the window frame, then that frame's records
+    /// in record order); additions into different frames never meet, so
+    /// merging share by share, one accumulator at a time, gives the bits of
+    /// `merge_into`. This is what lets a coordinator hold only some
+    /// accumulators in memory.
+    pub fn shares(&self) -> std::collections::BTreeMap<u32, FrameShare<'_>> {
+        let mut m: std::collections::BTreeMap<u32, FrameShare<'_>> = std::collections::BTreeMap::new();
+        m.entry(self.key.frame).or_default().dense = Some(&self.buffer);
+        for o in &self.others {
+            m.entry(o.frame).or_default().sparse.push(o);
+        }
+        for r in &self.records {
+            m.entry(r.frame).or_default().records.push(r);
+        }
+        m
+    }
+}
+
+/// What one result adds into one frame ([`TaskResult::shares`]).
+#[derive(Debug, Default)]
+pub struct FrameShare<'a> {
+    /// The task's own buffer, when this is its frame.
+    pub dense: Option<&'a FrameBuffer>,
+    /// Its window's sums for this frame.
+    pub sparse: Vec<&'a SparseFrame>,
+    /// Its off-center records of this frame, in the result's order.
+    pub records: Vec<&'a OffCenterRecord>,
+}
+
+impl FrameShare<'_> {
+    /// Add this share into its frame's accumulator, in `merge_into`'s order.
+    pub fn merge_into(&self, acc: &mut FrameBuffer) {
+        if let Some(d) = self.dense {
+            acc.merge(d);
+        }
+        for o in &self.sparse {
+            o.merge_into(acc);
+        }
+        for r in &self.records {
+            acc.add_f64(r.pixel as usize, [r.rgb[0] as f64, r.rgb[1] as f64, r.rgb[2] as f64]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    /// Knuth's MMIX LCG: fixed test data.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.0 >> 33
+        }
+        /// Values over six orders of magnitude, so that the order of
+        /// additions into one pixel shows in its bits.
+        fn value(&mut self) -> f32 {
+            (self.next() % 1000) as f32 * [1e-3, 1.0, 1e3][(self.next() % 3) as usize] + 0.1
+        }
+    }
+
+    fn bits(b: &FrameBuffer) -> Vec<u64> {
+        b.px.iter().flat_map(|p| p.map(f64::to_bits)).collect()
+    }
+
+    /// Merging a result share by share, one frame's accumulator at a time
+    /// and the frames in reverse order, gives the bits of `merge_into` on
+    /// accumulators that already hold values. The result's own frame also
+    /// gets window sums and records, and the pixels are few, so that most
+    /// pixels receive several additions and any reordering within a frame
+    /// would change bits (checked: putting a share's records before its
+    /// window sums fails this test).
+    #[test]
+    fn shares_merge_to_the_bits_of_merge_into() {
+        let (w, h, frames) = (8u32, 4u32, 5u32);
+        let n = w * h;
+        let mut r = Lcg(11);
+        let mut buffer = FrameBuffer::new(w, h);
+        for i in 0..n as usize {
+            buffer.add_f64(i, [r.value() as f64, r.value() as f64, r.value() as f64]);
+        }
+        let deposits: Vec<(u32, u32, [f32; 3])> =
+            (0..400).map(|_| ((r.next() % frames as u64) as u32, (r.next() % n as u64) as u32, [r.value(), r.value(), r.value()])).collect();
+        let records = (0..300)
+            .map(|_| OffCenterRecord { frame: (r.next() % frames as u64) as u32, pixel: (r.next() % n as u64) as u32, rgb: [r.value(), r.value(), r.value()] })
+            .collect();
+        let result = TaskResult {
+            key: TaskKey { iteration: 0, frame: 2 },
+            buffer,
+            stats: TaskStats::default(),
+            others: crate::sparse::gather(deposits),
+            records,
+            counters: Counters::new(),
+        };
+        let mut start: BTreeMap<u32, FrameBuffer> = BTreeMap::new();
+        for f in 0..frames {
+            let mut b = FrameBuffer::new(w, h);
+            for i in 0..n as usize {
+                b.add_f64(i, [r.value() as f64, 0.0, r.value() as f64 * 1e-5]);
+            }
+            start.insert(f, b);
+        }
+        let mut whole = start.clone();
+        result.merge_into(&mut whole);
+        let shares = result.shares();
+        assert_eq!(shares.keys().copied().collect::<Vec<_>>(), (0..frames).collect::<Vec<_>>());
+        for (&f, share) in shares.iter().rev() {
+            let mut one = start[&f].clone();
+            share.merge_into(&mut one);
+            assert_eq!(bits(&one), bits(&whole[&f]), "frame {f}");
+            assert_ne!(bits(&one), bits(&start[&f]), "frame {f} received nothing");
+        }
+    }
 }

@@ -26,6 +26,8 @@ pub struct ServeConfig {
     pub max_workers: usize,
     /// How long `serve` waits after the last frame for workers to hear "done".
     pub linger_ms: u64,
+    /// Bytes of frame accumulators kept in memory; the others wait on disk (accum.rs).
+    pub accumulator_memory: u64,
 }
 
 impl Default for ServeConfig {
@@ -45,6 +47,7 @@ impl Default for ServeConfig {
             upload_total_ms: crate::limits::UPLOAD_TOTAL_MS,
             max_workers: crate::limits::MAX_WORKERS,
             linger_ms: 3000,
+            accumulator_memory: crate::limits::DEFAULT_ACCUMULATOR_MEMORY,
         }
     }
 }

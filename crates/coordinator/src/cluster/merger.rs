@@ -1,18 +1,18 @@
 //! The merger thread: committed results folded into each frame in
-//! iteration order, frames and the snapshot rewritten, result files deleted.
+//! iteration order (accumulators in memory up to a bound, on disk beyond
+//! it: accum.rs), frames and accumulators rewritten, result files deleted.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use sweep_core::TaskResult;
-use sweep_film::FrameBuffer;
 use sweep_job::TaskKey;
 use sweep_job::journal::Record;
 
 use super::{Job, Outcome, lock};
+use crate::accum::{AccError, Accumulators};
 use crate::embedded::{FrameReport, RenderReport};
-use crate::journal;
 
 /// A committed result, durable in `results/`: the merger reads it back
 /// when its whole iteration is committed.
@@ -29,54 +29,73 @@ pub enum MergeMsg {
 
 /// What the merger starts from (a fresh job, or a resume).
 pub struct MergerInit {
-    /// Iterations already summed into `acc` (from the snapshot).
-    pub merged: u32,
-    pub acc: BTreeMap<u32, FrameBuffer>,
+    /// The accumulators: iterations already merged, some resident, the rest on disk.
+    pub acc: Accumulators,
     pub reports: BTreeMap<u32, FrameReport>,
-    /// Committed results not in the snapshot (resume).
+    /// Committed results not in the accumulators (resume).
     pub pending: Vec<TaskKey>,
+}
+
+/// Why merging an iteration stopped: a write to retry, or the end of the job.
+enum Stop {
+    Retry(anyhow::Error),
+    Fatal(anyhow::Error),
+}
+
+impl From<AccError> for Stop {
+    fn from(e: AccError) -> Stop {
+        if e.is_retryable() { Stop::Retry(e.into()) } else { Stop::Fatal(e.into()) }
+    }
 }
 
 /// The merger thread. Results of iteration m are summed, in frame order,
 /// once every task of m is committed (float addition is not associative:
 /// a fixed order makes the seed alone decide the bytes; a task of a
-/// windowed integrator deposits into neighbouring frames too). Then every
-/// frame's EXR/PNG and the snapshot are rewritten, and m's result files
-/// are deleted.
+/// windowed integrator deposits into neighbouring frames too), into the
+/// accumulators, some of which live on disk (accum.rs). Then every frame's
+/// EXR/PNG and the accumulators' next generation are written, and m's result
+/// files are deleted. A write that fails (a full disk) undoes the
+/// iteration's merge, keeps its result files, and retries it later.
 pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: MergerInit) {
-    let MergerInit { mut merged, mut acc, mut reports, pending } = init;
+    let MergerInit { mut acc, mut reports, pending } = init;
     let frames: Vec<u32> = job.settings.frames().collect();
     let mut committed: BTreeMap<u32, BTreeMap<u32, Instant>> = BTreeMap::new();
     for k in pending {
         committed.entry(k.iteration).or_default().insert(k.frame, Instant::now());
     }
-    let state_dir = job.state_dir.clone();
     let report = |reports: &BTreeMap<u32, FrameReport>, iterations: u32| {
         RenderReport::from_frames(iterations, job.started.elapsed().as_secs_f64(), reports)
     };
-    let disk = lock(&job.store).disk.clone();
-    // Iterations whose frames and snapshot are on disk (≤ merged): what is
-    // summed in memory but not yet written waits there, with its result
-    // files kept, until a write succeeds (a full disk pauses, never loses).
-    let mut flushed = merged;
-    let flush = |merged: u32, flushed: &mut u32, acc: &BTreeMap<u32, FrameBuffer>, reports: &BTreeMap<u32, FrameReport>| -> anyhow::Result<()> {
-        if *flushed == merged {
-            return Ok(());
-        }
-        let n = merged as f64;
-        for (&f, buf) in acc.iter() {
-            crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n))?;
-        }
-        journal::write_snapshot(&disk, &state_dir, merged, acc, reports)?;
-        {
-            let store = lock(&job.store);
-            for it in *flushed..merged {
-                for &f in &frames {
-                    store.remove_result(TaskKey { iteration: it, frame: f });
-                }
+    // Merge iteration `it` and commit it (accum.rs: one transaction).
+    let merge = |it: u32, acc: &mut Accumulators, reports: &mut BTreeMap<u32, FrameReport>| -> Result<(), Stop> {
+        let mut reps = reports.clone();
+        for &f in &frames {
+            let key = TaskKey { iteration: it, frame: f };
+            let bytes = lock(&job.store).read_result(key).ok_or_else(|| Stop::Fatal(anyhow::anyhow!("result file of {key} vanished")))?;
+            let r: TaskResult = postcard::from_bytes(&bytes).map_err(|e| Stop::Fatal(anyhow::anyhow!("the result file of {key} does not decode: {e}")))?;
+            for (g, share) in r.shares() {
+                acc.add(g, |b| share.merge_into(b))?;
+            }
+            if let Some(rep) = reps.get_mut(&f) {
+                rep.iterations += 1;
+                rep.stats.add(&r.stats);
+                rep.task_seconds.push(r.stats.seconds);
+                sweep_core::task::add_counters(&mut rep.counters, &r.counters);
             }
         }
-        *flushed = merged;
+        let n = (it + 1) as f64;
+        acc.commit(&reps, |f, buf| crate::output::write_frame(&job.out, f, &buf.scaled(1.0 / n)))?;
+        *reports = reps;
+        Ok(())
+    };
+    // Once the accumulators hold iteration it: its result files go, the status follows.
+    let merged_now = |merged: u32, reports: &BTreeMap<u32, FrameReport>| {
+        {
+            let store = lock(&job.store);
+            for &f in &frames {
+                store.remove_result(TaskKey { iteration: merged - 1, frame: f });
+            }
+        }
         for f in lock(&job.frames).values_mut() {
             f.merged = merged;
         }
@@ -84,37 +103,28 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
         if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, merged)) {
             tracing::warn!("render.json: {e:#}");
         }
-        Ok(())
     };
-    // Sum every complete iteration (and write it); Err on a fatal error.
-    let step = |merged: &mut u32,
-                    flushed: &mut u32,
-                    acc: &mut BTreeMap<u32, FrameBuffer>,
-                    reports: &mut BTreeMap<u32, FrameReport>,
-                    committed: &mut BTreeMap<u32, BTreeMap<u32, Instant>>|
-     -> anyhow::Result<()> {
-        if let Err(e) = flush(*merged, flushed, acc, reports) {
-            job.disk_trouble("frames and snapshot", &e);
-            return Ok(());
-        }
-        while committed.get(merged).is_some_and(|c| c.len() >= frames.len()) {
-            let it = *merged;
+    // Sum and commit every complete iteration. Ok(true): a write failed,
+    // retry later; Err: the job cannot go on.
+    let step = |acc: &mut Accumulators,
+                reports: &mut BTreeMap<u32, FrameReport>,
+                committed: &mut BTreeMap<u32, BTreeMap<u32, Instant>>|
+     -> anyhow::Result<bool> {
+        while committed.get(&acc.merged()).is_some_and(|c| c.len() >= frames.len()) {
+            let it = acc.merged();
             let t0 = Instant::now();
-            let arrivals = committed.remove(&it).unwrap_or_default();
-            for &f in &frames {
-                let key = TaskKey { iteration: it, frame: f };
-                let bytes = lock(&job.store).read_result(key).ok_or_else(|| anyhow::anyhow!("result file of {key} vanished"))?;
-                let r: TaskResult = postcard::from_bytes(&bytes)?;
-                r.merge_into(acc);
-                if let Some(rep) = reports.get_mut(&f) {
-                    rep.iterations += 1;
-                    rep.stats.add(&r.stats);
-                    rep.task_seconds.push(r.stats.seconds);
-                    sweep_core::task::add_counters(&mut rep.counters, &r.counters);
+            let (loads, spills) = (acc.loads, acc.spills);
+            match merge(it, acc, reports) {
+                Ok(()) => {}
+                Err(Stop::Retry(e)) => {
+                    acc.abort();
+                    job.disk_trouble("accumulators and frames", &e);
+                    return Ok(true);
                 }
+                Err(Stop::Fatal(e)) => return Err(e),
             }
-            *merged = it + 1;
-            let written = flush(*merged, flushed, acc, reports);
+            merged_now(it + 1, reports);
+            let arrivals = committed.remove(&it).unwrap_or_default();
             let now = Instant::now();
             let merge_ms = now.duration_since(t0).as_secs_f64() * 1e3;
             let mut m = lock(&job.metrics);
@@ -127,18 +137,20 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
                 m.merge_ms_max = m.merge_ms_max.max(ms);
             }
             drop(m);
-            if let Err(e) = written {
-                job.disk_trouble("frames and snapshot", &e);
-                return Ok(());
-            }
             job.disk_ok();
-            tracing::info!(iteration = it, merge_ms = format!("{merge_ms:.1}"), "iteration complete; frames updated");
+            tracing::info!(
+                iteration = it,
+                merge_ms = format!("{merge_ms:.1}"),
+                loads = acc.loads - loads,
+                spills = acc.spills - spills,
+                "iteration complete; frames updated"
+            );
         }
-        Ok(())
+        Ok(false)
     };
-    let check_done = |merged: u32, flushed: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
+    let check_done = |merged: u32, reports: &BTreeMap<u32, FrameReport>| -> bool {
         let fi = lock(&job.sched).final_iterations();
-        if merged >= fi && flushed == merged {
+        if merged >= fi {
             if let Err(e) = crate::output::write_render_json(&job.out, &job.scene, &job.world, &*job.integrator, &report(reports, merged)) {
                 job.finish(Outcome::Failed(format!("{e:#}")));
                 return true;
@@ -151,32 +163,38 @@ pub fn run_merger(job: Arc<Job>, rx: std::sync::mpsc::Receiver<MergeMsg>, init: 
         }
         false
     };
-    if let Err(e) = step(&mut merged, &mut flushed, &mut acc, &mut reports, &mut committed) {
-        job.finish(Outcome::Failed(format!("merge: {e:#}")));
-        return;
-    }
-    if check_done(merged, flushed, &reports) {
+    let mut stalled = match step(&mut acc, &mut reports, &mut committed) {
+        Ok(s) => s,
+        Err(e) => {
+            job.finish(Outcome::Failed(format!("merge: {e:#}")));
+            return;
+        }
+    };
+    if !stalled && check_done(acc.merged(), &reports) {
         return;
     }
     job.changed();
     loop {
-        // A timeout retries a write that failed (a full disk).
+        // A timeout retries a merge whose write failed (a full disk).
         match rx.recv_timeout(Duration::from_millis(500)) {
             Ok(MergeMsg::Item(item)) => {
                 committed.entry(item.key.iteration).or_default().insert(item.key.frame, item.received);
             }
             Ok(MergeMsg::Check) => {}
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if flushed == merged => continue,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if !stalled => continue,
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
         }
-        if let Err(e) = step(&mut merged, &mut flushed, &mut acc, &mut reports, &mut committed) {
-            tracing::error!("merge: {e:#}");
-            job.finish(Outcome::Failed(format!("merge: {e:#}")));
-            return;
-        }
+        stalled = match step(&mut acc, &mut reports, &mut committed) {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::error!("merge: {e:#}");
+                job.finish(Outcome::Failed(format!("merge: {e:#}")));
+                return;
+            }
+        };
         job.changed();
-        if check_done(merged, flushed, &reports) {
+        if !stalled && check_done(acc.merged(), &reports) {
             return;
         }
     }
