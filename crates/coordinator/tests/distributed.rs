@@ -39,6 +39,40 @@ fn serve_and_workers_match_the_embedded_render() {
     }
 }
 
+/// Issue 14 item 2: accumulators on disk. The default integrator (window
+/// sums into neighbouring frames, off-center records), 6 frames, with room
+/// for 2 accumulators in memory: every merge spills and reads back, and
+/// the frames equal the all-in-memory `render` bit for bit, with 1 worker
+/// and with 2.
+#[test]
+fn accumulators_on_disk_give_the_in_memory_frames() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--resolution", "16x16", "--seed", "3", "--frames", "0..6", "--iterations", "2"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let r = reference(d.path(), &f);
+    let two_frames = (2 * 16 * 16 * 24).to_string();
+    for n in [1, 2] {
+        let out = d.path().join(format!("out{n}"));
+        let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--accumulator-memory", &two_frames], &format!("serve{n}"));
+        let mut ws: Vec<Proc> = (0..n).map(|i| worker(d.path(), &url, &format!("w{n}-{i}"), "", &[])).collect();
+        assert!(s.wait(Duration::from_secs(90)).success(), "{}", tail(&s.log));
+        for w in &mut ws {
+            assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
+        }
+        let log = s.log();
+        assert!(log.contains("accumulators: 2 of 6 frames in memory"), "{log}");
+        let merges: Vec<&str> = log.lines().filter(|l| l.contains("iteration complete")).collect();
+        assert_eq!(merges.len(), 2, "{log}");
+        for l in merges {
+            assert!(!l.contains("spills=0") && !l.contains("loads=0"), "every merge spills and reads back: {l}");
+        }
+        assert_same_frames(&r, &out, 6);
+        assert_exactly_once(&out, 6, 2);
+    }
+}
+
 /// `coordinator render` is the service on loopback with in-process workers:
 /// its frames equal the library's direct task loop (`embedded::render`) bit
 /// for bit, for the default integrator (served preprocess, window buffers,
@@ -146,8 +180,11 @@ fn a_late_result_after_sigstop_is_refused() {
 }
 
 /// (c) The coordinator is killed with SIGKILL mid-render and started again
-/// on the same output folder: it resumes from its journal and snapshot, the
-/// worker reconnects by itself, and the frames are still bit-identical.
+/// on the same output folder: it resumes from its journal and accumulators,
+/// the worker reconnects by itself, and the frames are still bit-identical
+/// to the all-in-memory render. The accumulators live on disk (room for
+/// one of the three frames in memory before the kill, two after it), so
+/// the kill lands between spills, and the restart reads them back.
 #[test]
 fn a_killed_coordinator_resumes_bit_identically() {
     let d = tempfile::tempdir().unwrap();
@@ -155,7 +192,8 @@ fn a_killed_coordinator_resumes_bit_identically() {
     let r = reference(d.path(), &f);
     let out = d.path().join("out");
     let listen = format!("127.0.0.1:{}", free_port());
-    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let (one, two) = ((32 * 32 * 24).to_string(), (2 * 32 * 32 * 24).to_string());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &["--accumulator-memory", &one], "serve1");
     let mut w = worker(d.path(), &url, "W", "delay_submit_ms=100", &[]);
     wait_until(
         "a few commits",
@@ -166,10 +204,12 @@ fn a_killed_coordinator_resumes_bit_identically() {
     s1.kill9();
     let before = sweep_coordinator::serve::journal_commits(&out).unwrap().len();
     assert!(before >= 5 && before < 18, "{before} commits before the crash");
-    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    assert!(s1.log().contains("accumulators: 1 of 3 frames in memory"), "{}", tail(&s1.log));
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &["--accumulator-memory", &two], "serve2");
     assert!(s2.wait(Duration::from_secs(90)).success(), "{}\n{}", tail(&s2.log), tail(&w.log));
     assert!(w.wait(Duration::from_secs(30)).success());
     assert!(s2.log().contains("resuming"), "{}", tail(&s2.log));
+    assert!(s2.log().contains("accumulators: 2 of 3 frames in memory"), "{}", tail(&s2.log));
     assert_same_frames(&r, &out, 3);
     assert_exactly_once(&out, 3, 6);
     assert_eq!(final_status(&out)["epoch"], 2);

@@ -97,6 +97,61 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     }
 }
 
+/// Issue 14 item 2: the disk fills up in the middle of the merger's first
+/// spill (one accumulator of three in memory). The fault seam lets through
+/// what the job writes before its first merge (manifest, lease key,
+/// journal records and result files of iteration 0, sized from the
+/// reference render's folder, the same job), then half an accumulator
+/// file, then fails every write for 1.5 s. The worker submits 300 ms apart,
+/// so the merge is the only writer then. The merge is undone and retried
+/// (its result files kept), the status and the log say "disk full:
+/// accumulators …", and the frames equal the all-in-memory render bit for
+/// bit; each task is committed once and no temporary file is left.
+#[test]
+fn a_full_disk_while_spilling_accumulators_loses_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 3);
+    let r = reference(d.path(), &f);
+    let state = r.join(".sweep");
+    let len = |n: &str| std::fs::metadata(state.join(n)).unwrap().len();
+    let journal = sweep_job::journal::decode(&std::fs::read(state.join("journal.log")).unwrap()).unwrap();
+    // Started, then iteration 0's three commits (one worker renders in frame order).
+    let records: u64 = journal.records[..4].iter().map(|r| sweep_job::journal::encode(r).len() as u64).sum();
+    let frame = 32 * 32 * 24;
+    // A pt result is its dense buffer, postcard-encoded, and a few dozen bytes.
+    let before_merge = len("manifest.json") + len("lease.key") + records + 3 * (frame + 40);
+    let fault = format!("disk_full_after_bytes={},disk_full_ms=1500", before_merge + frame / 2);
+    let out = d.path().join("out");
+    let env = [("SWEEP_FAULT", fault.as_str())];
+    let one = frame.to_string();
+    let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &["--accumulator-memory", &one], &env, "serve");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=300", &[]);
+    let mut seen = None;
+    wait_until(
+        "the status to say disk full",
+        Duration::from_secs(60),
+        || {
+            seen = status(&url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
+            seen.is_some()
+        },
+        &[&s, &w],
+    );
+    let reason = seen.unwrap()["hold_reason"].as_str().unwrap().to_string();
+    assert!(reason.starts_with("disk full: accumulators and frames: ") && reason.contains(".acc"), "{reason}");
+    assert!(s.wait(Duration::from_secs(90)).success(), "{}", s.log());
+    assert!(w.wait(Duration::from_secs(30)).success(), "{}", w.log());
+    let log = s.log();
+    assert!(log.contains("commits are paused") && log.contains("commits resume"), "{log}");
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 3);
+    for dir in [out.clone(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let n = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!n.contains(".tmp."), "temporary file left: {}/{n}", dir.display());
+        }
+    }
+}
+
 /// Item 7: the coordinator is killed while a worker holds a finished result
 /// (it waits 1.5 s before uploading) and is started again on the same
 /// folder and port. The worker registers again and uploads the result under
