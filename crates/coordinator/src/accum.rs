@@ -60,6 +60,21 @@ pub fn capacity(budget: u64, width: u32, height: u32, frames: usize) -> usize {
     ((budget / per).min(frames as u64) as usize).max(1)
 }
 
+/// Whole iterations the folder's accumulators hold, read from the header
+/// of the index (or of an earlier version's snapshot: both put the count
+/// right after their magic) without checking the files; 0 if neither is there.
+pub fn peek_merged(state_dir: &Path) -> u32 {
+    use std::io::Read;
+    let dir = state_dir.join("accum");
+    for name in [INDEX, "snapshot.bin"] {
+        let mut head = [0u8; 12];
+        if std::fs::File::open(dir.join(name)).and_then(|mut f| f.read_exact(&mut head)).is_ok() {
+            return u32::from_le_bytes([head[8], head[9], head[10], head[11]]);
+        }
+    }
+    0
+}
+
 /// Why merging could not go on.
 #[derive(Debug, thiserror::Error)]
 pub enum AccError {

@@ -39,11 +39,20 @@ const ACC_MAGIC: &[u8; 8] = b"SWACC1\n\0";
 
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct Manifest {
+    /// 1: a single accumulator snapshot, codec not recorded; 2: per-frame
+    /// accumulator files (accum.rs) and the codec recorded.
     pub format: u32,
     pub scene: String,
     pub scene_sha256: String,
     pub settings: RenderSettings,
+    /// The codec of the result files in `results/` (`sweep_proto::codec::CODEC_TASK_RESULT`
+    /// of the version that wrote them); None in folders of versions before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub codec: Option<String>,
 }
+
+/// The manifest a job folder gets now.
+pub const MANIFEST_FORMAT: u32 = 2;
 
 /// Refusing to resume a different render (bad input: [`ServeError::Mismatch`],
 /// exit status 2; nothing touched).
@@ -63,6 +72,8 @@ pub struct Store {
 }
 
 pub struct Replay {
+    /// The folder's manifest as it was found (None for a new job).
+    pub found: Option<Manifest>,
     pub records: Vec<Record>,
     pub epoch: u32,
     pub resumed: bool,
@@ -92,6 +103,7 @@ impl Store {
         let mpath = dir.join("manifest.json");
         let jpath = dir.join("journal.log");
         let resumed = mpath.exists();
+        let mut found = None;
         if resumed {
             let text = std::fs::read_to_string(&mpath).with_context(|| format!("{}: cannot read", mpath.display()))?;
             let old: Manifest = serde_json::from_str(&text)
@@ -123,6 +135,7 @@ impl Store {
                 ))
                 .into());
             }
+            found = Some(old);
         } else {
             for sub in ["results", "accum"] {
                 std::fs::create_dir_all(dir.join(sub)).with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -165,11 +178,20 @@ impl Store {
             })
             .max()
             .map_or(1, |e| e + 1);
-        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { records, epoch, resumed, torn_bytes }))
+        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { found, records, epoch, resumed, torn_bytes }))
     }
 
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Rewrite the manifest (atomically): a resumed folder of an earlier
+    /// format, once it is known to be readable, records the current one.
+    pub fn write_manifest(&self, manifest: &Manifest) -> Result<()> {
+        let p = self.dir.join("manifest.json");
+        let text = serde_json::to_string_pretty(manifest)? + "\n";
+        self.disk.write_file(&p, text.as_bytes()).with_context(|| format!("{}: cannot write", p.display()))?;
+        Ok(())
     }
 
     /// Append a record and make it durable before returning. On failure
@@ -337,7 +359,7 @@ mod tests {
     use std::time::Duration;
 
     fn manifest() -> Manifest {
-        Manifest { format: 1, scene: "s.gltf".into(), scene_sha256: "00".into(), settings: RenderSettings::default() }
+        Manifest { format: MANIFEST_FORMAT, scene: "s.gltf".into(), scene_sha256: "00".into(), settings: RenderSettings::default(), codec: None }
     }
 
     fn committed(frame: u32) -> Record {

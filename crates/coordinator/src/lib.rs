@@ -11,6 +11,7 @@
 pub mod accum;
 pub mod cli;
 pub mod cluster;
+pub mod compat;
 pub mod conn;
 pub mod diskio;
 pub mod embedded;

@@ -100,12 +100,21 @@ fn prepare_locked(
     let encoded = bundle.encode();
     let digest = codec::sha256(&encoded);
     let manifest = Manifest {
-        format: 1,
+        format: crate::journal::MANIFEST_FORMAT,
         scene: scene_path.display().to_string(),
         scene_sha256: hex(&digest),
         settings: settings.clone(),
+        codec: Some(codec::CODEC_TASK_RESULT.to_string()),
     };
     let (mut store, replay) = Store::open_with(out, &manifest, crate::diskio::Disk::from_env(), Some(lock))?;
+    if let Some(found) = &replay.found {
+        if found.codec != manifest.codec || found.format != manifest.format {
+            // Before anything in the folder changes (the accumulators'
+            // conversion included): an earlier version can still finish it.
+            crate::compat::check_codec(out, &store, &replay, found, &settings)?;
+            store.write_manifest(&manifest).map_err(ServeError::Internal)?;
+        }
+    }
     let lease_key = crate::leasetag::LeaseKey::load_or_create(store.dir(), &store.disk)?;
     let sched_cfg = Config {
         lease_ms: cfg.lease_ms,

@@ -152,6 +152,64 @@ fn a_full_disk_while_spilling_accumulators_loses_nothing() {
     }
 }
 
+/// Issue 14: a folder left mid-iteration by an earlier version. The
+/// manifest records the result codec now. One that records another codec,
+/// with committed results not yet merged, is refused with exit 2 and one
+/// line before anything in the folder changes (before, the resume failed
+/// at the merge). One that records none (the earlier format) is resumed
+/// when its results read as this version's, and then records the codec;
+/// the frames equal the undisturbed render.
+#[test]
+fn a_folder_of_another_result_codec_is_refused_before_its_merge() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 2);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=400", &[]);
+    wait_until(
+        "a commit",
+        Duration::from_secs(30),
+        || sweep_coordinator::serve::journal_commits(&out).is_ok_and(|k| !k.is_empty()),
+        &[&s1, &w],
+    );
+    s1.kill9();
+    let n = sweep_coordinator::serve::journal_commits(&out).unwrap().len();
+    assert!((1..3).contains(&n), "{n} commits: iteration 0 must be committed in part, not merged");
+    let mpath = out.join(".sweep/manifest.json");
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
+    assert_eq!((m["format"].as_u64(), m["codec"].as_str()), (Some(2), Some(codec::CODEC_TASK_RESULT)));
+    // Another codec recorded: refused, nothing touched.
+    let mut other = m.clone();
+    other["codec"] = "postcard-task-result-1".into();
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&other).unwrap()).unwrap();
+    let touched = |p: &std::path::Path| std::fs::read_dir(p).unwrap().map(|e| e.unwrap().file_name()).collect::<std::collections::BTreeSet<_>>();
+    let before = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));
+    let o = Command::new(BIN).arg("serve").arg(scene()).arg("--out").arg(&out).args(&f).args(["--listen", "127.0.0.1:0"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let last = err.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: ") && last.contains(&format!("{n} committed result(s) not yet merged")) && last.contains("postcard-task-result-1") && last.contains("finish the render with the version that started it"),
+        "{err}"
+    );
+    let after = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));
+    assert!(before == after, "the refused resume changed the folder");
+    // None recorded, format 1: the results read as this version's, so it resumes.
+    let mut earlier = m.clone();
+    earlier.as_object_mut().unwrap().remove("codec");
+    earlier["format"] = 1.into();
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&earlier).unwrap()).unwrap();
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    assert!(s2.wait(Duration::from_secs(90)).success(), "{}\n{}", s2.log(), w.log());
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 2);
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
+    assert_eq!((m["format"].as_u64(), m["codec"].as_str()), (Some(2), Some(codec::CODEC_TASK_RESULT)));
+}
+
 /// Item 7: the coordinator is killed while a worker holds a finished result
 /// (it waits 1.5 s before uploading) and is started again on the same
 /// folder and port. The worker registers again and uploads the result under
