@@ -46,15 +46,24 @@ fn check(path: &Path, width: u32, height: u32, len: usize) -> Result<(), FilmErr
     Ok(())
 }
 
-/// Linear RGB, 32-bit float channels R, G, B.
+/// Linear RGB, 32-bit float channels R, G, B, RLE-compressed scan lines
+/// written in increasing order. (The `exr` crate's default order is
+/// "unspecified": its parallel compressor then writes chunks as they finish,
+/// so an image of many chunks got different bytes, the same pixels, from
+/// run to run; with the order fixed the bytes are a function of the pixels.)
 pub fn write_exr(path: &Path, width: u32, height: u32, px: &[[f32; 3]]) -> Result<(), FilmError> {
+    use exr::prelude::*;
     check(path, width, height, px.len())?;
     let tmp = temp_sibling(path, "exr");
     let w = width as usize;
-    exr::prelude::write_rgb_file(&tmp, w, height as usize, |x, y| {
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
         let p = px[y * w + x];
         (p[0], p[1], p[2])
-    })
+    });
+    let encoding = Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS };
+    Image::from_encoded_channels((w, height as usize), encoding, channels)
+        .write()
+        .to_file(&tmp)
     .map_err(|e| {
         let _ = fs::remove_file(&tmp);
         match e {
@@ -123,6 +132,33 @@ mod tests {
         let names: Vec<String> =
             fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    /// An image of many chunks (512 scan lines, noisy so that they compress
+    /// unevenly) written four times gives the same bytes each time, and reads
+    /// back exactly. (With the crate's default "unspecified" line order the
+    /// parallel compressor wrote chunks as they finished: checked, this test
+    /// then fails.)
+    #[test]
+    fn an_exr_of_many_chunks_has_the_same_bytes_every_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (256u32, 512u32);
+        let mut state = 1u64;
+        let px: Vec<[f32; 3]> = (0..w * h)
+            .map(|i| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = if (i / w) % 3 == 0 { (state >> 40) as f32 } else { 0.0 };
+                [noise, (i % w) as f32, 0.25]
+            })
+            .collect();
+        let mut files = Vec::new();
+        for k in 0..4 {
+            let p = dir.path().join(format!("f{k}.exr"));
+            write_exr(&p, w, h, &px).unwrap();
+            files.push(fs::read(&p).unwrap());
+        }
+        assert!(files.iter().all(|f| *f == files[0]), "the bytes differ between writes");
+        assert_eq!(read_exr(&dir.path().join("f0.exr")).unwrap().2, px);
     }
 
     #[test]
