@@ -141,6 +141,8 @@ pub struct Accumulators {
     /// SHA-256 of each file of the generation being merged, written so far.
     pending: BTreeMap<u32, [u8; 32]>,
     slots: BTreeMap<u32, Slot>,
+    /// Resident frames by last use, oldest first (`Slot::used` → frame).
+    lru: BTreeMap<u64, u32>,
     clock: u64,
     /// Accumulators read back from disk since the start.
     pub loads: u64,
@@ -195,6 +197,7 @@ impl Accumulators {
             digests: BTreeMap::new(),
             pending: BTreeMap::new(),
             slots: BTreeMap::new(),
+            lru: BTreeMap::new(),
             clock: 0,
             loads: 0,
             spills: 0,
@@ -208,7 +211,7 @@ impl Accumulators {
                 let d = a.digests[&f];
                 let buf = a.read(f, merged, &d)?;
                 if a.slots.len() < a.capacity {
-                    a.slots.insert(f, Slot { buf, generation: merged, saved: true, used: 0 });
+                    a.put(f, Slot { buf, generation: merged, saved: true, used: 0 });
                 }
             }
             reports
@@ -218,7 +221,7 @@ impl Accumulators {
                 let d = save(&a.dir, &a.disk, f, merged, &buf)?;
                 a.digests.insert(f, d);
                 if a.slots.len() < a.capacity {
-                    a.slots.insert(f, Slot { buf, generation: merged, saved: true, used: 0 });
+                    a.put(f, Slot { buf, generation: merged, saved: true, used: 0 });
                 }
             }
             a.merged = merged;
@@ -311,6 +314,8 @@ impl Accumulators {
     pub fn abort(&mut self) {
         let next = self.merged + 1;
         self.slots.retain(|_, s| s.generation != next);
+        let slots = &self.slots;
+        self.lru.retain(|_, f| slots.contains_key(f));
         for &f in self.pending.keys() {
             let _ = std::fs::remove_file(self.dir.join(file_name(f, next)));
         }
@@ -319,29 +324,41 @@ impl Accumulators {
 
     /// Frame `frame`'s slot, read back if it is not resident (making room first).
     fn slot(&mut self, frame: u32) -> Result<&mut Slot, AccError> {
-        self.clock += 1;
         if !self.slots.contains_key(&frame) {
             while self.slots.len() >= self.capacity {
                 self.evict()?;
             }
             let s = self.load(frame)?;
-            self.slots.insert(frame, s);
+            self.put(frame, s);
         }
+        self.clock += 1;
         let clock = self.clock;
-        let s = self.slots.get_mut(&frame).expect("inserted above");
+        let s = self.slots.get_mut(&frame).expect("resident now");
+        self.lru.remove(&s.used);
+        self.lru.insert(clock, frame);
         s.used = clock;
         Ok(s)
     }
 
+    /// Make `s` frame `frame`'s resident slot, the most recently used.
+    fn put(&mut self, frame: u32, mut s: Slot) {
+        self.clock += 1;
+        s.used = self.clock;
+        self.lru.insert(self.clock, frame);
+        self.slots.insert(frame, s);
+    }
+
     /// Drop the least recently used accumulator, written first if no file holds it.
     fn evict(&mut self) -> Result<(), AccError> {
-        let Some((&f, s)) = self.slots.iter().min_by_key(|(_, s)| s.used) else { return Ok(()) };
+        let Some((&used, &f)) = self.lru.iter().next() else { return Ok(()) };
+        let s = &self.slots[&f];
         if !s.saved {
             let d = save(&self.dir, &self.disk, f, s.generation, &s.buf)?;
             self.pending.insert(f, d);
             self.spills += 1;
         }
         self.slots.remove(&f);
+        self.lru.remove(&used);
         Ok(())
     }
 

@@ -103,6 +103,12 @@ fn any_bound_gives_the_bits_of_the_in_memory_merge() {
         let mut images = BTreeMap::new();
         for it in 0..3 {
             merge(&mut a, it, &mut images).unwrap();
+            if it == 0 && frames_in_memory == 5 {
+                // A window of 5 frames slides over 5 slots: least recently
+                // used eviction writes out only frames 0 and 1, which no
+                // later result touches, and the commit reads them back once.
+                assert_eq!((a.spills, a.loads), (2, 2));
+            }
         }
         assert_eq!(images, want, "images, {frames_in_memory} in memory");
         assert!(a.resident() <= frames_in_memory as usize);
