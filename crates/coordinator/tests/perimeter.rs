@@ -70,17 +70,8 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     let env = [("SWEEP_FAULT", "disk_full_after_bytes=60000,disk_full_ms=1500")];
     let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &[], &env, "serve");
     let mut w = worker(d.path(), &url, "W", "", &[]);
-    let mut seen = None;
-    wait_until(
-        "the status to say disk full",
-        Duration::from_secs(60),
-        || {
-            seen = status(&url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
-            seen.is_some()
-        },
-        &[&s, &w],
-    );
-    assert_eq!(seen.unwrap()["state"], "held");
+    let seen = wait_for_disk_full(&url, &s, &w);
+    assert_eq!(seen["state"], "held");
     assert!(s.wait(Duration::from_secs(90)).success(), "{}", s.log());
     assert!(w.wait(Duration::from_secs(30)).success(), "{}", w.log());
     let log = s.log();
@@ -89,7 +80,27 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     assert_eq!(w.log().matches("joined").count(), 1, "the worker registered again:\n{}", w.log());
     assert_same_frames(&r, &out, 3);
     assert_exactly_once(&out, 3, 3);
-    for dir in [out.clone(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
+    assert_no_temporary_files(&out);
+}
+
+/// The first status that says "disk full: …" (its hold reason).
+fn wait_for_disk_full(url: &str, s: &Proc, w: &Proc) -> serde_json::Value {
+    let mut seen = None;
+    wait_until(
+        "the status to say disk full",
+        Duration::from_secs(60),
+        || {
+            seen = status(url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
+            seen.is_some()
+        },
+        &[s, w],
+    );
+    seen.unwrap()
+}
+
+/// No temporary file of a failed write is left in the job folder.
+fn assert_no_temporary_files(out: &std::path::Path) {
+    for dir in [out.to_path_buf(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
         for e in std::fs::read_dir(&dir).unwrap() {
             let n = e.unwrap().file_name().to_string_lossy().into_owned();
             assert!(!n.contains(".tmp."), "temporary file left: {}/{n}", dir.display());
@@ -126,17 +137,8 @@ fn a_full_disk_while_spilling_accumulators_loses_nothing() {
     let one = frame.to_string();
     let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &["--accumulator-memory", &one], &env, "serve");
     let mut w = worker(d.path(), &url, "W", "delay_submit_ms=300", &[]);
-    let mut seen = None;
-    wait_until(
-        "the status to say disk full",
-        Duration::from_secs(60),
-        || {
-            seen = status(&url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
-            seen.is_some()
-        },
-        &[&s, &w],
-    );
-    let reason = seen.unwrap()["hold_reason"].as_str().unwrap().to_string();
+    let seen = wait_for_disk_full(&url, &s, &w);
+    let reason = seen["hold_reason"].as_str().unwrap().to_string();
     assert!(reason.starts_with("disk full: accumulators and frames: ") && reason.contains(".acc"), "{reason}");
     assert!(s.wait(Duration::from_secs(90)).success(), "{}", s.log());
     assert!(w.wait(Duration::from_secs(30)).success(), "{}", w.log());
@@ -144,12 +146,7 @@ fn a_full_disk_while_spilling_accumulators_loses_nothing() {
     assert!(log.contains("commits are paused") && log.contains("commits resume"), "{log}");
     assert_same_frames(&r, &out, 3);
     assert_exactly_once(&out, 3, 3);
-    for dir in [out.clone(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
-        for e in std::fs::read_dir(&dir).unwrap() {
-            let n = e.unwrap().file_name().to_string_lossy().into_owned();
-            assert!(!n.contains(".tmp."), "temporary file left: {}/{n}", dir.display());
-        }
-    }
+    assert_no_temporary_files(&out);
 }
 
 /// Issue 14: a folder left mid-iteration by an earlier version. The

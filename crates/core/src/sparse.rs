@@ -337,13 +337,14 @@ impl<'de> Deserialize<'de> for SparseFrame {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    /// A tiny deterministic generator for test data (Knuth's MMIX LCG).
-    struct Lcg(u64);
+    /// A tiny deterministic generator for test data (Knuth's MMIX LCG;
+    /// task.rs's tests use it too).
+    pub(crate) struct Lcg(pub(crate) u64);
     impl Lcg {
-        fn next(&mut self) -> u64 {
+        pub(crate) fn next(&mut self) -> u64 {
             self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             self.0 >> 33
         }

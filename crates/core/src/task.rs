@@ -163,15 +163,14 @@ mod tests {
     use super::*;
     use std::collections::BTreeMap;
 
-    /// Knuth's MMIX LCG: fixed test data.
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            self.0 >> 33
-        }
-        /// Values over six orders of magnitude, so that the order of
-        /// additions into one pixel shows in its bits.
+    use crate::sparse::tests::Lcg;
+
+    /// Values over six orders of magnitude, so that the order of additions
+    /// into one pixel shows in its bits.
+    trait Value {
+        fn value(&mut self) -> f32;
+    }
+    impl Value for Lcg {
         fn value(&mut self) -> f32 {
             (self.next() % 1000) as f32 * [1e-3, 1.0, 1e3][(self.next() % 3) as usize] + 0.1
         }
