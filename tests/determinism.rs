@@ -126,7 +126,12 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// and re-recorded by the commit "pt: Russian roulette on β·η², rolled only
 /// below 1, from Mitsuba's rr_depth 5" (issue 11: a new estimator rule for pt
 /// and PMC-ER's seeds); the `separate` and `pss` cases added when `separate`
-/// became the default (the older cases pin `chains`): a change of structure must leave every byte of every
+/// became the default (the older cases pin `chains`); re-recorded by the
+/// commit "determinism: digests re-recorded for EXR files in increasing
+/// line order" (issue 14: `write_exr` now fixes the EXR line order, which
+/// changes each file's lineOrder attribute and may change its chunk order,
+/// not one pixel: built with the old order, this branch still gave the old
+/// digests): a change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
@@ -162,14 +167,14 @@ fn every_integrator_renders_the_recorded_bytes() {
         got.push((name, hex));
     }
     let want: &[(&str, &str)] = &[
-        ("pt", "cc4485b23784705000c747d3765fe16a01d852a3a467aad05f1c1a7584d0b327"),
-        ("pt-shutter", "df29f6f62b3e86bdf1f0ce7b105fc6e629c92392910dc5ac8fc52621bb4e0a8f"),
-        ("pmcer", "1a97be43b49d66e5c2425bd9605ba457afee45c452afc361f8984e05b97110e9"),
-        ("pmcer-uniform-caustics", "7cc4be15b881997a61a4f06677c63e146bc1a3b743e909b03d22f60c455d403b"),
-        ("pmcer-time", "9e20a72835dd1fecd8837cc7b7838534038b1034103cc7c875795083ac348ae4"),
-        ("pmcer-time-shutter", "bbef532a154716c006e8d11134ee08d00981121fe15ad0886afe0cb9787a5f0c"),
-        ("pmcer-time-separate", "f5405954ff3648e11dca4a7efcaf5c2392d9aaab66c584c721fcbb0f46e6151b"),
-        ("pmcer-time-pss", "bb351596f26fde97c78986b5930a33b08b916523755be1c710bff35817c6bca0"),
+        ("pt", "805958e083e6877a226d18c03628267f02b9d41171cb9e6b314f0b98e70b61ab"),
+        ("pt-shutter", "e50b274b779dd0cf444d8702c50eb73357c3cc25626e81a9ef017e75fb0d838d"),
+        ("pmcer", "9d51f0a13861420b7ee9aa386aae6f8b2cffa1a47710bac3c1779ade4b6c6224"),
+        ("pmcer-uniform-caustics", "5bc4879c56160fec7ad31cca45c87acbe7a1490622595808d113b1a293b8ff1a"),
+        ("pmcer-time", "54903f2fb6ca7285295cc48a822b61163a39828dbd5705ccf804ba1ddc9962da"),
+        ("pmcer-time-shutter", "a831fc66371badf9ed5b94468f0ae2202a0b7b62fd4eb5f405b957b630497bac"),
+        ("pmcer-time-separate", "bd79a5188e1a41fb4eddb99ca38d03eaa68ea7b41090e362a061862e5014bc95"),
+        ("pmcer-time-pss", "00b17888504a0938f3a16cd217ac53d2af829b0add776e635158b09b76119d38"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);
