@@ -337,7 +337,11 @@ fn impossible_sizes_are_refused_before_anything_is_written() {
     let c = Case::new();
     let cases: [(&[&str], &[&str]); 4] = [
         (&["--resolution", "16384x16384", "--max-memory", "16G"], &["memory", "16.0 GiB", "--max-memory"]),
-        (&["--resolution", "8192x8192", "--frames", "0..60", "--max-memory", "16G"], &["60 frame accumulators", "--max-memory"]),
+        // Every accumulator in memory (by default all but one would wait on disk).
+        (
+            &["--resolution", "8192x8192", "--frames", "0..60", "--max-memory", "16G", "--accumulator-memory", "100G"],
+            &["60 frame accumulators", "--max-memory", "lower --accumulator-memory"],
+        ),
         (&["--frames", "0..1000000"], &["--frames", "0..1000000", "100000"]),
         (&["--frames", "0..4294967295"], &["--frames", "100000"]),
     ];
