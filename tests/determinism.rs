@@ -126,11 +126,16 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// and re-recorded by the commit "pt: Russian roulette on β·η², rolled only
 /// below 1, from Mitsuba's rr_depth 5" (issue 11: a new estimator rule for pt
 /// and PMC-ER's seeds); the `separate` and `pss` cases added when `separate`
-/// became the default (the older cases pin `chains`); the PMC-ER cases
-/// re-recorded by the commit "PMC-ER: a member's chains are a function of
-/// the member" (session 6: each chain draws from its own stream
-/// (member, chain index), and the chain count is decided when the member
-/// joins, so the population schedule no longer changes the numbers): a change of structure must leave every byte of every
+/// became the default (the older cases pin `chains`); re-recorded by the
+/// commit "determinism: digests re-recorded for EXR files in increasing
+/// line order" (issue 14: `write_exr` now fixes the EXR line order, which
+/// changes each file's lineOrder attribute and may change its chunk order,
+/// not one pixel: built with the old order, that branch still gave the old
+/// digests); the PMC-ER cases re-recorded by the commit "PMC-ER: a
+/// member's chains are a function of the member" (session 6: each chain
+/// draws from its own stream (member, chain index), and the chain count is
+/// decided when the member joins, so the population schedule no longer
+/// changes the numbers): a change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
@@ -166,14 +171,14 @@ fn every_integrator_renders_the_recorded_bytes() {
         got.push((name, hex));
     }
     let want: &[(&str, &str)] = &[
-        ("pt", "cc4485b23784705000c747d3765fe16a01d852a3a467aad05f1c1a7584d0b327"),
-        ("pt-shutter", "df29f6f62b3e86bdf1f0ce7b105fc6e629c92392910dc5ac8fc52621bb4e0a8f"),
-        ("pmcer", "3c2e89f2cba71d3952c0ccade6b35505bef118a348be315ff6de6aea8ef3b00d"),
-        ("pmcer-uniform-caustics", "88befb371c73238ed7295a41d0a551910b6d35a72ec7ce03bca67eb50a962356"),
-        ("pmcer-time", "198177bb4b74e2d0638e21fb2082938858bd8ec9f1af78be712973f810624299"),
-        ("pmcer-time-shutter", "fa0987cfde0206dc2704a5cd3e566ffaf7b7ca8dd48df7c581e57c0da2ac84d4"),
-        ("pmcer-time-separate", "7479b521e94e08cc40b1968f8609ffca7bb3f9d0a63f2d5b146de0746838686b"),
-        ("pmcer-time-pss", "9573f314edd6c8ca8eeff41884b7e96bc27dbe5b624d46e0ecb8582bb2b8f8d0"),
+        ("pt", "805958e083e6877a226d18c03628267f02b9d41171cb9e6b314f0b98e70b61ab"),
+        ("pt-shutter", "e50b274b779dd0cf444d8702c50eb73357c3cc25626e81a9ef017e75fb0d838d"),
+        ("pmcer", "223b0bf92af423e5f4dd003505a8f0fb35f8e0d37bb407bacd2ac8968d99b8fd"),
+        ("pmcer-uniform-caustics", "2d68080f2b84a88e00a64596cad17bf8071ad843d45b727df27e7c41a3b932b3"),
+        ("pmcer-time", "4b5914f490484823a95fbf2aaf3bb850dec8b9bcc35380009d0c7bdf0f67e1ef"),
+        ("pmcer-time-shutter", "776ae2b907e5587575b2c8782db234545a6e5456c96c55fd1548b88c902335d1"),
+        ("pmcer-time-separate", "de1bc2a36912373456ebc714fd8b7a6130a10aa2129c6d187d558ea3cb93dbcd"),
+        ("pmcer-time-pss", "42eb8fa1a2938649f52736222d14a1ec8f1705aac442b065e3e28b0c8eb454b9"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

@@ -5,7 +5,8 @@
 //! OUT/.sweep/manifest.json        scene digest + settings: a resume must match it
 //! OUT/.sweep/journal.log          append-only, CRC-checked records (sweep_job::journal)
 //! OUT/.sweep/results/i_f.bin      committed results not yet folded into a snapshot
-//! OUT/.sweep/accum/snapshot.bin  every frame's accumulator after N whole iterations + reports
+//! OUT/.sweep/accum/index.bin      iterations merged, each frame's accumulator file digest, reports
+//! OUT/.sweep/accum/frame_F.G.acc  frame F's accumulator after G whole iterations (accum.rs)
 //! OUT/.sweep/addr                 the address the server is listening on
 //! ```
 //!
@@ -38,11 +39,20 @@ const ACC_MAGIC: &[u8; 8] = b"SWACC1\n\0";
 
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct Manifest {
+    /// 1: a single accumulator snapshot, codec not recorded; 2: per-frame
+    /// accumulator files (accum.rs) and the codec recorded.
     pub format: u32,
     pub scene: String,
     pub scene_sha256: String,
     pub settings: RenderSettings,
+    /// The codec of the result files in `results/` (`sweep_proto::codec::CODEC_TASK_RESULT`
+    /// of the version that wrote them); None in folders of versions before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub codec: Option<String>,
 }
+
+/// The manifest a job folder gets now.
+pub const MANIFEST_FORMAT: u32 = 2;
 
 /// Refusing to resume a different render (bad input: [`ServeError::Mismatch`],
 /// exit status 2; nothing touched).
@@ -62,6 +72,8 @@ pub struct Store {
 }
 
 pub struct Replay {
+    /// The folder's manifest as it was found (None for a new job).
+    pub found: Option<Manifest>,
     pub records: Vec<Record>,
     pub epoch: u32,
     pub resumed: bool,
@@ -91,6 +103,7 @@ impl Store {
         let mpath = dir.join("manifest.json");
         let jpath = dir.join("journal.log");
         let resumed = mpath.exists();
+        let mut found = None;
         if resumed {
             let text = std::fs::read_to_string(&mpath).with_context(|| format!("{}: cannot read", mpath.display()))?;
             let old: Manifest = serde_json::from_str(&text)
@@ -122,6 +135,7 @@ impl Store {
                 ))
                 .into());
             }
+            found = Some(old);
         } else {
             for sub in ["results", "accum"] {
                 std::fs::create_dir_all(dir.join(sub)).with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -164,11 +178,20 @@ impl Store {
             })
             .max()
             .map_or(1, |e| e + 1);
-        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { records, epoch, resumed, torn_bytes }))
+        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { found, records, epoch, resumed, torn_bytes }))
     }
 
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Rewrite the manifest (atomically): a resumed folder of an earlier
+    /// format, once it is known to be readable, records the current one.
+    pub fn write_manifest(&self, manifest: &Manifest) -> Result<()> {
+        let p = self.dir.join("manifest.json");
+        let text = serde_json::to_string_pretty(manifest)? + "\n";
+        self.disk.write_file(&p, text.as_bytes()).with_context(|| format!("{}: cannot write", p.display()))?;
+        Ok(())
     }
 
     /// Append a record and make it durable before returning. On failure
@@ -226,12 +249,42 @@ struct SnapReport {
     counters: sweep_core::Counters,
 }
 
+/// The per-frame reports as the snapshot and the accumulator index store them (JSON).
+pub(crate) fn encode_reports(reports: &BTreeMap<u32, FrameReport>) -> Vec<u8> {
+    let reps: Vec<SnapReport> = reports
+        .values()
+        .map(|r| SnapReport {
+            frame: r.frame,
+            iterations: r.iterations,
+            stats: r.stats.clone(),
+            task_seconds: r.task_seconds.clone(),
+            counters: r.counters.clone(),
+        })
+        .collect();
+    serde_json::to_vec(&reps).expect("reports always encode")
+}
+
+/// [`encode_reports`] read back (None: not reports).
+pub(crate) fn decode_reports(b: &[u8]) -> Option<BTreeMap<u32, FrameReport>> {
+    let reps: Vec<SnapReport> = serde_json::from_slice(b).ok()?;
+    Some(
+        reps.into_iter()
+            .map(|r| {
+                (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, counters: r.counters })
+            })
+            .collect(),
+    )
+}
+
+/// The single snapshot file of versions before per-frame accumulator files
+/// (accum.rs): read (and converted) on resume.
 pub fn snapshot_path(state_dir: &Path) -> PathBuf {
     state_dir.join("accum").join("snapshot.bin")
 }
 
 /// The accumulators of every frame after `merged` whole iterations, and the
-/// per-frame reports, in one file (so frames can never disagree on it):
+/// per-frame reports, in one file, as versions before accum.rs wrote them
+/// (now written only to test their conversion):
 /// magic, u32 merged, u32 frames, u32 width, u32 height, per frame (u32
 /// index, f64 LE RGB), u32 length + JSON reports, SHA-256 of all before.
 pub fn write_snapshot(
@@ -251,17 +304,7 @@ pub fn write_snapshot(
         b.extend_from_slice(&f.to_le_bytes());
         b.extend_from_slice(&sweep_proto::codec::encode_f64le(&buf.px));
     }
-    let reps: Vec<SnapReport> = reports
-        .values()
-        .map(|r| SnapReport {
-            frame: r.frame,
-            iterations: r.iterations,
-            stats: r.stats.clone(),
-            task_seconds: r.task_seconds.clone(),
-            counters: r.counters.clone(),
-        })
-        .collect();
-    let j = serde_json::to_vec(&reps)?;
+    let j = encode_reports(reports);
     b.extend_from_slice(&(j.len() as u32).to_le_bytes());
     b.extend_from_slice(&j);
     let d = sweep_proto::codec::sha256(&b);
@@ -306,14 +349,7 @@ pub fn read_snapshot(state_dir: &Path, frames: std::ops::Range<u32>, width: u32,
         return Err(bad("the snapshot holds other frames"));
     }
     let jl = u(at)? as usize;
-    let reps: Vec<SnapReport> =
-        serde_json::from_slice(body.get(at + 4..at + 4 + jl).ok_or_else(|| bad("truncated"))?).map_err(|_| bad("bad reports"))?;
-    let reports = reps
-        .into_iter()
-        .map(|r| {
-            (r.frame, FrameReport { frame: r.frame, iterations: r.iterations, stats: r.stats, task_seconds: r.task_seconds, counters: r.counters })
-        })
-        .collect();
+    let reports = decode_reports(body.get(at + 4..at + 4 + jl).ok_or_else(|| bad("truncated"))?).ok_or_else(|| bad("bad reports"))?;
     Ok(Some((merged, acc, reports)))
 }
 
@@ -323,7 +359,7 @@ mod tests {
     use std::time::Duration;
 
     fn manifest() -> Manifest {
-        Manifest { format: 1, scene: "s.gltf".into(), scene_sha256: "00".into(), settings: RenderSettings::default() }
+        Manifest { format: MANIFEST_FORMAT, scene: "s.gltf".into(), scene_sha256: "00".into(), settings: RenderSettings::default(), codec: None }
     }
 
     fn committed(frame: u32) -> Record {

@@ -70,17 +70,8 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     let env = [("SWEEP_FAULT", "disk_full_after_bytes=60000,disk_full_ms=1500")];
     let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &[], &env, "serve");
     let mut w = worker(d.path(), &url, "W", "", &[]);
-    let mut seen = None;
-    wait_until(
-        "the status to say disk full",
-        Duration::from_secs(60),
-        || {
-            seen = status(&url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
-            seen.is_some()
-        },
-        &[&s, &w],
-    );
-    assert_eq!(seen.unwrap()["state"], "held");
+    let seen = wait_for_disk_full(&url, &s, &w);
+    assert_eq!(seen["state"], "held");
     assert!(s.wait(Duration::from_secs(90)).success(), "{}", s.log());
     assert!(w.wait(Duration::from_secs(30)).success(), "{}", w.log());
     let log = s.log();
@@ -89,12 +80,131 @@ fn a_full_disk_pauses_the_job_and_loses_nothing() {
     assert_eq!(w.log().matches("joined").count(), 1, "the worker registered again:\n{}", w.log());
     assert_same_frames(&r, &out, 3);
     assert_exactly_once(&out, 3, 3);
-    for dir in [out.clone(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
+    assert_no_temporary_files(&out);
+}
+
+/// The first status that says "disk full: …" (its hold reason).
+fn wait_for_disk_full(url: &str, s: &Proc, w: &Proc) -> serde_json::Value {
+    let mut seen = None;
+    wait_until(
+        "the status to say disk full",
+        Duration::from_secs(60),
+        || {
+            seen = status(url, None).filter(|st| st["hold_reason"].as_str().is_some_and(|h| h.starts_with("disk full: ")));
+            seen.is_some()
+        },
+        &[s, w],
+    );
+    seen.unwrap()
+}
+
+/// No temporary file of a failed write is left in the job folder.
+fn assert_no_temporary_files(out: &std::path::Path) {
+    for dir in [out.to_path_buf(), out.join(".sweep"), out.join(".sweep/results"), out.join(".sweep/accum")] {
         for e in std::fs::read_dir(&dir).unwrap() {
             let n = e.unwrap().file_name().to_string_lossy().into_owned();
             assert!(!n.contains(".tmp."), "temporary file left: {}/{n}", dir.display());
         }
     }
+}
+
+/// Issue 14 item 2: the disk fills up in the middle of the merger's first
+/// spill (one accumulator of three in memory). The fault seam lets through
+/// what the job writes before its first merge (manifest, lease key,
+/// journal records and result files of iteration 0, sized from the
+/// reference render's folder, the same job), then half an accumulator
+/// file, then fails every write for 1.5 s. The worker submits 300 ms apart,
+/// so the merge is the only writer then. The merge is undone and retried
+/// (its result files kept), the status and the log say "disk full:
+/// accumulators …", and the frames equal the all-in-memory render bit for
+/// bit; each task is committed once and no temporary file is left.
+#[test]
+fn a_full_disk_while_spilling_accumulators_loses_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 3);
+    let r = reference(d.path(), &f);
+    let state = r.join(".sweep");
+    let len = |n: &str| std::fs::metadata(state.join(n)).unwrap().len();
+    let journal = sweep_job::journal::decode(&std::fs::read(state.join("journal.log")).unwrap()).unwrap();
+    // Started, then iteration 0's three commits (one worker renders in frame order).
+    let records: u64 = journal.records[..4].iter().map(|r| sweep_job::journal::encode(r).len() as u64).sum();
+    let frame = 32 * 32 * 24;
+    // A pt result is its dense buffer, postcard-encoded, and a few dozen bytes.
+    let before_merge = len("manifest.json") + len("lease.key") + records + 3 * (frame + 40);
+    let fault = format!("disk_full_after_bytes={},disk_full_ms=1500", before_merge + frame / 2);
+    let out = d.path().join("out");
+    let env = [("SWEEP_FAULT", fault.as_str())];
+    let one = frame.to_string();
+    let (mut s, url) = serve_with_env(d.path(), &out, &f, "127.0.0.1:0", &["--accumulator-memory", &one], &env, "serve");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=300", &[]);
+    let seen = wait_for_disk_full(&url, &s, &w);
+    let reason = seen["hold_reason"].as_str().unwrap().to_string();
+    assert!(reason.starts_with("disk full: accumulators and frames: ") && reason.contains(".acc"), "{reason}");
+    assert!(s.wait(Duration::from_secs(90)).success(), "{}", s.log());
+    assert!(w.wait(Duration::from_secs(30)).success(), "{}", w.log());
+    let log = s.log();
+    assert!(log.contains("commits are paused") && log.contains("commits resume"), "{log}");
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 3);
+    assert_no_temporary_files(&out);
+}
+
+/// Issue 14: a folder left mid-iteration by an earlier version. The
+/// manifest records the result codec now. One that records another codec,
+/// with committed results not yet merged, is refused with exit 2 and one
+/// line before anything in the folder changes (before, the resume failed
+/// at the merge). One that records none (the earlier format) is resumed
+/// when its results read as this version's, and then records the codec;
+/// the frames equal the undisturbed render.
+#[test]
+fn a_folder_of_another_result_codec_is_refused_before_its_merge() {
+    let d = tempfile::tempdir().unwrap();
+    let f = flags(3, 2);
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=400", &[]);
+    wait_until(
+        "a commit",
+        Duration::from_secs(30),
+        || sweep_coordinator::serve::journal_commits(&out).is_ok_and(|k| !k.is_empty()),
+        &[&s1, &w],
+    );
+    s1.kill9();
+    let n = sweep_coordinator::serve::journal_commits(&out).unwrap().len();
+    assert!((1..3).contains(&n), "{n} commits: iteration 0 must be committed in part, not merged");
+    let mpath = out.join(".sweep/manifest.json");
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
+    assert_eq!((m["format"].as_u64(), m["codec"].as_str()), (Some(2), Some(codec::CODEC_TASK_RESULT)));
+    // Another codec recorded: refused, nothing touched.
+    let mut other = m.clone();
+    other["codec"] = "postcard-task-result-1".into();
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&other).unwrap()).unwrap();
+    let touched = |p: &std::path::Path| std::fs::read_dir(p).unwrap().map(|e| e.unwrap().file_name()).collect::<std::collections::BTreeSet<_>>();
+    let before = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));
+    let o = Command::new(BIN).arg("serve").arg(scene()).arg("--out").arg(&out).args(&f).args(["--listen", "127.0.0.1:0"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let last = err.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: ") && last.contains(&format!("{n} committed result(s) not yet merged")) && last.contains("postcard-task-result-1") && last.contains("finish the render with the version that started it"),
+        "{err}"
+    );
+    let after = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));
+    assert!(before == after, "the refused resume changed the folder");
+    // None recorded, format 1: the results read as this version's, so it resumes.
+    let mut earlier = m.clone();
+    earlier.as_object_mut().unwrap().remove("codec");
+    earlier["format"] = 1.into();
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&earlier).unwrap()).unwrap();
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    assert!(s2.wait(Duration::from_secs(90)).success(), "{}\n{}", s2.log(), w.log());
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 2);
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
+    assert_eq!((m["format"].as_u64(), m["codec"].as_str()), (Some(2), Some(codec::CODEC_TASK_RESULT)));
 }
 
 /// Item 7: the coordinator is killed while a worker holds a finished result
