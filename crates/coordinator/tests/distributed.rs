@@ -222,6 +222,41 @@ fn a_killed_coordinator_resumes_bit_identically() {
     assert_same_frames(&r, &out, 3);
 }
 
+/// The preprocess in the image (PMC-ER on a scene with nothing specular:
+/// each frame starts from c × the preprocess's estimate, added in
+/// iteration 0's merge): a coordinator killed after a few commits, some of
+/// them of iteration 0, and restarted (it runs the preprocess again, and
+/// the merger waits for it) gives the frames of the uninterrupted render,
+/// bit for bit, with the prior added exactly once.
+#[test]
+fn a_killed_coordinator_resumes_bit_identically_with_the_preprocess_prior() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer-time", "--resolution", "16x16", "--seed", "5", "--frames", "0..3", "--iterations", "3"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let r = reference(d.path(), &f);
+    let json: Value = serde_json::from_slice(&std::fs::read(r.join("render.json")).unwrap()).unwrap();
+    assert!(json["pmcer"]["preprocess_in_image"].as_str().is_some_and(|s| s.starts_with("yes")), "{}", json["pmcer"]["preprocess_in_image"]);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w = worker(d.path(), &url, "W", "delay_submit_ms=150", &[]);
+    wait_until(
+        "two commits",
+        Duration::from_secs(60),
+        || status(&url, None).is_some_and(|s| s["tasks"]["committed"].as_u64().unwrap_or(0) >= 2),
+        &[&s1, &w],
+    );
+    s1.kill9();
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    assert!(s2.wait(Duration::from_secs(120)).success(), "{}\n{}", tail(&s2.log), tail(&w.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert!(s2.log().contains("resuming"), "{}", tail(&s2.log));
+    assert_same_frames(&r, &out, 3);
+    assert_exactly_once(&out, 3, 3);
+}
+
 type Client = sweep_worker::Client;
 
 async fn client(url: &str, token: Option<&str>) -> Client {
