@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use glam::{Quat, Vec3};
 use serde_json::json;
-use sweep_scene::{MaterialKind, Scene, SceneError, load};
+use sweep_scene::MaterialKind;
 
 // -------------------------------------------------------------- happy path
 
