@@ -70,6 +70,12 @@ fn direct_non_specular_runs_chains_only_where_something_is_specular() {
     assert_eq!(st.chains, 0, "{st:?}");
     assert!(st.direct_seeds == st.seeds && st.seeds > 100, "{st:?}");
     assert_deposits_match_seed_energy(&world, &st);
+    // No chain can run, so the preprocess spends nothing on α pilots; with
+    // `separate` on the same box it does (its E D D+ L seeds run chains).
+    let pilots = |w: &World| sweep_integrators::pmcer::preprocess::run(w).alpha_summary().pilot_proposals.values().sum::<u64>();
+    assert_eq!(pilots(&world), 0);
+    let separate = World::new(Arc::new(diffuse_box()), RenderSettings { pmcer: sweep_core::PmcerSettings { direct: DirectMode::Separate, ..s.pmcer.clone() }, ..s.clone() });
+    assert!(pilots(&separate) > 100);
 
     let glass = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let (_, ns) = task_with_stats(&World::new(glass.clone(), s.clone()), key);

@@ -292,6 +292,14 @@ fn worth(world: &World, spp: u32, e_tilde: f64, c: &Cost, npx_frames: f64) -> f6
     if iteration > 0.0 && pre.is_finite() { pre / iteration } else { 0.0 }
 }
 
+/// Whether any seed can run a chain: not when the direct mode deposits
+/// every path without a specular vertex and the scene has no specular
+/// surface (effect analysis) — then every seed path is of that class.
+pub(crate) fn chains_possible(world: &World) -> bool {
+    use sweep_core::DirectMode::{Caustics, NonSpecular};
+    !(matches!(world.settings.pmcer.direct, NonSpecular | Caustics) && !world.effects.specular.enabled)
+}
+
 /// Run the preprocess over the job's frames (deterministic: its streams
 /// derive from the seed only).
 pub fn run(world: &World) -> Preprocess {
@@ -300,8 +308,10 @@ pub fn run(world: &World) -> Preprocess {
     let spp = s.pmcer.preprocess_spp.max(2);
     let ks = super::kernels(world);
     let nk = ks.len();
-    // The pilot only matters when there is a choice to adapt.
-    let pilot = s.pmcer.alpha == sweep_core::AlphaMode::Adaptive && nk >= 2;
+    // The pilot only matters when there is a choice to adapt and some
+    // seed will run a chain: with `non-specular` or `caustics` on a scene
+    // with no specular surface, every seed deposits directly.
+    let pilot = s.pmcer.alpha == sweep_core::AlphaMode::Adaptive && nk >= 2 && chains_possible(world);
     let tile = alpha::TILE_PX;
     let tiles_x = alpha::tiles(s.width, tile);
     let ncells = (tiles_x * alpha::tiles(s.height, tile)) as usize * nk;
