@@ -389,7 +389,9 @@ fn the_load_harness_commits_every_task_once() {
     check_exactly_once(&r, load);
     assert_eq!(r.samples.register.len(), load.workers);
     assert_eq!(r.samples.commit.len() as u32, load.frames * load.iterations);
-    assert!(r.peak_rss > 0 && r.cpu_s > 0.0, "the coordinator's /proc figures were read");
+    // CPU time is counted in clock ticks (10 ms): this small job's share of
+    // the coordinator's may be zero ticks, so only finite, not positive.
+    assert!(r.peak_rss > 0 && r.cpu_s.is_finite() && r.cpu_s >= 0.0, "the coordinator's /proc figures were read: {} B, {} s", r.peak_rss, r.cpu_s);
     eprintln!("{}", table(&mut r, load));
 }
 
