@@ -250,7 +250,7 @@ fn run(cli: Cli) -> Result<()> {
                     None => None,
                     Some(name) => Some(
                         sweep_core::DirectMode::from_name(name)
-                            .ok_or_else(|| anyhow::anyhow!("--pmcer-direct '{name}': expected chains, separate, non-specular or caustics"))?,
+                            .ok_or_else(|| anyhow::anyhow!("--pmcer-direct '{name}': expected auto, chains, separate, non-specular or caustics"))?,
                     ),
                 },
                 pmcer_max_chains: a.pmcer_max_chains,

@@ -180,8 +180,10 @@ pub struct RenderFlags {
     /// (none: every seed redistributes), separate (direct lighting, [E,L]
     /// and [E,D,L], deposits its path-traced estimate at its pixel) or
     /// non-specular (every path with no specular vertex does; chains only
-    /// for caustics and what mirrors and glass show) or caustics (every
-    /// path but the caustic class E D S+ (D|L) does; chains only for caustics).
+    /// for caustics and what mirrors and glass show), caustics (every
+    /// path but the caustic class E D S+ (D|L) does; chains only for
+    /// caustics) or auto (the default: non-specular when no material has a
+    /// delta lobe, separate otherwise; decided from the scene).
     #[arg(long)]
     pub direct: Option<String>,
     /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C

@@ -17,7 +17,7 @@ pub enum ResolveError {
     Resolution(String),
     #[error("--alpha '{0}': expected adaptive or uniform")]
     Alpha(String),
-    #[error("--direct '{0}': expected chains, separate, non-specular or caustics")]
+    #[error("--direct '{0}': expected auto, chains, separate, non-specular or caustics")]
     Direct(String),
     #[error("--radii '{0}': expected pixels or diagonal")]
     Radii(String),

@@ -165,8 +165,10 @@ pub struct PmcerSettings {
     #[serde(default)]
     pub alpha: AlphaMode,
     /// What becomes of direct-lighting seeds, [Eye, Light] and
-    /// [Eye, Diffuse, Light] (algorithm.md §15.2).
-    #[serde(default)]
+    /// [Eye, Diffuse, Light] (algorithm.md §15.2). `auto` (the default) is
+    /// resolved from the scene by `World::new`; a job folder written
+    /// before the field existed reads `separate`.
+    #[serde(default = "separate")]
     pub direct: DirectMode,
     /// Most chains a seed may run, C (algorithm.md §15.3; 0 = no cap): a
     /// seed with E > C·Ẽ runs C chains, each depositing E/(C·N_equal) per
@@ -278,9 +280,10 @@ fn default_max_chains() -> u32 {
 pub enum DirectMode {
     /// Direct seeds run chains like every other seed (the paper's reading).
     Chains,
-    /// Direct seeds deposit their own estimate at their pixel, no chains:
-    /// the default since it halves a seed position's rays at equal or
-    /// better error (docs/benchmarks.md §6, §8).
+    /// Direct seeds deposit their own estimate at their pixel, no chains
+    /// (it halves a seed position's rays at equal or better error,
+    /// docs/benchmarks.md §6, §8): what `auto` chooses on a scene with
+    /// something specular, and what a job folder from before `auto` reads.
     #[default]
     Separate,
     /// Every path with no specular vertex ([E,L], E D+ L, and the same
@@ -299,6 +302,16 @@ pub enum DirectMode {
     /// the path tracer's. The same split by a vertex-kind class, closed
     /// under every kernel (algorithm.md §15.2).
     Caustics,
+    /// Decided from the scene (effect analysis; `World::new` resolves it,
+    /// so no integrator sees it): `non-specular` when no material has a
+    /// delta lobe — nothing specular, so no chain runs and PMC-ER is its
+    /// seed path tracer, which on such scenes path tracing already does
+    /// well (docs/benchmarks.md §11) — and `separate` otherwise.
+    Auto,
+}
+
+fn separate() -> DirectMode {
+    DirectMode::Separate
 }
 
 impl DirectMode {
@@ -309,11 +322,12 @@ impl DirectMode {
             DirectMode::Separate => "separate",
             DirectMode::NonSpecular => "non-specular",
             DirectMode::Caustics => "caustics",
+            DirectMode::Auto => "auto",
         }
     }
     /// The mode a command-line name means, if any.
     pub fn from_name(name: &str) -> Option<Self> {
-        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular, DirectMode::Caustics].into_iter().find(|m| m.name() == name)
+        [DirectMode::Chains, DirectMode::Separate, DirectMode::NonSpecular, DirectMode::Caustics, DirectMode::Auto].into_iter().find(|m| m.name() == name)
     }
 }
 
@@ -357,7 +371,7 @@ impl Default for PmcerSettings {
             window: 20,
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
-            direct: DirectMode::Separate,
+            direct: DirectMode::Auto,
             max_chains: 0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],

@@ -36,7 +36,7 @@ pub struct WindowView<'w> {
 
 impl World {
     /// The world of `scene` under `settings` (analyses effects, builds lights and, for a static scene, the one shared acceleration structure).
-    pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> World {
+    pub fn new(scene: Arc<Scene>, mut settings: RenderSettings) -> World {
         // The light units in force are the settings' (a render is a
         // function of scene and settings); the scene's are only its default.
         let mut scene = scene;
@@ -56,6 +56,15 @@ impl World {
         }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
+        // PMC-ER's `direct = auto`, decided from the scene: chains only
+        // where something is specular (`DirectMode::Auto`).
+        if settings.pmcer.direct == crate::settings::DirectMode::Auto {
+            settings.pmcer.direct = if effects.specular.enabled {
+                crate::settings::DirectMode::Separate
+            } else {
+                crate::settings::DirectMode::NonSpecular
+            };
+        }
         let lights = LightSet::new(&scene, window.0);
         let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);
         let shared = (!effects.object_motion.enabled).then(|| Arc::new(Accel::build(&scene, window)));

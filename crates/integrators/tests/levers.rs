@@ -223,3 +223,21 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
     assert!((image - total).abs() < 1e-4 * total, "image {image} vs deposits {total}");
     assert_deposits_match_seed_energy(&world, &st);
 }
+
+/// `direct = auto` (the default) is decided from the scene by `World::new`:
+/// `non-specular` where no material has a delta lobe (no chain runs, the
+/// seeds are the path tracer's), `separate` where something is specular.
+#[test]
+fn direct_auto_runs_no_chain_on_a_diffuse_box_and_separate_chains_with_glass() {
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 16, 3) };
+    assert_eq!(s.pmcer.direct, DirectMode::Auto);
+    let diffuse = World::new(Arc::new(diffuse_box()), s.clone());
+    assert_eq!(diffuse.settings.pmcer.direct, DirectMode::NonSpecular);
+    let (_, st) = task_with_stats(&diffuse, key);
+    assert_eq!(st.chains, 0, "{st:?}");
+    let glass = World::new(Arc::new(sweep_scenegen::demos::cornell_caustics()), s);
+    assert_eq!(glass.settings.pmcer.direct, DirectMode::Separate);
+    let (_, st) = task_with_stats(&glass, key);
+    assert!(st.chains > 0 && st.direct_seeds > 0, "{st:?}");
+}

@@ -140,7 +140,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
     };
     let direct = match p.direct {
         sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
-        sweep_core::DirectMode::Separate => format!(
+        sweep_core::DirectMode::Separate | sweep_core::DirectMode::Auto => format!(
             "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
@@ -148,6 +148,12 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             "non-specular: every seed path with no specular vertex deposits its path-traced estimate at its own pixel, no chains; chains only for paths with a specular vertex (caustics, mirrors, glass); direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
+    };
+    // `auto` (the default) was resolved from the scene by World::new.
+    let direct = if world.effects.specular.enabled || p.direct != sweep_core::DirectMode::NonSpecular {
+        direct
+    } else {
+        format!("{direct}; what --direct auto, the default, chooses when no material has a delta lobe (effects.specular)")
     };
     let direct = if p.direct == sweep_core::DirectMode::Caustics {
         format!(

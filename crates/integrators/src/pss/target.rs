@@ -83,7 +83,9 @@ impl SeedClass {
     pub fn deposited_directly(self, mode: DirectMode) -> bool {
         match mode {
             DirectMode::Chains => false,
-            DirectMode::Separate => self.direct,
+            // `auto` never reaches an integrator (World::new resolves it);
+            // read as the setting it resolves to with something specular.
+            DirectMode::Separate | DirectMode::Auto => self.direct,
             DirectMode::NonSpecular => self.non_specular,
             DirectMode::Caustics => !self.caustic,
         }

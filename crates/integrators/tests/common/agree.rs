@@ -11,8 +11,12 @@ use sweep_integrators::pmcer;
 use sweep_math::{Rgb, Vec3};
 use sweep_scene::{Material, Scene, SceneBuilder, shapes};
 
+/// `direct = separate`, not the default `auto`: these suites test the
+/// chains, and `auto` runs none on their diffuse scenes.
 pub fn settings(integrator: Integrator, w: u32, seed: u64) -> RenderSettings {
-    RenderSettings { integrator, width: w, height: w, seed, spp: 16, ..RenderSettings::default() }
+    let mut s = RenderSettings { integrator, width: w, height: w, seed, spp: 16, ..RenderSettings::default() };
+    s.pmcer.direct = sweep_core::DirectMode::Separate;
+    s
 }
 
 /// Luminance block means (b×b blocks) of one frame.
