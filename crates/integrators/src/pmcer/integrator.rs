@@ -69,7 +69,7 @@ impl Integrator for Pmcer {
         self.prepared.get()?.prior(frame, world.settings.width, world.settings.height)
     }
     fn prior_worth(&self, _world: &World) -> f64 {
-        self.prepared.get().map_or(0.0, |p| if p.frames.iter().all(|f| !f.image.is_empty()) { p.worth } else { 0.0 })
+        self.prepared.get().map_or(0.0, |p| p.worth)
     }
     fn prepared_summary(&self) -> Option<PreparedSummary> {
         self.prepared.get().map(|p| PreparedSummary {

@@ -62,7 +62,9 @@ pub struct Preprocess {
     /// `render.json`; see [`Preprocess::alpha_summary`]).
     #[serde(skip)]
     pub alpha: AlphaTable,
-    /// c: what the frames' `image`s are worth in iterations (0 without them).
+    /// c: what the frames' `image`s are worth in iterations; 0 unless every
+    /// frame has its image (`run` clears the images when c is 0, and a
+    /// preprocess from the wire has neither).
     pub worth: f64,
 }
 
