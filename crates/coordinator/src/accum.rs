@@ -27,6 +27,22 @@
 //!   crash at any point leaves the index naming m or m + 1, both whole; the
 //!   files of the other generation are removed at the next start.
 //!
+//! Durability (kill -9 and power cuts alike). Every file here is written
+//! to a temporary name, fsynced, and renamed ([`Disk::write_file`]), and the
+//! directory is fsynced ([`sync_dir`]) twice per commit: once after the
+//! generation's accumulator files and before the index, so the index can
+//! never durably name a file whose name or bytes are not on disk, and once
+//! after the index, before generation m's files (and the iteration's result
+//! files, merger.rs) are removed, so a generation is deleted only once the
+//! index that replaces it is durable. After kill -9 the kernel keeps every
+//! completed write and each rename is atomic, so the fsyncs are not what
+//! makes resume correct there: that is the order (files, index, deletions)
+//! and each file's SHA-256 in the index, checked on every read. What the
+//! fsyncs add is that the same holds after a power cut or kernel crash.
+//! Resume thus finds the index of generation m or m + 1, with every file
+//! it names whole; it re-merges from there in the same order, so the frames
+//! are bit-identical to an uninterrupted run's.
+//!
 //! Each accumulator receives its additions in the order the all-in-memory
 //! merge made them, so the frames are bit-identical whatever the bound and
 //! however many workers rendered. Every file is checked against its SHA-256
@@ -41,7 +57,7 @@ use anyhow::Context;
 use sweep_film::FrameBuffer;
 use sweep_proto::codec;
 
-use crate::diskio::Disk;
+use crate::diskio::{Disk, sync_dir};
 use crate::embedded::FrameReport;
 
 const INDEX_MAGIC: &[u8; 8] = b"SWACC2\n\0";
@@ -225,7 +241,10 @@ impl Accumulators {
                 }
             }
             a.merged = merged;
+            a.sync()?;
             write_index(&a.dir, &a.disk, merged, &a.digests, width, height, &reports)?;
+            // Durable before remove_strays deletes the snapshot.
+            a.sync()?;
             tracing::info!(iterations = merged, "converted an earlier version's snapshot into one accumulator file per frame");
             reports
         } else {
@@ -296,7 +315,9 @@ impl Accumulators {
                 s.saved = true;
             }
         }
+        self.sync()?;
         write_index(&self.dir, &self.disk, next, &self.pending, self.width, self.height, reports)?;
+        self.sync()?;
         let old = self.merged;
         self.merged = next;
         self.digests = std::mem::take(&mut self.pending);
@@ -320,6 +341,11 @@ impl Accumulators {
             let _ = std::fs::remove_file(self.dir.join(file_name(f, next)));
         }
         self.pending.clear();
+    }
+
+    /// The directory's renames durable (see the header for the two points).
+    fn sync(&self) -> Result<(), AccError> {
+        sync_dir(&self.dir).map_err(|source| AccError::Write { path: self.dir.clone(), source })
     }
 
     /// Frame `frame`'s slot, read back if it is not resident (making room first).

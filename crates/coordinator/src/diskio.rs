@@ -9,6 +9,18 @@
 //!   lets N more bytes through, then fails every write with ENOSPC for
 //!   `disk_full_ms` (default 1500) ms, as a full disk that is then cleaned up
 //!   would. Real runs leave `SWEEP_FAULT` unset and the seam costs one branch.
+//!
+//! Durability. A file is written to a temporary sibling, fsynced, then
+//! renamed over its name ([`Disk::write_file`], or [`Disk::stage`] and a
+//! rename the caller makes later). Against `kill -9` the rename alone is
+//! enough (the kernel keeps what the process wrote; a rename is atomic: the
+//! name holds the old file or the new one, whole); the fsync before it
+//! extends that to a power cut or kernel crash, where without it the rename
+//! could reach the disk before the data and leave the name on an empty or
+//! partial file. A rename is itself durable only once its directory is
+//! fsynced ([`sync_dir`]); callers do that before anything that depends on
+//! the new name (a journal record naming a result file, the deletion of
+//! the generation an accumulator index replaces), once per batch of files.
 
 use std::fs::File;
 use std::io::Write;
@@ -93,27 +105,50 @@ impl Disk {
         Ok(())
     }
 
-    /// Write a file atomically: a temporary sibling, then a rename. On any
-    /// failure the temporary file is removed and the target is untouched.
+    /// Write a file atomically and durably: a temporary sibling, fsynced,
+    /// then a rename. On any failure the temporary file is removed and the
+    /// target is untouched. (The rename is durable once the directory is
+    /// synced: [`sync_dir`].)
     pub fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        let tmp = temp_sibling(path);
-        let r = (|| {
-            let mut f = File::create(&tmp)?;
-            self.write_all(&mut f, bytes)?;
-            drop(f);
-            std::fs::rename(&tmp, path)
-        })();
+        let tmp = self.stage(path, bytes, "part")?;
+        let r = std::fs::rename(&tmp, path);
         if r.is_err() {
             let _ = std::fs::remove_file(&tmp);
         }
         r
     }
+
+    /// The first half of [`Disk::write_file`]: `bytes` in a temporary
+    /// sibling of `path` (`.<name>.<pid>.tmp.<tag>`), fsynced; the caller
+    /// renames it over `path` or removes it. `tag` keeps concurrent writers
+    /// of the same name apart. On failure nothing is left behind.
+    pub fn stage(&self, path: &Path, bytes: &[u8], tag: &str) -> std::io::Result<PathBuf> {
+        let tmp = temp_sibling(path, tag);
+        let r = (|| {
+            let mut f = File::create(&tmp)?;
+            self.write_all(&mut f, bytes)?;
+            f.sync_data()
+        })();
+        match r {
+            Ok(()) => Ok(tmp),
+            Err(e) => {
+                let _ = std::fs::remove_file(&tmp);
+                Err(e)
+            }
+        }
+    }
 }
 
-/// `.<name>.<pid>.tmp.part`, the pattern sweep_film's writers use too.
-fn temp_sibling(path: &Path) -> PathBuf {
+/// Make the renames and deletions in `dir` durable (fsync of the directory).
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+/// `.<name>.<pid>.tmp.<tag>`, the pattern sweep_film's writers use too
+/// (so [`remove_orphan_temps`] finds a killed run's).
+fn temp_sibling(path: &Path, tag: &str) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp.part", std::process::id()))
+    path.with_file_name(format!(".{name}.{}.tmp.{tag}", std::process::id()))
 }
 
 /// Whether `name` is a temporary file of an atomic write (`.<name>.<pid>.tmp.<ext>`).

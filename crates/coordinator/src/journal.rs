@@ -64,6 +64,11 @@ pub struct Store {
     dir: PathBuf,
     journal: File,
     pub journal_bytes: u64,
+    /// fsyncs of the journal for appends made through this store (each
+    /// [`Store::append_all`] is one, whatever it holds), and the records
+    /// they made durable: their ratio is the group commit's batch size.
+    pub journal_syncs: u64,
+    pub journal_records: u64,
     pub disk: Disk,
     /// Set when a failed append could not be cut back: the journal's tail is
     /// unknown, so nothing more is appended (or acknowledged) this run.
@@ -178,7 +183,7 @@ impl Store {
             })
             .max()
             .map_or(1, |e| e + 1);
-        Ok((Store { dir, journal, journal_bytes: len, disk, broken: None, _lock: lock }, Replay { found, records, epoch, resumed, torn_bytes }))
+        Ok((Store { dir, journal, journal_bytes: len, journal_syncs: 0, journal_records: 0, disk, broken: None, _lock: lock }, Replay { found, records, epoch, resumed, torn_bytes }))
     }
 
     pub fn dir(&self) -> &Path {
@@ -194,19 +199,26 @@ impl Store {
         Ok(())
     }
 
-    /// Append a record and make it durable before returning. On failure
-    /// (a full disk, an I/O error) the journal is cut back to its length
-    /// before the call, so the record is wholly absent and later appends
-    /// follow the last good one; if even that fails, the store refuses every
-    /// later append (the job stops acknowledging commits).
+    /// Append a record and make it durable before returning ([`Store::append_all`] of one).
     pub fn append(&mut self, r: &Record) -> Result<()> {
+        self.append_all(std::slice::from_ref(r))
+    }
+
+    /// Append records with one write and one fsync (a group commit's batch,
+    /// cluster/group_commit.rs) and make them durable before returning. On
+    /// failure (a full disk, an I/O error) the journal is cut back to its
+    /// length before the call, so every one of the records is wholly absent
+    /// and later appends follow the last good one; if even that fails, the
+    /// store refuses every later append (the job stops acknowledging commits).
+    pub fn append_all(&mut self, rs: &[Record]) -> Result<()> {
         if let Some(why) = &self.broken {
             anyhow::bail!("the journal cannot be appended to ({why}); restart the coordinator to resume");
         }
-        let b = journal::encode(r);
+        let b: Vec<u8> = rs.iter().flat_map(journal::encode).collect();
         // The file's own length (not a counter): what to cut back to.
         let before = self.journal.metadata().map_or(self.journal_bytes, |m| m.len());
         let wrote = self.disk.write_all(&mut self.journal, &b).and_then(|_| self.journal.sync_data());
+        self.journal_syncs += 1;
         if let Err(e) = wrote {
             if let Err(t) = self.journal.set_len(before).and_then(|_| self.journal.sync_data()) {
                 self.broken = Some(format!("{e}; cutting back the failed append failed too: {t}"));
@@ -214,6 +226,7 @@ impl Store {
             return Err(anyhow::Error::new(e).context("cannot append to the journal"));
         }
         self.journal_bytes += b.len() as u64;
+        self.journal_records += rs.len() as u64;
         Ok(())
     }
 
@@ -222,9 +235,16 @@ impl Store {
         self.broken.as_deref()
     }
 
-    fn result_path(&self, key: TaskKey) -> PathBuf {
-        self.dir.join("results").join(format!("{}_{}.bin", key.iteration, key.frame))
+    /// `results/<iteration>_<frame>.bin`: a committed result's file (the
+    /// only name a `Committed` record's result is read back from).
+    pub fn result_path(&self, key: TaskKey) -> PathBuf {
+        self.results_dir().join(format!("{}_{}.bin", key.iteration, key.frame))
     }
+    pub fn results_dir(&self) -> PathBuf {
+        self.dir.join("results")
+    }
+    /// Write a result file in place (atomically and fsynced; the directory
+    /// is not synced). The service stages and renames instead (group_commit.rs).
     pub fn write_result(&self, key: TaskKey, bytes: &[u8]) -> Result<()> {
         let p = self.result_path(key);
         self.disk.write_file(&p, bytes).with_context(|| format!("{}: cannot write", p.display()))?;
@@ -235,6 +255,21 @@ impl Store {
     }
     pub fn remove_result(&self, key: TaskKey) {
         let _ = std::fs::remove_file(self.result_path(key));
+    }
+    /// Remove every result file (`<iteration>_<frame>.bin`) whose key is not
+    /// in `keep` (resume: the keys whose records verified). Returns how many.
+    pub fn remove_results_except(&self, keep: &std::collections::BTreeSet<TaskKey>) -> usize {
+        let Ok(rd) = std::fs::read_dir(self.results_dir()) else { return 0 };
+        let mut n = 0;
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some((i, f)) = name.strip_suffix(".bin").and_then(|s| s.split_once('_')) else { continue };
+            let (Ok(iteration), Ok(frame)) = (i.parse(), f.parse()) else { continue };
+            if !keep.contains(&TaskKey { iteration, frame }) && std::fs::remove_file(e.path()).is_ok() {
+                n += 1;
+            }
+        }
+        n
     }
 }
 

@@ -161,10 +161,13 @@ fn prepare_locked(
     }
     for r in &replay.records {
         let Record::Committed { key, lease, sha256, .. } = r else { continue };
-        if !seen.insert(*key) || !settings.frames().contains(&key.frame) || key.iteration >= settings.iterations {
+        // The first record per key whose file verifies wins (a key whose
+        // file was lost and that was rendered again has a later record).
+        if seen.contains(key) || !settings.frames().contains(&key.frame) || key.iteration >= settings.iterations {
             continue;
         }
         if key.iteration < merged {
+            seen.insert(*key);
             sched.commit(*key, Some(*lease), *sha256);
             resumed_commits += 1;
             // Merged before a crash that came before its deletion.
@@ -173,12 +176,21 @@ fn prepare_locked(
         }
         match store.read_result(*key) {
             Some(b) if codec::sha256(&b) == *sha256 => {
+                seen.insert(*key);
                 sched.commit(*key, Some(*lease), *sha256);
                 pending.push(*key);
                 resumed_commits += 1;
             }
             _ => tracing::warn!(%key, "committed result is missing or corrupt on disk: the task will be rendered again"),
         }
+    }
+    // A result file no verified record names: renamed into place by a group
+    // commit whose journal fsync a crash (or a full disk) prevented, or left
+    // by a lost record. Never read; removed (space), so only journaled
+    // results sit in results/ (cluster/group_commit.rs).
+    let strays = store.remove_results_except(&seen);
+    if strays > 0 {
+        tracing::info!(files = strays, "removed result files that no journal record names (never acknowledged)");
     }
     if let Some(r) = held {
         sched.hold(r);

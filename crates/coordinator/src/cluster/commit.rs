@@ -1,15 +1,22 @@
-//! The commit of a complete upload: decode and validate, the ledger's
-//! verdict under the store lock, the result file, the journal record
-//! (fsynced), the scheduler's commit, then the merger is told.
+//! The commit of a complete upload: decode and validate, the result file
+//! written and fsynced under a temporary name, then the group commit
+//! (group_commit.rs: the ledger's verdict under the store lock, the rename,
+//! the journal record fsynced with its batch's, the scheduler's commit),
+//! then the merger is told. The crash argument is in group_commit.rs.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use sweep_core::TaskResult;
 use sweep_job::journal::Record;
-use sweep_job::{Submit, TaskKey};
+use sweep_job::TaskKey;
 use sweep_proto::{ApiError, codec, pb};
 
+use super::group_commit::{Staged, Verdict};
 use super::{Job, MergeItem, MergeMsg, Outcome, lock};
+
+/// Tells apart the staged files of concurrent commits (of the same key too).
+static STAGED: AtomicU64 = AtomicU64::new(0);
 
 impl Job {
     /// Verify a complete upload and commit it (blocking: file I/O + fsync).
@@ -22,57 +29,54 @@ impl Job {
         let digest = codec::sha256(&data);
         let stats = result.stats.clone();
         let granted = self.verified_grant(key, lease, &h.lease_tag);
-        let mut store = lock(&self.store);
-        if let Some(why) = store.broken() {
-            let m = format!("the journal cannot be appended to ({why}); stopping: run the same command to resume");
-            drop(store);
-            tracing::error!("{m}");
-            self.finish(Outcome::Failed(m.clone()));
-            return Err(ApiError::Unavailable(m));
-        }
-        let verdict = lock(&self.sched).check_submit_from(h.worker_id, key, lease, self.now_ms(), granted);
-        match verdict {
-            Err(r) => {
-                tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
-                drop(store);
-                self.changed();
-                return Err(r.into());
-            }
-            Ok(Submit::Duplicate) => return Ok(pb::SubmitResultResponse { committed: false, already_committed: true }),
-            Ok(Submit::Accept) => {}
-        }
         // A write that fails (a full disk) commits nothing and acknowledges
         // nothing: the worker is told to retry later and keeps its result.
         let busy = ApiError::Busy { retry_after_ms: 1000 };
-        if let Err(e) = store.write_result(key, &data) {
-            drop(store);
-            self.disk_trouble("result file", &e);
-            return Err(busy);
+        // The result's file, fsynced under a name of its own, outside every
+        // lock (group_commit.rs: the batch renames it into place).
+        let (path, disk) = {
+            let store = lock(&self.store);
+            (store.result_path(key), store.disk.clone())
+        };
+        let tag = format!("c{}", STAGED.fetch_add(1, Ordering::Relaxed));
+        let tmp = match disk.stage(&path, &data, &tag) {
+            Ok(t) => t,
+            Err(e) => {
+                self.disk_trouble("result file", &anyhow::Error::new(e).context(format!("{}: cannot write", path.display())));
+                return Err(busy);
+            }
+        };
+        drop(data);
+        let record = Record::Committed {
+            key,
+            lease,
+            sha256: digest,
+            worker: h.worker_id,
+            samples: stats.samples,
+            rays: stats.rays,
+            non_finite: stats.non_finite,
+            seconds: stats.seconds,
+        };
+        let staged = Staged { key, lease, worker: h.worker_id, granted, digest, tmp, record };
+        match self.group.commit(&self.store, &self.sched, &|| self.now_ms(), staged) {
+            Verdict::Committed => {}
+            Verdict::Duplicate => return Ok(pb::SubmitResultResponse { committed: false, already_committed: true }),
+            Verdict::Refused(r) => {
+                self.changed();
+                return Err(r.into());
+            }
+            Verdict::Disk { what, error } => {
+                self.disk_trouble(what, &error);
+                return Err(busy);
+            }
+            Verdict::Broken(why) => {
+                let m = format!("the journal cannot be appended to ({why}); stopping: run the same command to resume");
+                tracing::error!("{m}");
+                self.finish(Outcome::Failed(m.clone()));
+                return Err(ApiError::Unavailable(m));
+            }
         }
-        let appended = store
-            .append(&Record::Committed {
-                key,
-                lease,
-                sha256: digest,
-                worker: h.worker_id,
-                samples: stats.samples,
-                rays: stats.rays,
-                non_finite: stats.non_finite,
-                seconds: stats.seconds,
-            });
-        if let Err(e) = appended {
-            // Not journaled, so not committed: the file goes too (space).
-            store.remove_result(key);
-            drop(store);
-            self.disk_trouble("journal", &e);
-            return Err(busy);
-        }
-        let outcome = lock(&self.sched).commit(key, Some(lease), digest);
-        drop(store);
         self.disk_ok();
-        if outcome == Submit::Duplicate {
-            return Ok(pb::SubmitResultResponse { committed: false, already_committed: true });
-        }
         if let Some(w) = lock(&self.workers).get_mut(&h.worker_id) {
             w.tasks_committed += 1;
             w.samples += stats.samples;

@@ -85,6 +85,8 @@ pub struct Job {
     pub wake: Notify,
     pub seq: watch::Sender<u64>,
     pub store: Mutex<Store>,
+    /// Commits waiting for their batch's journal fsync (group_commit.rs).
+    pub(super) group: super::group_commit::GroupCommit,
     pub merge_tx: Mutex<Option<SyncSender<MergeMsg>>>,
     pub frames: Mutex<BTreeMap<u32, FrameState>>,
     pub metrics: Mutex<Metrics>,
@@ -147,6 +149,7 @@ impl Job {
             wake: Notify::new(),
             seq: watch::channel(0).0,
             store: Mutex::new(store),
+            group: Default::default(),
             merge_tx: Mutex::new(None),
             frames: Mutex::new(frames),
             metrics: Mutex::new(Metrics::default()),
