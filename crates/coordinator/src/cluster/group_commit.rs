@@ -161,10 +161,15 @@ impl GroupCommit {
         }
     }
 
-    /// Results queued or in the batch being written (for tests and the status).
+    /// Results queued or in the batch being written.
     pub fn in_flight(&self) -> usize {
         let q = lock(&self.q);
         q.waiting.len() + q.in_batch
+    }
+
+    /// Results queued for the next batch (not in the one being written).
+    pub fn queued(&self) -> usize {
+        lock(&self.q).waiting.len()
     }
 }
 
