@@ -377,6 +377,13 @@ fn table(r: &mut Report, load: Load) -> String {
         s.stale,
         std::fs::read_to_string("/proc/loadavg").unwrap_or_default().split_whitespace().take(3).collect::<Vec<_>>().join(" ")
     );
+    // The group commit (cluster/group_commit.rs), as the last status.json saw it.
+    let st: Option<serde_json::Value> =
+        std::fs::read(r.out.join(".sweep/status.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    if let Some(j) = st.as_ref().and_then(|v| v.get("journal")) {
+        let (f, n) = (j["fsyncs"].as_f64().unwrap_or(0.0), j["records"].as_f64().unwrap_or(0.0));
+        t += &format!("journal: {n} records in {f} fsyncs ({:.2} records per fsync)\n", n / f.max(1.0));
+    }
     t
 }
 

@@ -101,7 +101,12 @@ impl Job {
 
     /// `OUT/.sweep/status.json`: the last status, for scripts once the server is gone.
     pub fn write_status_file(&self) {
-        let v = crate::status::status_json(&self.status());
+        let mut v = crate::status::status_json(&self.status());
+        {
+            // The group commit's effect (group_commit.rs): records per journal fsync.
+            let st = lock(&self.store);
+            v["journal"] = serde_json::json!({ "fsyncs": st.journal_syncs, "records": st.journal_records });
+        }
         if let Err(e) = sweep_film::write_json(&self.state_dir.join("status.json"), &v) {
             tracing::warn!("status.json: {e}");
         }
