@@ -289,7 +289,12 @@ pub fn serve(
         .build()
         .context("cannot start the runtime")?;
     let job = p.job.clone();
-    let (tx, rx) = std::sync::mpsc::sync_channel(256);
+    // Room for every result that can be committed while the merger is busy
+    // writing an iteration (all open tasks), so a commit never blocks on this
+    // channel: it would hold its upload slot and stall the commits behind it.
+    let ahead = job.sched.lock().unwrap_or_else(|e| e.into_inner()).config().max_ahead as usize;
+    let open = job.settings.frames().len() * (ahead + 1);
+    let (tx, rx) = std::sync::mpsc::sync_channel(open + 256);
     *job.merge_tx.lock().unwrap_or_else(|e| e.into_inner()) = Some(tx);
     let mj = job.clone();
     let init = p.init;
