@@ -69,6 +69,20 @@ struct Samples {
     stale: u64,
 }
 
+/// What the workers share while they run: every acknowledged key at once
+/// (the kill -9 test compares them with the journal), and a stop flag.
+#[derive(Default)]
+struct Acks {
+    keys: Mutex<Vec<(u32, u32)>>,
+    stop: std::sync::atomic::AtomicBool,
+}
+
+impl Acks {
+    fn stopped(&self) -> bool {
+        self.stop.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
 /// The coordinator process, killed if the bench panics.
 struct Serve(Option<Child>);
 
@@ -121,7 +135,7 @@ fn is_transient(s: &tonic::Status) -> bool {
 }
 
 /// One simulated worker: its own connection, the real protocol, no rendering.
-async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> Result<u32, String> {
+async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>, acks: Arc<Acks>) -> Result<u32, String> {
     let mut local = Samples::default();
     // A thousand connects at once may overflow the listen backlog: retry as a worker would.
     let mut tries = 0;
@@ -169,7 +183,7 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
     const GIVE_UP: u32 = 50;
     let mut failing = 0u32;
     loop {
-        if failing > GIVE_UP {
+        if failing > GIVE_UP || acks.stopped() {
             break;
         }
         let t = Instant::now();
@@ -237,6 +251,9 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
         let mut tries = 0u32;
         loop {
             tries += 1;
+            if acks.stopped() {
+                break;
+            }
             if tries > 20 * GIVE_UP {
                 return Err(format!("submit {k:?}: still refused after {tries} tries"));
             }
@@ -244,6 +261,7 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
             let t = Instant::now();
             match c.submit_result(tokio_stream::iter(msgs)).await {
                 Ok(_) => {
+                    acks.keys.lock().unwrap_or_else(|e| e.into_inner()).push((k.iteration, k.frame));
                     local.commit.push(t.elapsed().as_secs_f64() * 1e3);
                     local.commit_total.push(first.elapsed().as_secs_f64() * 1e3);
                     done += 1;
@@ -291,10 +309,10 @@ struct Report {
     out: PathBuf,
 }
 
-fn run(load: Load, dir: &Path) -> Report {
-    let out = dir.join("out");
+/// `coordinator serve` of the bench's job into `out`, once it listens: the process and its URL.
+fn start(load: Load, out: &Path, log: &Path) -> (Serve, String) {
     let addr_file = out.join(".sweep/addr");
-    let log = dir.join("serve.log");
+    let _ = std::fs::remove_file(&addr_file);
     let mut cmd = Command::new(BIN);
     cmd.arg("serve")
         .arg(scene())
@@ -308,9 +326,8 @@ fn run(load: Load, dir: &Path) -> Report {
         .env_remove("SWEEP_FAULT")
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
-        .stderr(Stdio::from(File::create(&log).expect("log file")));
-    let mut serve = Serve(Some(cmd.spawn().expect("coordinator serve")));
-    let pid = serve.0.as_ref().map(|c| c.id()).unwrap_or(0);
+        .stderr(Stdio::from(File::create(log).expect("log file")));
+    let serve = Serve(Some(cmd.spawn().expect("coordinator serve")));
     let t = Instant::now();
     let url = loop {
         if let Ok(a) = std::fs::read_to_string(&addr_file) {
@@ -318,15 +335,24 @@ fn run(load: Load, dir: &Path) -> Report {
                 break format!("http://{}", a.trim());
             }
         }
-        assert!(t.elapsed() < Duration::from_secs(60), "serve did not start\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+        assert!(t.elapsed() < Duration::from_secs(60), "serve did not start\n{}", std::fs::read_to_string(log).unwrap_or_default());
         std::thread::sleep(Duration::from_millis(20));
     };
+    (serve, url)
+}
+
+fn run(load: Load, dir: &Path) -> Report {
+    let out = dir.join("out");
+    let log = dir.join("serve.log");
+    let (mut serve, url) = start(load, &out, &log);
+    let pid = serve.0.as_ref().map(|c| c.id()).unwrap_or(0);
     let cpu0 = cpu_seconds(pid).unwrap_or(0.0);
     let samples = Arc::new(Mutex::new(Samples::default()));
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
     let t0 = Instant::now();
     let tasks: u32 = rt.block_on(async {
-        let hs: Vec<_> = (0..load.workers).map(|n| tokio::spawn(worker(url.clone(), n, load, samples.clone()))).collect();
+        let acks = Arc::new(Acks::default());
+        let hs: Vec<_> = (0..load.workers).map(|n| tokio::spawn(worker(url.clone(), n, load, samples.clone(), acks.clone()))).collect();
         let mut total = 0;
         for h in hs {
             match h.await {
@@ -415,4 +441,83 @@ fn a_thousand_workers() {
     let mut r = run(load, d.path());
     check_exactly_once(&r, load);
     println!("{}", table(&mut r, load));
+}
+
+/// The group commit across kill -9 (cluster/group_commit.rs): many workers
+/// commit at once, the coordinator is killed with SIGKILL while they do, and
+/// every result a worker had been acknowledged is in the journal with its
+/// file (or already merged); no file in `results/` lacks a record after the
+/// restart; and the resumed job finishes with every task committed once.
+#[test]
+fn every_acknowledged_result_survives_kill_9() {
+    let d = tempfile::tempdir().expect("tempdir");
+    let load = Load { workers: 48, frames: 8, iterations: 30, task_ms: 10 };
+    let out = d.path().join("out");
+    let log = d.path().join("serve.log");
+    let (mut serve, url) = start(load, &out, &log);
+    let acks = Arc::new(Acks::default());
+    let samples = Arc::new(Mutex::new(Samples::default()));
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
+    let kill_at = 90;
+    rt.block_on(async {
+        let hs: Vec<_> = (0..load.workers).map(|n| tokio::spawn(worker(url.clone(), n, load, samples.clone(), acks.clone()))).collect();
+        let t = Instant::now();
+        while acks.keys.lock().unwrap().len() < kill_at {
+            assert!(t.elapsed() < Duration::from_secs(120), "too few commits\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+        // SIGKILL in the middle of the commits (Child::kill sends it).
+        if let Some(c) = serve.0.as_mut() {
+            c.kill().expect("kill -9");
+            let _ = c.wait();
+        }
+        acks.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for h in hs {
+            let _ = h.await;
+        }
+    });
+    let acked: std::collections::BTreeSet<(u32, u32)> = acks.keys.lock().unwrap().iter().copied().collect();
+    assert!(acked.len() >= kill_at);
+    let state = out.join(".sweep");
+    let bytes = std::fs::read(state.join("journal.log")).expect("journal");
+    let journal = sweep_job::journal::decode(&bytes).expect("a journal that decodes (a torn tail is cut)");
+    let merged = sweep_coordinator::accum::peek_merged(&state);
+    let mut records = std::collections::BTreeMap::new();
+    for r in &journal.records {
+        if let sweep_job::journal::Record::Committed { key, sha256, .. } = r {
+            records.entry((key.iteration, key.frame)).or_insert(*sha256);
+        }
+    }
+    for &(i, f) in &acked {
+        let sha = records.get(&(i, f)).unwrap_or_else(|| panic!("{i}_{f} was acknowledged but is not in the journal"));
+        if i >= merged {
+            let b = std::fs::read(state.join(format!("results/{i}_{f}.bin"))).unwrap_or_else(|e| panic!("{i}_{f}: acknowledged, its file is gone: {e}"));
+            assert_eq!(&codec::sha256(&b), sha, "{i}_{f}: the file is not the journaled result");
+        }
+    }
+    // The restart: whatever was renamed into place without its record is
+    // removed, and the job finishes.
+    let (serve2, url) = start(load, &out, &log);
+    let mut serve2 = serve2;
+    for e in std::fs::read_dir(state.join("results")).expect("results") {
+        let name = e.expect("entry").file_name().to_string_lossy().into_owned();
+        let key = name.strip_suffix(".bin").and_then(|s| s.split_once('_')).and_then(|(i, f)| Some((i.parse().ok()?, f.parse().ok()?)));
+        if let Some(k) = key {
+            assert!(records.contains_key(&k), "{name}: a result file no record names survived the restart");
+        }
+    }
+    let samples = Arc::new(Mutex::new(Samples::default()));
+    let acks2 = Arc::new(Acks::default());
+    rt.block_on(async {
+        let hs: Vec<_> = (0..load.workers).map(|n| tokio::spawn(worker(url.clone(), n, load, samples.clone(), acks2.clone()))).collect();
+        for h in hs {
+            h.await.expect("worker").expect("worker ran");
+        }
+    });
+    let status = serve2.0.take().expect("serve").wait().expect("wait");
+    assert!(status.success(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
+    let keys = sweep_coordinator::serve::journal_commits(&out).expect("journal");
+    let set: std::collections::BTreeSet<_> = keys.iter().map(|k| (k.iteration, k.frame)).collect();
+    assert_eq!(set.len() as u32, load.frames * load.iterations, "every task committed");
+    assert!(acked.is_subset(&set));
 }
