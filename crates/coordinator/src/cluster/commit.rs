@@ -28,6 +28,8 @@ impl Job {
         self.validate(key, &result)?;
         let digest = codec::sha256(&data);
         let stats = result.stats.clone();
+        // Only the bytes are kept while the result waits for its batch.
+        drop(result);
         let granted = self.verified_grant(key, lease, &h.lease_tag);
         // A write that fails (a full disk) commits nothing and acknowledges
         // nothing: the worker is told to retry later and keeps its result.
