@@ -176,6 +176,13 @@ pub struct RenderFlags {
     /// (docs/distributed.md, "Accumulators on disk").
     #[arg(long, env = "SWEEP_ACCUMULATOR_MEMORY")]
     pub accumulator_memory: Option<String>,
+    /// Where PMC-ER's 16-spp preprocess runs: workers (the default: the
+    /// coordinator leases it to the workers one frame at a time and
+    /// assembles the parts) or coordinator (on the coordinator's own cores
+    /// while the workers wait). Both give the same bytes (docs/distributed.md,
+    /// "The preprocess").
+    #[arg(long, value_parser = ["workers", "coordinator"])]
+    pub preprocess: Option<String>,
     /// PMC-ER seeds deposited without chains (algorithm.md §15.2): chains
     /// (none: every seed redistributes), separate (direct lighting, [E,L]
     /// and [E,D,L], deposits its path-traced estimate at its pixel) or

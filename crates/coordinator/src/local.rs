@@ -28,6 +28,8 @@ pub struct LocalOptions<'a> {
     pub threads: Option<usize>,
     /// Bytes of frame accumulators kept in memory (`--accumulator-memory`).
     pub accumulator_memory: u64,
+    /// Farm the preprocess out to the in-process workers (`--preprocess workers`).
+    pub preprocess_on_workers: bool,
     /// Called a few times a second with the job's status (the dashboard's feed).
     pub progress: &'a (dyn Fn(&pb::JobStatus) + Sync),
 }
@@ -55,7 +57,7 @@ pub fn render_local(
     opts: &LocalOptions<'_>,
 ) -> Result<Outcome, ServeError> {
     let token = one_time_token();
-    let cfg = ServeConfig { token: Some(token.clone()), linger_ms: 500, accumulator_memory: opts.accumulator_memory, ..ServeConfig::default() };
+    let cfg = ServeConfig { token: Some(token.clone()), linger_ms: 500, accumulator_memory: opts.accumulator_memory, preprocess_on_workers: opts.preprocess_on_workers, ..ServeConfig::default() };
     let (addr_tx, addr_rx) = std::sync::mpsc::channel::<SocketAddr>();
     let serve_opts = ServeOptions {
         listen: "127.0.0.1:0".into(),

@@ -150,7 +150,11 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
     let last_logged = std::sync::atomic::AtomicU32::new(0);
     let progress = |st: &sweep_proto::pb::JobStatus| {
         if st.state == "preprocessing" {
-            return; // the spinner's message says so
+            // The spinner's message says so; farmed out, with its parts.
+            if let (Some(b), true) = (&bar, st.preprocess_parts > 0) {
+                b.set_message(format!("preprocess: {}/{} frames", st.preprocess_parts_done, st.preprocess_parts));
+            }
+            return;
         }
         if let Some(b) = &bar {
             b.set_length(st.tasks_total);
@@ -169,7 +173,8 @@ fn cmd_render(args: RenderArgs) -> Result<(), Failure> {
         }
     };
     let started = std::time::Instant::now();
-    let opts = LocalOptions { workers: args.workers, threads: None, accumulator_memory, progress: &progress };
+    let preprocess_on_workers = args.flags.preprocess.as_deref() != Some("coordinator");
+    let opts = LocalOptions { workers: args.workers, threads: None, accumulator_memory, preprocess_on_workers, progress: &progress };
     let outcome = render_local(&args.scene, Arc::new(scene), settings, &args.out, &opts);
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -213,6 +218,7 @@ fn cmd_serve(args: ServeArgs) -> Result<(), Failure> {
         max_workers: args.max_workers.max(1),
         linger_ms: args.linger_ms,
         accumulator_memory,
+        preprocess_on_workers: args.flags.preprocess.as_deref() != Some("coordinator"),
         ..ServeConfig::default()
     };
     log_job("serving", &args.scene, &settings);

@@ -285,12 +285,13 @@ pub fn serve(
         .name("merger".into())
         .spawn(move || run_merger(mj, rx, init))
         .context("cannot start the merger")?;
-    // The preprocess runs beside the server (which answers status and holds
-    // workers in Register meanwhile).
+    // The preprocess starts beside the server: run here (the server answers
+    // status and holds workers in Register meanwhile), or farmed out to the
+    // workers, with the parts a previous run left kept (prep.rs).
     let pj = job.clone();
     let pre = std::thread::Builder::new()
         .name("preprocess".into())
-        .spawn(move || pj.run_preprocess())
+        .spawn(move || pj.start_preprocess())
         .context("cannot start the preprocess")?;
     let r = rt.block_on(run_server(job.clone(), addr, tls, opts.cfg.clone(), opts.on_listening));
     if !pre.is_finished() {

@@ -44,6 +44,7 @@ pub fn status_json(s: &pb::JobStatus) -> Value {
         "iteration_merge_ms_mean": s.iteration_merge_ms_mean,
         "iterations_merged": s.iterations_merged,
         "result_bytes_received": s.result_bytes_received,
+        "preprocess": if s.preprocess_parts == 0 { Value::Null } else { json!({"parts": s.preprocess_parts, "done": s.preprocess_parts_done}) },
         "seq": s.seq,
     })
 }
@@ -64,6 +65,14 @@ pub fn render_dashboard(s: &pb::JobStatus) -> String {
     );
     if !s.hold_reason.is_empty() {
         o += &format!("HOLD: {}\n", s.hold_reason);
+    }
+    if s.preprocess_parts > 0 {
+        o += &format!(
+            "preprocess {} {}/{} frames (farmed out to the workers)\n",
+            bar(s.preprocess_parts_done, s.preprocess_parts, 30),
+            s.preprocess_parts_done,
+            s.preprocess_parts
+        );
     }
     o += &format!(
         "tasks {}/{} committed, {} leased, {} pending | requeued {} expired {} refused {} duplicates {} failures {} | merge {:.1} ms/iteration, {:.1} ms/result mean, {:.1} max\n",

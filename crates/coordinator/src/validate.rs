@@ -44,6 +44,15 @@ pub fn max_payload_bytes(s: &RenderSettings) -> u64 {
     }
 }
 
+/// The largest preprocess part a job can receive: per pixel a variance
+/// (8 bytes) and an image colour (12), per (tile, kernel) cell of the
+/// pilot at most a varint count and a sum (18) — bounded here by a cell
+/// per pixel and kernel for up to 8 kernels — plus 1 MiB for the rest.
+pub fn max_part_bytes(s: &RenderSettings) -> u64 {
+    let npx = s.width as u64 * s.height as u64;
+    npx.saturating_mul(8 + 12 + 8 * 18).saturating_add(1 << 20).min(crate::cluster::MAX_RESULT_BYTES)
+}
+
 /// Names in `counters` (per perturbation, radius, reject cause): at most
 /// this many, each at most [`MAX_COUNTER_NAME`] bytes (they go into render.json).
 const MAX_COUNTERS: usize = 1024;

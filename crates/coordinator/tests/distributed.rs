@@ -279,6 +279,7 @@ fn header(id: u64, g: &pb::TaskGrant, len: usize, w: u32, h: u32) -> pb::ResultH
         total_bytes: len as u64,
         stats: Some(pb::TaskStats::default()),
         lease_tag: g.lease_tag.clone(),
+        preparation: false,
     }
 }
 
@@ -577,9 +578,10 @@ fn an_interrupted_render_resumes_to_the_same_frames() {
     eprintln!("interrupted after {committed} of 160 commits; stopped in {stopped_in:?}");
 }
 
-/// The coordinator answers while it runs PMC-ER's preprocess: `status`
-/// says "preprocessing", a worker that joins meanwhile is held in Register
-/// (not refused, not failed) and renders the job once the preprocess is done.
+/// With `--preprocess coordinator` the coordinator runs PMC-ER's
+/// preprocess itself and answers meanwhile: `status` says
+/// "preprocessing", a worker that joins is held in Register (not refused,
+/// not failed) and renders the job once the preprocess is done.
 #[test]
 fn status_answers_during_the_preprocess_and_workers_wait_for_it() {
     let d = tempfile::tempdir().unwrap();
@@ -588,14 +590,66 @@ fn status_answers_during_the_preprocess_and_workers_wait_for_it() {
         .map(|s| s.to_string())
         .collect();
     let out = d.path().join("out");
-    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--preprocess", "coordinator"], "serve");
     let st = status(&url, None).expect("status answers at once");
     assert_eq!(st["state"], "preprocessing", "{st}");
+    assert!(st["preprocess"].is_null(), "not farmed out: {st}");
     let mut w = worker(d.path(), &url, "early", "", &[]);
     assert!(s.wait(Duration::from_secs(120)).success(), "{}", tail(&s.log));
     assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
     let log = s.log();
     assert!(log.contains("preprocess done"), "{log}");
+    assert!(!out.join(".sweep/preprocess").exists());
     assert_eq!(final_status(&out)["state"], "done");
     assert_exactly_once(&out, 8, 1);
+}
+
+/// Issue 14 item 3: the preprocess farmed out (the default). Workers join
+/// at once and lease its parts, one per frame; `status` shows them come
+/// in. The coordinator is killed with some parts in and restarted: it
+/// keeps the parts on disk (checked again, not trusted), leases only the
+/// others, now to two workers, and the frames are bit for bit those of a
+/// render whose coordinator ran the whole preprocess itself.
+#[test]
+fn the_farmed_preprocess_gives_the_coordinators_bytes_across_a_kill() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer-time", "--resolution", "40x40", "--seed", "3", "--frames", "0..6", "--iterations", "2"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut rf = f.clone();
+    rf.extend(["--preprocess".to_string(), "coordinator".to_string()]);
+    let r = reference(d.path(), &rf);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w1 = worker(d.path(), &url, "W1", "delay_submit_ms=400", &[]);
+    wait_until(
+        "two preprocess parts",
+        Duration::from_secs(60),
+        || status(&url, None).is_some_and(|s| s["state"] == "preprocessing" && s["preprocess"]["parts"] == 6 && s["preprocess"]["done"].as_u64().unwrap_or(0) >= 2),
+        &[&s1, &w1],
+    );
+    s1.kill9();
+    let kept = std::fs::read_dir(out.join(".sweep/preprocess")).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".part")).count();
+    assert!((2..6).contains(&kept), "{kept} parts on disk at the kill");
+    assert_eq!(sweep_coordinator::serve::journal_commits(&out).unwrap().len(), 0, "no render task before the preprocess");
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    // W2 joins once W1 is back (so that neither misses the end while in backoff).
+    wait_until(
+        "W1 back",
+        Duration::from_secs(30),
+        || status(&url, None).is_some_and(|s| s["workers"].as_array().is_some_and(|w| w.iter().any(|w| w["hostname"] == "W1"))),
+        &[&s2, &w1],
+    );
+    let mut w2 = worker(d.path(), &url, "W2", "", &[]);
+    assert!(s2.wait(Duration::from_secs(120)).success(), "{}\n{}", tail(&s2.log), tail(&w1.log));
+    assert!(w1.wait(Duration::from_secs(30)).success(), "{}", tail(&w1.log));
+    assert!(w2.wait(Duration::from_secs(30)).success(), "{}", tail(&w2.log));
+    // The log's fields are coloured: compare without the escapes.
+    let log: String = s2.log().split('\u{1b}').enumerate().map(|(i, p)| if i == 0 { p } else { p.split_once('m').map_or("", |x| x.1) }).collect();
+    assert!(log.contains(&format!("kept={kept}")), "{}", tail(&s2.log));
+    assert!(log.contains("preprocess assembled from its parts"), "{}", tail(&s2.log));
+    assert_same_frames(&r, &out, 6);
+    assert_exactly_once(&out, 6, 2);
 }

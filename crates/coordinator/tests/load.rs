@@ -207,7 +207,7 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
         // The "render": half the task time, a heartbeat naming the lease, the other half.
         tokio::time::sleep(Duration::from_millis(load.task_ms / 2)).await;
         let t = Instant::now();
-        let hb = c.heartbeat(pb::HeartbeatRequest { worker_id: id, leases: vec![pb::HeldLease { key: Some(k), lease: Some(lease) }] }).await;
+        let hb = c.heartbeat(pb::HeartbeatRequest { worker_id: id, leases: vec![pb::HeldLease { key: Some(k), lease: Some(lease), preparation: false }] }).await;
         if hb.is_ok() {
             local.heartbeat.push(t.elapsed().as_secs_f64() * 1e3);
         }
@@ -232,6 +232,7 @@ async fn worker(url: String, n: usize, load: Load, out: Arc<Mutex<Samples>>) -> 
             total_bytes: data.len() as u64,
             stats: Some(pb::TaskStats::default()),
             lease_tag: g.lease_tag.clone(),
+            preparation: false,
         };
         let first = Instant::now();
         let mut tries = 0u32;

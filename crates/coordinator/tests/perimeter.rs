@@ -452,6 +452,7 @@ fn hostile_fields_roles_and_impossible_results_are_refused() {
                     key: Some(pb::TaskKey { iteration: 0, frame: 0 }),
                     lease: Some(pb::Lease { epoch: 1, seq: 1000 + i as u64 }),
                     error: "forged".into(),
+                    preparation: false,
                 })
                 .await
                 .unwrap_err();
@@ -498,6 +499,7 @@ fn hostile_fields_roles_and_impossible_results_are_refused() {
                 total_bytes: b.len() as u64,
                 stats: Some(pb::TaskStats::default()),
                 lease_tag: g.lease_tag.clone(),
+                preparation: false,
             };
             codec::result_messages(h, &b, 4096)
         };

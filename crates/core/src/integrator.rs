@@ -54,6 +54,34 @@ pub trait Integrator: Send + Sync {
         Vec::new()
     }
 
+    /// The parts the preparation splits into, so that workers can run it
+    /// part by part (PMC-ER: one per frame, named by the frame), or `None`
+    /// when it runs in one piece or not at all. The coordinator farms the
+    /// parts out and assembles them ([`Integrator::prepare_from_parts`]);
+    /// the prepared state is the same function as [`Integrator::prepare`]'s.
+    fn preparation_parts(&self, _settings: &RenderSettings) -> Option<Vec<u32>> {
+        None
+    }
+
+    /// Compute part `part` of the preparation: its wire form, a pure
+    /// function of (world, part).
+    fn prepare_part(&self, _world: &World, part: u32) -> Result<Vec<u8>, PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} has no preparation part {part}", self.name())))
+    }
+
+    /// Check a part's wire form from a worker: it decodes and fits this
+    /// job (so the assembly cannot fail or panic on it).
+    fn check_part(&self, _world: &World, part: u32, _wire: &[u8]) -> Result<(), PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} has no preparation part {part}", self.name())))
+    }
+
+    /// Assemble the preparation from all its parts, which `parts` yields
+    /// in the order [`Integrator::preparation_parts`] names them; keep it,
+    /// as [`Integrator::prepare`] would, and return its wire form.
+    fn prepare_from_parts(&self, _world: &World, _parts: &mut dyn Iterator<Item = Result<Vec<u8>, PrepareError>>) -> Result<Vec<u8>, PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} is not prepared in parts", self.name())))
+    }
+
     /// Install a prepared state computed elsewhere (the coordinator's, served
     /// to a worker), after checking it against this job's settings.
     fn install_prepared(&self, _world: &World, _wire: &[u8]) -> Result<(), PrepareError> {

@@ -16,6 +16,8 @@ pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 /// (`sweep_core::sparse`) instead of dense buffers; a coordinator refuses
 /// another version by name before receiving any data.
 pub const CODEC_TASK_RESULT: &str = "postcard-task-result-2";
+/// The codec of a preprocess part (the integrator's own wire form of it).
+pub const CODEC_PREP_PART: &str = "sweep-prep-part-v1";
 
 /// The SHA-256 digest every blob and result is named and checked by.
 pub fn sha256(bytes: &[u8]) -> [u8; 32] {

@@ -22,7 +22,8 @@ pub mod pb {
 pub use error::ApiError;
 
 /// Bumped on any incompatible change to the protocol.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// 3: the preprocess is farmed out to workers (TaskGrant.preparation).
+pub const PROTOCOL_VERSION: u32 = 3;
 /// Largest data chunk a peer may send in a stream.
 pub const MAX_CHUNK_BYTES: usize = 1 << 20;
 /// Explicit message size limit, both directions (a chunk plus framing).

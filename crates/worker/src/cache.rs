@@ -19,6 +19,45 @@ pub(crate) struct Loaded {
     pub(crate) job_digest: Vec<u8>,
     pub(crate) world: Arc<World>,
     pub(crate) integrator: Arc<dyn Integrator>,
+    /// The digest of the prepared state installed (None: none yet; the
+    /// farmed preprocess is installed when the first render task names it).
+    pub(crate) prepared: Option<Vec<u8>>,
+    cache: std::path::PathBuf,
+}
+
+impl Loaded {
+    /// Make sure the prepared state `digest` (a render grant's
+    /// `preprocess_digest`) is installed: fetched once, checked against its
+    /// digest and the job, kept in the cache.
+    pub(crate) async fn ensure_prepared(&mut self, client: &mut Client, digest: &[u8]) -> Result<()> {
+        if digest.is_empty() || self.prepared.as_deref() == Some(digest) {
+            return Ok(());
+        }
+        let b = preprocess_bytes(client, digest, &self.cache).await?;
+        let (world, integrator) = (self.world.clone(), self.integrator.clone());
+        tokio::task::spawn_blocking(move || integrator.install_prepared(&world, &b))
+            .await?
+            .map_err(|e| anyhow!("the coordinator's preprocess does not fit its job: {e}"))?;
+        self.prepared = Some(digest.to_vec());
+        Ok(())
+    }
+}
+
+/// The prepared state with digest `digest`, from the cache or fetched into it.
+async fn preprocess_bytes(client: &mut Client, digest: &[u8], cache: &Path) -> Result<Vec<u8>> {
+    let pdir = cache.join("preprocess");
+    let file = pdir.join(format!("{}.bin", codec_hex(digest)));
+    match std::fs::read(&file) {
+        Ok(b) if codec::sha256(&b)[..] == digest[..] => Ok(b),
+        _ => {
+            let t = Instant::now();
+            let b = fetch_blob(client, digest, "preprocess").await?;
+            std::fs::create_dir_all(&pdir)?;
+            sweep_film::io::write_bytes(&file, &b)?;
+            tracing::info!(bytes = b.len(), ms = t.elapsed().as_millis() as u64, "preprocess fetched");
+            Ok(b)
+        }
+    }
 }
 
 /// Fetch (or find in `cache`) the job's scene and prepared state, and build
@@ -46,23 +85,14 @@ pub(crate) async fn load(client: &mut Client, job: &pb::JobInfo, cache: &Path) -
     let jd = job.job_digest.clone();
     // The coordinator ran the preprocess once for the job; fetch it (or
     // find it in the cache) instead of running it again on every worker.
+    // (When it is farmed out, JobInfo names none yet: the first render
+    // task's grant does, Loaded::ensure_prepared.)
     let pre_bytes = if job.preprocess_digest.is_empty() {
         None
     } else {
-        let pdir = cache.join("preprocess");
-        let file = pdir.join(format!("{}.bin", codec_hex(&job.preprocess_digest)));
-        match std::fs::read(&file) {
-            Ok(b) if codec::sha256(&b)[..] == job.preprocess_digest[..] => Some(b),
-            _ => {
-                let t = Instant::now();
-                let b = fetch_blob(client, &job.preprocess_digest, "preprocess").await?;
-                std::fs::create_dir_all(&pdir)?;
-                sweep_film::io::write_bytes(&file, &b)?;
-                tracing::info!(bytes = b.len(), ms = t.elapsed().as_millis() as u64, "preprocess fetched");
-                Some(b)
-            }
-        }
+        Some(preprocess_bytes(client, &job.preprocess_digest, cache).await?)
     };
+    let prepared = pre_bytes.is_some().then(|| job.preprocess_digest.clone());
     let (world, integrator) = tokio::task::spawn_blocking(move || -> Result<(World, Arc<dyn Integrator>)> {
         let scene = sweep_scene::load(&scene_path)?;
         let world = World::new(Arc::new(scene), settings);
@@ -75,7 +105,7 @@ pub(crate) async fn load(client: &mut Client, job: &pb::JobInfo, cache: &Path) -
         Ok((world, integrator))
     })
     .await??;
-    Ok(Loaded { job_digest: jd, world: Arc::new(world), integrator })
+    Ok(Loaded { job_digest: jd, world: Arc::new(world), integrator, prepared, cache: cache.to_path_buf() })
 }
 
 /// A content-addressed download: chunks in order, checked against the digest.

@@ -19,6 +19,13 @@ use crate::connect::{Backoff, Client, connect, coordinator_client};
 use crate::fault::Fault;
 use crate::upload::Outbox;
 
+/// What a grant made: a render task's result, or a preprocess part's
+/// wire form (with its seconds and the job's size).
+enum Work {
+    Task(Box<sweep_core::TaskResult>),
+    Part(Result<Vec<u8>, sweep_core::PrepareError>, f64, u32, u32),
+}
+
 enum SessionEnd {
     /// The job is done, or we were asked to stop: leave.
     Leave,
@@ -263,15 +270,37 @@ impl Worker {
                         return Ok(SessionEnd::Reconnect);
                     }
                     let (Some(key), Some(lease)) = (g.key, g.lease) else { continue };
-                    if let Ok(mut h) = held.lock() {
-                        h.push(pb::HeldLease { key: Some(key), lease: Some(lease) });
+                    let prep = g.preparation;
+                    let loaded = self.loaded.as_mut().expect("loaded before the session");
+                    if !prep {
+                        // A render task names the assembled preprocess (farmed
+                        // out, it did not exist when this worker joined).
+                        if let Err(e) = loaded.ensure_prepared(client, &g.preprocess_digest).await {
+                            tracing::warn!("cannot install the job's preprocess: {e:#}; reconnecting");
+                            return Ok(SessionEnd::Reconnect);
+                        }
                     }
-                    let loaded = self.loaded.as_ref().expect("loaded before the session");
+                    if let Ok(mut h) = held.lock() {
+                        h.push(pb::HeldLease { key: Some(key), lease: Some(lease), preparation: prep });
+                    }
                     let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
                     let pool = self.pool.clone();
                     let k: sweep_core::TaskKey = key.into();
-                    tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
-                    let render = tokio::task::spawn_blocking(move || pool.install(|| integrator.run_task(&world, k)));
+                    if prep {
+                        tracing::debug!(frame = k.frame, "running a preprocess part");
+                    } else {
+                        tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
+                    }
+                    let render = tokio::task::spawn_blocking(move || {
+                        pool.install(|| {
+                            let t = Instant::now();
+                            if prep {
+                                Work::Part(integrator.prepare_part(&world, k.frame), t.elapsed().as_secs_f64(), world.settings.width, world.settings.height)
+                            } else {
+                                Work::Task(Box::new(integrator.run_task(&world, k)))
+                            }
+                        })
+                    });
                     let mut render = render;
                     let r = loop {
                         tokio::select! {
@@ -285,12 +314,17 @@ impl Worker {
                             }
                         }
                     };
+                    let failed = |msg: String| pb::ReportFailureRequest { worker_id: id, key: Some(key), lease: Some(lease), error: msg, preparation: prep };
+                    let r = match r {
+                        Ok(Work::Part(Err(e), ..)) => Err(format!("preprocess part failed: {e}")),
+                        Ok(w) => Ok(w),
+                        Err(e) => Err(format!("{} panicked: {e}", if prep { "preprocess part" } else { "task" })),
+                    };
                     let r = match r {
                         Ok(r) => r,
-                        Err(e) => {
-                            let msg = format!("task panicked: {e}");
+                        Err(msg) => {
                             tracing::error!(iteration = k.iteration, frame = k.frame, "{msg}");
-                            let _ = client.report_failure(pb::ReportFailureRequest { worker_id: id, key: Some(key), lease: Some(lease), error: msg }).await;
+                            let _ = client.report_failure(failed(msg)).await;
                             if let Ok(mut h) = held.lock() {
                                 h.retain(|l| l.lease != Some(lease));
                             }
@@ -298,7 +332,10 @@ impl Worker {
                         }
                     };
                     self.report.tasks_rendered += 1;
-                    self.outbox = Some(Outbox::new(key, lease, &g, &r)?);
+                    self.outbox = Some(match r {
+                        Work::Task(r) => Outbox::new(key, lease, &g, &r)?,
+                        Work::Part(bytes, seconds, w, h) => Outbox::part(key, lease, &g, bytes.unwrap_or_default(), seconds, w, h),
+                    });
                     if self.fault.delay_submit_ms > 0 {
                         tokio::time::sleep(Duration::from_millis(self.fault.delay_submit_ms)).await;
                     }

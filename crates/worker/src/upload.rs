@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use sweep_core::TaskResult;
-use sweep_proto::codec::CODEC_TASK_RESULT;
+use sweep_proto::codec::{CODEC_PREP_PART, CODEC_TASK_RESULT};
 use sweep_proto::{ApiError, codec, pb};
 
 use crate::connect::Client;
@@ -24,6 +24,8 @@ pub(crate) struct Outbox {
     pub(crate) data: Arc<Vec<u8>>,
     pub(crate) width: u32,
     pub(crate) height: u32,
+    /// A preprocess part (TaskGrant.preparation), not a task's result.
+    pub(crate) preparation: bool,
 }
 
 impl Outbox {
@@ -38,7 +40,24 @@ impl Outbox {
             data: Arc::new(postcard::to_stdvec(r).context("cannot encode a result")?),
             width: r.buffer.width,
             height: r.buffer.height,
+            preparation: false,
         })
+    }
+
+    /// Part `key.frame` of the job's preprocess (its wire form `bytes`),
+    /// granted by `g`, for a job of `width` × `height`.
+    pub(crate) fn part(key: pb::TaskKey, lease: pb::Lease, g: &pb::TaskGrant, bytes: Vec<u8>, seconds: f64, width: u32, height: u32) -> Outbox {
+        Outbox {
+            key,
+            lease,
+            job_digest: g.job_digest.clone(),
+            lease_tag: g.lease_tag.clone(),
+            stats: pb::TaskStats { seconds, ..Default::default() },
+            data: Arc::new(bytes),
+            width,
+            height,
+            preparation: true,
+        }
     }
 
     /// Stream the result to the coordinator in chunks of `chunk` bytes and
@@ -52,10 +71,11 @@ impl Outbox {
             job_digest: ob.job_digest.clone(),
             width: ob.width,
             height: ob.height,
-            codec: CODEC_TASK_RESULT.into(),
+            codec: if ob.preparation { CODEC_PREP_PART } else { CODEC_TASK_RESULT }.into(),
             total_bytes: ob.data.len() as u64,
             stats: Some(ob.stats),
             lease_tag: ob.lease_tag.clone(),
+            preparation: ob.preparation,
         };
         let msgs = codec::result_messages(header, &ob.data, chunk);
         let r = if let Some(n) = fault.exit_after_chunks {

@@ -28,6 +28,9 @@ pub struct ServeConfig {
     pub linger_ms: u64,
     /// Bytes of frame accumulators kept in memory; the others wait on disk (accum.rs).
     pub accumulator_memory: u64,
+    /// Farm the integrator's preparation out to the workers, part by part
+    /// (prep.rs), rather than running it on the coordinator's cores.
+    pub preprocess_on_workers: bool,
 }
 
 impl Default for ServeConfig {
@@ -48,6 +51,7 @@ impl Default for ServeConfig {
             max_workers: crate::limits::MAX_WORKERS,
             linger_ms: 3000,
             accumulator_memory: crate::limits::DEFAULT_ACCUMULATOR_MEMORY,
+            preprocess_on_workers: true,
         }
     }
 }

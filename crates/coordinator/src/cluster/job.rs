@@ -73,8 +73,11 @@ pub struct Job {
     /// workers by FetchBlob. Set once by [`Job::run_preprocess`] while the
     /// service already answers; integrators that need none leave it empty.
     pub preprocess: std::sync::OnceLock<(Arc<Vec<u8>>, [u8; 32])>,
-    /// True once workers may join: the preprocess is done (or not needed).
+    /// True once render tasks may be leased: the preprocess is done (or
+    /// not needed). Workers join before it when it is farmed out.
     pub ready: watch::Sender<bool>,
+    /// The preprocess's parts, when workers run them (prep.rs).
+    pub prep: Option<super::prep::Prep>,
     pub scene_name: String,
     pub job_digest: [u8; 32],
     pub cfg: ServeConfig,
@@ -124,7 +127,15 @@ impl Job {
         let epoch = sched.epoch();
         let integrator = sweep_integrators::for_settings(&settings);
         let ready = watch::channel(!integrator.needs_preparation()).0;
+        let prep = if cfg.preprocess_on_workers && integrator.needs_preparation() {
+            integrator
+                .preparation_parts(&settings)
+                .and_then(|parts| super::prep::Prep::new(sched.config().clone(), parts, epoch, store.dir(), &job_digest))
+        } else {
+            None
+        };
         Job {
+            prep,
             preprocess: std::sync::OnceLock::new(),
             ready,
             state_dir: store.dir().to_path_buf(),
@@ -293,6 +304,15 @@ impl Job {
     pub fn tick(&self) {
         self.probe_disk();
         let now = self.now_ms();
+        if let Some(p) = &self.prep {
+            let expired = lock(&p.sched).expire(now);
+            for (k, w) in &expired {
+                tracing::warn!(frame = k.frame, worker = w, "preprocess part lease expired: part requeued");
+            }
+            if !expired.is_empty() {
+                self.changed();
+            }
+        }
         let (expired, held_now, stop) = {
             let mut s = lock(&self.sched);
             let had_hold = s.hold_reason().is_some();

@@ -12,7 +12,21 @@ impl Job {
         let counts = s.counts();
         let c = s.events.clone();
         let fi = s.final_iterations();
-        let hold = s.hold_reason().unwrap_or("").to_string();
+        let mut hold = s.hold_reason().unwrap_or("").to_string();
+        // The preprocess's parts: their count, how many are in, a hold of
+        // theirs, and who holds one of them.
+        let (parts, parts_done, part_leases) = match &self.prep {
+            Some(p) => {
+                let ps = lock(&p.sched);
+                if let (true, Some(r)) = (hold.is_empty(), ps.hold_reason()) {
+                    hold = format!("the preprocess: {r}");
+                }
+                let leased: std::collections::BTreeMap<u64, usize> =
+                    lock(&self.workers).keys().map(|&id| (id, ps.leases_of(id).len())).filter(|x| x.1 > 0).collect();
+                (p.parts.len() as u32, ps.counts().committed as u32, leased)
+            }
+            None => (0, 0, Default::default()),
+        };
         let opened = s.opened();
         let frames: Vec<pb::FrameStatus> = lock(&self.frames)
             .iter()
@@ -23,7 +37,7 @@ impl Job {
             .iter()
             .map(|(&id, w)| {
                 let all = s.leases_of(id);
-                let busy = !all.is_empty();
+                let busy = !all.is_empty() || part_leases.contains_key(&id);
                 // Bounded per worker, so the status stays below the message limit.
                 let leases: Vec<pb::TaskKey> = all.into_iter().take(crate::limits::MAX_LISTED_LEASES).map(|(k, _)| k.into()).collect();
                 let ago = now.duration_since(w.last_seen).as_millis() as u64;
@@ -96,6 +110,8 @@ impl Job {
             seq: *self.seq.borrow(),
             iteration_merge_ms_mean: if m.iterations_merged > 0 { m.iteration_merge_ms_sum / m.iterations_merged as f64 } else { 0.0 },
             iterations_merged: frames_merged,
+            preprocess_parts: parts,
+            preprocess_parts_done: parts_done,
         }
     }
 

@@ -13,7 +13,8 @@
 //! shared state and its bookkeeping: disk trouble, the preprocess, the
 //! periodic check), [`job_status`] (the `JobStatus` snapshot), [`upload`] (the
 //! result stream's checks), [`commit`] (verdict, result file, journal,
-//! scheduler), [`worker_api`] and [`control_api`] (the two gRPC services)
+//! scheduler), [`prep`] (the preprocess farmed out to workers, part by
+//! part), [`worker_api`] and [`control_api`] (the two gRPC services)
 //! and [`merger`] (the merger thread).
 
 use std::sync::Mutex;
@@ -24,6 +25,7 @@ pub mod control_api;
 pub mod job;
 pub mod job_status;
 pub mod merger;
+pub mod prep;
 pub mod upload;
 pub mod worker_api;
 

@@ -47,10 +47,113 @@ pub(super) async fn submit(j: Arc<Job>, req: Request<Streaming<pb::ResultChunk>>
     j.touch(h.worker_id)?;
     let key: TaskKey = sweep_proto::required(h.key, "header.key")?.into();
     let lease: sweep_job::LeaseId = sweep_proto::required(h.lease, "header.lease")?.into();
-    let s = &j.settings;
     if h.job_digest != j.job_digest {
         return Err(ApiError::StaleLease("the result is for another job (scene or settings changed)".into()).into());
     }
+    // Refuse a dead lease before receiving the data; acknowledge a duplicate at once.
+    let verdict = if h.preparation { check_part_header(&j, &h, key, lease)? } else { check_task_header(&j, &h, key, lease)? };
+    if verdict == Submit::Duplicate {
+        return Ok(Response::new(pb::SubmitResultResponse { committed: false, already_committed: true }));
+    }
+    let Ok(_permit) = j.uploads.try_acquire() else {
+        return Err(ApiError::Busy { retry_after_ms: 200 }.into());
+    };
+    let expect = h.total_bytes;
+    let mut data: Vec<u8> = Vec::with_capacity(expect.min(64 << 20) as usize);
+    let mut trailer = None;
+    while let Some(m) = next_part(&mut stream, idle, end).await? {
+        match m.part {
+            Some(Part::Data(c)) => {
+                if trailer.is_some() {
+                    return Err(ApiError::Invalid("data after the trailer".into()).into());
+                }
+                if c.offset != data.len() as u64 {
+                    return Err(ApiError::Invalid(format!("chunk at offset {} but {} bytes received", c.offset, data.len())).into());
+                }
+                if c.data.len() > MAX_CHUNK_BYTES || data.len() as u64 + c.data.len() as u64 > expect {
+                    return Err(ApiError::Invalid("chunk too large or past the announced size".into()).into());
+                }
+                if codec::crc32(&c.data) != c.crc32 {
+                    return Err(ApiError::DataLoss(format!("corrupt chunk at offset {} (CRC-32 mismatch)", c.offset)).into());
+                }
+                data.extend_from_slice(&c.data);
+                // An upload in progress is proof of life: keep the lease.
+                match (&j.prep, h.preparation) {
+                    (Some(p), true) => {
+                        lock(&p.sched).renew(h.worker_id, lease, j.now_ms());
+                    }
+                    _ => {
+                        lock(&j.sched).renew(h.worker_id, lease, j.now_ms());
+                    }
+                }
+            }
+            Some(Part::Trailer(t)) => trailer = Some(t),
+            Some(Part::Header(_)) => return Err(ApiError::Invalid("a second header".into()).into()),
+            None => return Err(ApiError::Invalid("an empty message".into()).into()),
+        }
+    }
+    let received = Instant::now();
+    let t = trailer.ok_or_else(|| ApiError::Invalid("stream ended before the trailer".into()))?;
+    if data.len() as u64 != expect {
+        return Err(ApiError::Invalid(format!("{} bytes received, {expect} announced", data.len())).into());
+    }
+    if t.sha256 != codec::sha256(&data) {
+        return Err(ApiError::DataLoss(format!("SHA-256 of the result of {key} does not match its trailer")).into());
+    }
+    {
+        let mut m = lock(&j.metrics);
+        m.result_bytes += data.len() as u64;
+        m.results_received += 1;
+    }
+    let jj = j.clone();
+    let resp = tokio::task::spawn_blocking(move || {
+        if h.preparation { jj.commit_part_blocking(&h, data) } else { jj.commit_blocking(&h, data, received) }
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.to_string()))??;
+    if resp.committed {
+        tracing::debug!(%key, "committed");
+    }
+    Ok(Response::new(resp))
+}
+
+/// A preprocess part's header: the part codec, the job's size, a part of
+/// this job, a size a part can have, and the parts table's verdict on its
+/// lease (tagged under the parts' own digest) before any data.
+fn check_part_header(j: &Job, h: &pb::ResultHeader, key: TaskKey, lease: sweep_job::LeaseId) -> Result<Submit, Status> {
+    let Some(p) = &j.prep else {
+        return Err(ApiError::Invalid("this job's preprocess is not farmed out: no part is leased".into()).into());
+    };
+    let s = &j.settings;
+    if h.codec != codec::CODEC_PREP_PART {
+        let c: String = h.codec.chars().take(crate::limits::MAX_CODEC).collect();
+        return Err(ApiError::Invalid(format!("codec '{c}' is not supported for a preprocess part (expected {})", codec::CODEC_PREP_PART)).into());
+    }
+    if (h.width, h.height) != (s.width, s.height) {
+        return Err(ApiError::Invalid(format!("part is {}x{}, the job renders {}x{}", h.width, h.height, s.width, s.height)).into());
+    }
+    if key.iteration != 0 || !p.parts.contains(&key.frame) {
+        return Err(ApiError::Invalid(format!("{key} is not a preprocess part of this job (frames {:?})", s.frames())).into());
+    }
+    let most = crate::validate::max_part_bytes(s);
+    if h.total_bytes == 0 || h.total_bytes > most {
+        return Err(ApiError::Invalid(format!("total_bytes {} is outside (0, {most}], what a preprocess part of this job can be", h.total_bytes)).into());
+    }
+    let granted = lease.epoch <= j.epoch && j.lease_key.verify(&p.tag_digest, key, lease, &h.lease_tag);
+    match lock(&p.sched).check_submit_from(h.worker_id, key, lease, j.now_ms(), granted) {
+        Err(r) => {
+            tracing::warn!(worker = h.worker_id, frame = key.frame, "preprocess part refused: {r}");
+            j.changed();
+            Err(ApiError::from(r).into())
+        }
+        Ok(v) => Ok(v),
+    }
+}
+
+/// A render task's header: codec, size, a task of this job, a size its
+/// result can have, and the ledger's verdict on its lease before any data.
+fn check_task_header(j: &Job, h: &pb::ResultHeader, key: TaskKey, lease: sweep_job::LeaseId) -> Result<Submit, Status> {
+    let s = &j.settings;
     if h.codec != CODEC_TASK_RESULT {
         let c: String = h.codec.chars().take(crate::limits::MAX_CODEC).collect();
         return Err(ApiError::Invalid(format!("codec '{c}' is not supported (expected {CODEC_TASK_RESULT})")).into());
@@ -73,7 +176,6 @@ pub(super) async fn submit(j: Arc<Job>, req: Request<Streaming<pb::ResultChunk>>
     // A lease of an earlier run counts only with this job's tag for it.
     let granted = j.verified_grant(key, lease, &h.lease_tag);
     let earlier = granted && lease.epoch < j.epoch;
-    // Refuse a dead lease before receiving the data; acknowledge a duplicate at once.
     match lock(&j.sched).check_submit_from(h.worker_id, key, lease, j.now_ms(), granted) {
         Err(r) => {
             tracing::warn!(worker = h.worker_id, %key, "result refused: {r}");
@@ -83,61 +185,12 @@ pub(super) async fn submit(j: Arc<Job>, req: Request<Streaming<pb::ResultChunk>>
         Ok(Submit::Duplicate) => {
             tracing::info!(worker = h.worker_id, %key, "duplicate result acknowledged and dropped");
             j.changed();
-            return Ok(Response::new(pb::SubmitResultResponse { committed: false, already_committed: true }));
+            return Ok(Submit::Duplicate);
         }
         Ok(Submit::Accept) => {}
     }
     if earlier {
         tracing::info!(worker = h.worker_id, %key, "a result leased before the restart: accepted (its lease tag verifies)");
     }
-    let Ok(_permit) = j.uploads.try_acquire() else {
-        return Err(ApiError::Busy { retry_after_ms: 200 }.into());
-    };
-    let mut data: Vec<u8> = Vec::with_capacity(expect.min(64 << 20) as usize);
-    let mut trailer = None;
-    while let Some(m) = next_part(&mut stream, idle, end).await? {
-        match m.part {
-            Some(Part::Data(c)) => {
-                if trailer.is_some() {
-                    return Err(ApiError::Invalid("data after the trailer".into()).into());
-                }
-                if c.offset != data.len() as u64 {
-                    return Err(ApiError::Invalid(format!("chunk at offset {} but {} bytes received", c.offset, data.len())).into());
-                }
-                if c.data.len() > MAX_CHUNK_BYTES || data.len() as u64 + c.data.len() as u64 > expect {
-                    return Err(ApiError::Invalid("chunk too large or past the announced size".into()).into());
-                }
-                if codec::crc32(&c.data) != c.crc32 {
-                    return Err(ApiError::DataLoss(format!("corrupt chunk at offset {} (CRC-32 mismatch)", c.offset)).into());
-                }
-                data.extend_from_slice(&c.data);
-                // An upload in progress is proof of life: keep the lease.
-                lock(&j.sched).renew(h.worker_id, lease, j.now_ms());
-            }
-            Some(Part::Trailer(t)) => trailer = Some(t),
-            Some(Part::Header(_)) => return Err(ApiError::Invalid("a second header".into()).into()),
-            None => return Err(ApiError::Invalid("an empty message".into()).into()),
-        }
-    }
-    let received = Instant::now();
-    let t = trailer.ok_or_else(|| ApiError::Invalid("stream ended before the trailer".into()))?;
-    if data.len() as u64 != expect {
-        return Err(ApiError::Invalid(format!("{} bytes received, {expect} announced", data.len())).into());
-    }
-    if t.sha256 != codec::sha256(&data) {
-        return Err(ApiError::DataLoss(format!("SHA-256 of the result of {key} does not match its trailer")).into());
-    }
-    {
-        let mut m = lock(&j.metrics);
-        m.result_bytes += data.len() as u64;
-        m.results_received += 1;
-    }
-    let jj = j.clone();
-    let resp = tokio::task::spawn_blocking(move || jj.commit_blocking(&h, data, received))
-        .await
-        .map_err(|e| ApiError::Internal(e.to_string()))??;
-    if resp.committed {
-        tracing::debug!(%key, "committed");
-    }
-    Ok(Response::new(resp))
+    Ok(Submit::Accept)
 }

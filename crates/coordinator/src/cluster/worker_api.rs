@@ -47,10 +47,12 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Err(ApiError::Invalid(format!("threads {} is not a thread count", r.threads)).into());
         }
         let j = &self.job;
-        // Hold a worker back (long-poll, then "retry") until the preprocess
-        // is done: its JobInfo must name the preprocess it will fetch.
+        // When the coordinator runs the preprocess itself, hold a worker back
+        // (long-poll, then "retry") until it is done: its JobInfo must name
+        // the preprocess it will fetch. Farmed out, workers join at once and
+        // run its parts.
         let mut ready = j.ready.subscribe();
-        if !*ready.borrow() {
+        if !*ready.borrow() && j.prep.is_none() {
             let wait = tokio::time::timeout(Duration::from_secs(20), ready.wait_for(|r| *r)).await;
             if !matches!(wait, Ok(Ok(_))) {
                 return Err(ApiError::Preparing("the coordinator is running the preprocess; retry".into()).into());
@@ -103,8 +105,16 @@ impl pb::coordinator_server::Coordinator for Svc {
             let mut s = lock(&j.sched);
             for l in r.leases {
                 let (Some(k), Some(lease)) = (l.key, l.lease) else { continue };
-                if !s.renew(r.worker_id, lease.into(), now) && !s.committed_under(k.into(), lease.into()) {
-                    revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease) });
+                let live = match (&j.prep, l.preparation) {
+                    (Some(p), true) => {
+                        let mut ps = lock(&p.sched);
+                        ps.renew(r.worker_id, lease.into(), now) || ps.committed_under(k.into(), lease.into())
+                    }
+                    (None, true) => false,
+                    (_, false) => s.renew(r.worker_id, lease.into(), now) || s.committed_under(k.into(), lease.into()),
+                };
+                if !live {
+                    revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease), preparation: l.preparation });
                 }
             }
             s.is_done()
@@ -129,6 +139,39 @@ impl pb::coordinator_server::Coordinator for Svc {
             if let Some(d) = lock(&j.disk_error).clone() {
                 return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(d)) }));
             }
+            // Before the preprocess is assembled: its parts, or wait.
+            if !*j.ready.borrow() {
+                let wait = match j.grant_part(r.worker_id) {
+                    Some((Grant::Task(g), p)) => {
+                        if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
+                            w.busy = true;
+                        }
+                        tracing::debug!(worker = r.worker_id, frame = g.key.frame, "preprocess part leased");
+                        j.changed();
+                        return Ok(Response::new(pb::LeaseTaskResponse {
+                            outcome: Some(O::Task(pb::TaskGrant {
+                                key: Some(g.key.into()),
+                                lease: Some(g.lease.into()),
+                                job_digest: j.job_digest.to_vec(),
+                                lease_ms: j.cfg.lease_ms as u32,
+                                lease_tag: j.part_tag(p, g.key, g.lease),
+                                preparation: true,
+                                preprocess_digest: Vec::new(),
+                            })),
+                        }));
+                    }
+                    Some((Grant::Held(reason), _)) => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(reason)) })),
+                    Some((Grant::Wait { retry_after_ms }, _)) => retry_after_ms,
+                    Some((Grant::Done, _)) | None => 200,
+                };
+                let now = Instant::now();
+                if now >= deadline {
+                    return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::RetryAfterMs(wait.min(5000) as u32)) }));
+                }
+                let sleep = Duration::from_millis(wait).min(deadline - now);
+                let _ = tokio::time::timeout(sleep, notified).await;
+                continue;
+            }
             let g = lock(&j.sched).grant(r.worker_id, j.now_ms());
             let wait = match g {
                 Grant::Task(g) => {
@@ -144,6 +187,8 @@ impl pb::coordinator_server::Coordinator for Svc {
                             job_digest: j.job_digest.to_vec(),
                             lease_ms: j.cfg.lease_ms as u32,
                             lease_tag: j.lease_tag(g.key, g.lease),
+                            preparation: false,
+                            preprocess_digest: j.preprocess.get().map(|p| p.1.to_vec()).unwrap_or_default(),
                         })),
                     }));
                 }
@@ -189,6 +234,19 @@ impl pb::coordinator_server::Coordinator for Svc {
             r.error.truncate(cut);
             r.error.push('…');
         }
+        if r.preparation {
+            let p = j.prep.as_ref().ok_or_else(|| ApiError::Invalid("this job's preprocess is not farmed out".into()))?;
+            tracing::warn!(worker = r.worker_id, frame = key.frame, error = %r.error, "a preprocess part failed on a worker");
+            let mut s = lock(&p.sched);
+            let before = s.hold_reason().is_some();
+            s.fail(r.worker_id, key, lease, &r.error, j.now_ms()).map_err(ApiError::from)?;
+            if let (false, Some(reason)) = (before, s.hold_reason()) {
+                tracing::error!("job on hold: the preprocess: {reason}");
+            }
+            drop(s);
+            j.changed();
+            return Ok(Response::new(pb::ReportFailureResponse {}));
+        }
         tracing::warn!(worker = r.worker_id, %key, error = %r.error, "task failed on a worker");
         let held = {
             let mut s = lock(&j.sched);
@@ -207,7 +265,10 @@ impl pb::coordinator_server::Coordinator for Svc {
     async fn deregister(&self, req: Request<pb::DeregisterRequest>) -> Result<Response<pb::DeregisterResponse>, Status> {
         let r = req.into_inner();
         let j = &self.job;
-        let keys = lock(&j.sched).release_worker(r.worker_id);
+        let mut keys = lock(&j.sched).release_worker(r.worker_id);
+        if let Some(p) = &j.prep {
+            keys.extend(lock(&p.sched).release_worker(r.worker_id));
+        }
         if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
             w.left = true;
         }

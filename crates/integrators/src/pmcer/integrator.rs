@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 
 use sweep_core::{Counters, Integrator, IntegratorKind, PrepareError, PreparedSummary, RenderSettings, TaskKey, TaskResult, World};
 
+use super::preprocess_frame::{self, FramePart};
 use super::{Preprocess, preprocess, report};
 
 /// PMC-ER-E, frame by frame or over the image sweep (`settings.integrator`
@@ -47,6 +48,27 @@ impl Integrator for Pmcer {
     }
     fn prepare(&self, world: &World) -> Vec<u8> {
         self.preprocess(world).to_wire()
+    }
+    fn preparation_parts(&self, settings: &RenderSettings) -> Option<Vec<u32>> {
+        Some(settings.frames().collect())
+    }
+    fn prepare_part(&self, world: &World, part: u32) -> Result<Vec<u8>, PrepareError> {
+        if !world.settings.frames().contains(&part) {
+            return Err(PrepareError::Mismatch(format!("frame {part} is outside the job's frames {:?}", world.settings.frames())));
+        }
+        Ok(preprocess_frame::run_frame(world, part).to_wire())
+    }
+    fn check_part(&self, world: &World, part: u32, wire: &[u8]) -> Result<(), PrepareError> {
+        FramePart::from_wire(wire, world, part).map(|_| ())
+    }
+    fn prepare_from_parts(&self, world: &World, parts: &mut dyn Iterator<Item = Result<Vec<u8>, PrepareError>>) -> Result<Vec<u8>, PrepareError> {
+        let frames: Vec<u32> = world.settings.frames().collect();
+        let mut decoded = parts.zip(frames).map(|(b, k)| b.and_then(|b| FramePart::from_wire(&b, world, k)));
+        let p = preprocess::assemble(world, &mut decoded)?;
+        let wire = p.to_wire();
+        // A second preparation keeps the first: both are the same pure function.
+        let _ = self.prepared.set(p);
+        Ok(wire)
     }
     fn install_prepared(&self, world: &World, wire: &[u8]) -> Result<(), PrepareError> {
         let p = Preprocess::from_wire(wire, &world.settings)?;

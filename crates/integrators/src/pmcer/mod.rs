@@ -37,6 +37,7 @@ pub mod alpha;
 pub mod direct;
 pub mod population;
 pub mod preprocess;
+pub mod preprocess_frame;
 pub mod report;
 mod integrator;
 pub mod seeds;

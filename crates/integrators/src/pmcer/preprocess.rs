@@ -4,21 +4,14 @@
 //! table of the mixture (alpha.rs; algorithm.md §6 "strict"), learned from
 //! one pilot proposal per preprocess sample.
 
-use rayon::prelude::*;
 use sweep_film::FrameBuffer;
 use serde::{Deserialize, Serialize};
-use sweep_math::Rgb;
-use sweep_sampling::{Distribution1D, Stream};
+use sweep_sampling::Distribution1D;
 
 use super::alpha::{self, AlphaSummary, AlphaTable, Pilot};
-use super::seeds::SeedRecorder;
-use crate::pt::{self, PathCounters};
+use super::preprocess_frame::{self as frame_part, Cost, FramePart};
 use sweep_core::PrepareError;
-use sweep_core::world::{FrameViews, World};
-
-const TAG_PRE: u64 = 0x5052_4550;
-/// Streams of the α pilot proposals (never used by a task).
-const TAG_ALPHA: u64 = 0x414c_5048;
+use sweep_core::world::World;
 
 /// What the preprocess measured of one frame.
 #[derive(Clone, Debug, Serialize)]
@@ -100,7 +93,6 @@ impl Preprocess {
         let w = Wire {
             e_tilde: self.e_tilde,
             samples: self.samples,
-            seconds: self.seconds,
             frames: self
                 .frames
                 .iter()
@@ -182,7 +174,9 @@ impl Preprocess {
             });
         }
         table.validate(s.width, s.height, s.first_frame, frames.len())?;
-        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: w.seconds, alpha: table, worth: 0.0 })
+        // The seconds stay where the preprocess ran: the wire form is a pure
+        // function of (scene, settings, seed), so its digest is too.
+        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: 0.0, alpha: table, worth: 0.0 })
     }
 }
 
@@ -201,7 +195,6 @@ struct FrameWire {
 struct Wire {
     e_tilde: f64,
     samples: u64,
-    seconds: f64,
     frames: Vec<FrameWire>,
     alpha_names: Vec<String>,
     alpha_tile: u32,
@@ -209,45 +202,6 @@ struct Wire {
     alpha_first_frame: u32,
     alpha_pilot_n: Vec<u64>,
     alpha_pilot_sum: Vec<f64>,
-}
-
-/// Per pixel of one frame: what its preprocess samples measured.
-#[derive(Default)]
-struct PixelPre {
-    /// Σ lum and Σ lum² over all samples (Ẽ, γ).
-    sum: f64,
-    sum2: f64,
-    /// Caustic seeds, all seeds (R_C2G).
-    caustic: u64,
-    seeds: u64,
-    /// Pilot proposals and Σ acceptance per kernel (α).
-    pilot_n: Vec<u64>,
-    pilot_a: Vec<f64>,
-    /// RGB sum of the samples after the first (the image).
-    rgb: [f64; 3],
-    /// The first sample's cost: rays of its trace, Σ E of its seeds that
-    /// run chains, rays and count of its pilot proposals (the worth c).
-    cost: Cost,
-}
-
-/// What the first preprocess sample of a pixel cost, for c.
-#[derive(Clone, Copy, Default)]
-struct Cost {
-    trace_rays: u64,
-    chain_energy: f64,
-    pilot_rays: u64,
-    pilot_n: u64,
-    n: u64,
-}
-
-impl Cost {
-    fn add(&mut self, o: &Cost) {
-        self.trace_rays += o.trace_rays;
-        self.chain_energy += o.chain_energy;
-        self.pilot_rays += o.pilot_rays;
-        self.pilot_n += o.pilot_n;
-        self.n += o.n;
-    }
 }
 
 /// c, the worth of the preprocess's image in iterations: its rays per
@@ -303,139 +257,62 @@ pub(crate) fn chains_possible(world: &World) -> bool {
 }
 
 /// Run the preprocess over the job's frames (deterministic: its streams
-/// derive from the seed only).
+/// derive from the seed only), frame by frame on this process's threads:
+/// the same function as the farmed preprocess, whose parts are
+/// [`frame_part::run_frame`]'s too.
 pub fn run(world: &World) -> Preprocess {
     let t = std::time::Instant::now();
+    let mut parts = world.settings.frames().map(|k| Ok(frame_part::run_frame(world, k)));
+    let mut p = assemble(world, &mut parts).expect("the local parts fit their own job");
+    p.seconds = t.elapsed().as_secs_f64();
+    p
+}
+
+/// The preprocess from its frames' parts, which `parts` yields in frame
+/// order (each already checked by [`FramePart::from_wire`] when it came
+/// from a worker): Ẽ, the per-frame γ_k and R_C2G^k, the α table learned
+/// from every frame's pilot, and the worth c of the images. Sums over
+/// frames are taken in frame order, so the result is a function of the
+/// parts alone. `seconds` is the parts' own seconds, summed.
+pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart, PrepareError>>) -> Result<Preprocess, PrepareError> {
     let s = &world.settings;
-    let spp = s.pmcer.preprocess_spp.max(2);
+    let spp = frame_part::spp(world);
     let ks = super::kernels(world);
     let nk = ks.len();
-    // The pilot only matters when there is a choice to adapt and some
-    // seed will run a chain: with `non-specular` or `caustics` on a scene
-    // with no specular surface, every seed deposits directly.
-    let pilot = s.pmcer.alpha == sweep_core::AlphaMode::Adaptive && nk >= 2 && chains_possible(world);
+    let pilot = frame_part::has_pilot(world);
     let tile = alpha::TILE_PX;
     let tiles_x = alpha::tiles(s.width, tile);
-    let ncells = (tiles_x * alpha::tiles(s.height, tile)) as usize * nk;
     let mut frames = Vec::new();
     let mut pilots = Vec::new();
-    let (mut sum_e, mut n) = (0.0f64, 0u64);
+    let (mut sum_e, mut n, mut seconds) = (0.0f64, 0u64, 0.0f64);
     let mut cost = Cost::default();
-    for k in s.frames() {
-        // One sweep view per frame, so a moving scene holds only the
-        // structures the pilot's time moves reach while this frame runs.
-        let sv = FrameViews::new(world);
-        let view = sv.frame(k);
-        let timeline = s.timeline();
-        let npx = (s.width * s.height) as usize;
-        let per_px: Vec<PixelPre> = (0..npx)
-            .into_par_iter()
-            .map(|pi| {
-                let (x, y) = ((pi as u32 % s.width) as f32, (pi as u32 / s.width) as f32);
-                let mut acc = PixelPre { pilot_n: vec![0u64; if pilot { nk } else { 0 }], pilot_a: vec![0f64; if pilot { nk } else { 0 }], ..PixelPre::default() };
-                for i in 0..spp {
-                    // Keyed by the block of frames sharing sample i's numbers
-                    // (frame-coherent seeds), so the image's noise is shared
-                    // as the iterations' is.
-                    let sf = s.stream_frame(k, i as u64);
-                    let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, sf, pi as u64, i as u64]);
-                    let u = [x + rng.next_f32(), y + rng.next_f32()];
-                    let time = timeline.sample_time(k, || rng.next_f32());
-                    let ray = world.camera.ray(u[0], u[1], time);
-                    let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
-                    let mut pc = PathCounters::default();
-                    let l: Rgb = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
-                    let valid = l.is_valid_radiance();
-                    let e = if valid { l.luminance() as f64 } else { 0.0 };
-                    acc.sum += e;
-                    acc.sum2 += e * e;
-                    if i == 0 {
-                        acc.cost.n += 1;
-                        acc.cost.trace_rays += pc.rays;
-                    } else if valid {
-                        acc.rgb[0] += l.r as f64;
-                        acc.rgb[1] += l.g as f64;
-                        acc.rgb[2] += l.b as f64;
-                    }
-                    for sd in &rec.seeds {
-                        acc.seeds += 1;
-                        if sd.path.is_caustic() {
-                            acc.caustic += 1;
-                        }
-                        if i == 0 && !super::direct::deposits_directly(s.pmcer.direct, &sd.path) {
-                            acc.cost.chain_energy += sd.contrib.luminance() as f64;
-                        }
-                    }
-                    if pilot && valid {
-                        // One pilot proposal per sample (its own stream, so
-                        // Ẽ, γ and R_C2G are what they were without it):
-                        // a uniformly chosen seed path that some kernel
-                        // applies to, a uniformly chosen applicable kernel,
-                        // its acceptance (0 on failure) recorded under the
-                        // seed's state (algorithm.md §6).
-                        let mut pr = Stream::from_keys(&[s.seed, TAG_ALPHA, k as u64, pi as u64, i as u64]);
-                        let cands: Vec<(usize, Vec<usize>)> = rec
-                            .seeds
-                            .iter()
-                            .enumerate()
-                            .map(|(j, sd)| (j, (0..nk).filter(|&h| ks[h].applies(&sd.path)).collect::<Vec<_>>()))
-                            .filter(|(_, set)| !set.is_empty())
-                            .collect();
-                        if !cands.is_empty() {
-                            let (j, set) = &cands[pr.next_below(cands.len() as u32) as usize];
-                            let h = set[pr.next_below(set.len() as u32) as usize];
-                            let mut ppc = PathCounters::default();
-                            let a = ks[h].propose(&sv, &rec.seeds[*j].path, &mut pr, &mut ppc).map_or(0.0, |p| p.accept as f64);
-                            acc.pilot_n[h] += 1;
-                            acc.pilot_a[h] += a;
-                            if i == 0 {
-                                acc.cost.pilot_n += 1;
-                                acc.cost.pilot_rays += ppc.rays;
-                            }
-                        }
-                    }
-                }
-                acc
-            })
-            .collect();
+    let mut want = s.frames();
+    for part in parts {
+        let part = part?;
+        let k = want.next().ok_or_else(|| PrepareError::Mismatch(format!("a preprocess part of frame {} beyond the job's frames", part.frame)))?;
+        if part.frame != k {
+            return Err(PrepareError::Mismatch(format!("preprocess part of frame {} where frame {k}'s belongs", part.frame)));
+        }
         if pilot {
-            let mut p = Pilot::new(ncells);
-            for (pi, px) in per_px.iter().enumerate() {
-                let (x, y) = (pi as u32 % s.width, pi as u32 / s.width);
-                let t = ((y / tile) * tiles_x + x / tile) as usize;
-                for h in 0..nk {
-                    p.n[t * nk + h] += px.pilot_n[h];
-                    p.sum[t * nk + h] += px.pilot_a[h];
-                }
-            }
-            pilots.push(p);
+            pilots.push(Pilot { n: part.pilot_n, sum: part.pilot_sum });
         }
-        let nn = spp as f64;
-        let var: Vec<f64> =
-            per_px.iter().map(|p| ((p.sum2 - p.sum * p.sum / nn) / (nn - 1.0)).max(0.0)).collect();
-        let fsum: f64 = per_px.iter().map(|p| p.sum).sum();
-        let caus: u64 = per_px.iter().map(|p| p.caustic).sum();
-        let seeds: u64 = per_px.iter().map(|p| p.seeds).sum();
-        for p in &per_px {
-            cost.add(&p.cost);
-        }
-        let image = if in_image(world) && spp >= 2 {
-            let m = 1.0 / (spp - 1) as f64;
-            per_px.iter().map(|p| [(p.rgb[0] * m) as f32, (p.rgb[1] * m) as f32, (p.rgb[2] * m) as f32]).collect()
-        } else {
-            Vec::new()
-        };
-        sum_e += fsum;
-        n += npx as u64 * spp as u64;
+        cost.add(&part.cost);
+        sum_e += part.sum;
+        n += part.samples;
+        seconds += part.seconds;
+        let npx = part.variance.len() as f64;
         frames.push(FramePre {
             frame: k,
-            mean_energy: fsum / (npx as f64 * nn),
-            total_variance: var.iter().sum(),
-            r_c2g: if seeds > 0 { caus as f64 / seeds as f64 } else { 0.0 },
-            gamma: Distribution1D::new(&var),
-            variance: var,
-            image,
+            mean_energy: part.sum / (npx * spp as f64),
+            total_variance: part.variance.iter().sum(),
+            r_c2g: if part.seeds > 0 { part.caustic as f64 / part.seeds as f64 } else { 0.0 },
+            gamma: Distribution1D::new(&part.variance),
+            variance: part.variance,
+            image: part.image,
         });
+    }
+    if let Some(k) = want.next() {
+        return Err(PrepareError::Mismatch(format!("the preprocess parts end before frame {k}")));
     }
     let names: Vec<String> = ks.iter().map(|k| k.name()).collect();
     let alpha = if pilot {
@@ -451,7 +328,7 @@ pub fn run(world: &World) -> Preprocess {
             f.image = Vec::new();
         }
     }
-    Preprocess { e_tilde, samples: n, frames, seconds: t.elapsed().as_secs_f64(), alpha, worth }
+    Ok(Preprocess { e_tilde, samples: n, frames, seconds, alpha, worth })
 }
 
 #[cfg(test)]
