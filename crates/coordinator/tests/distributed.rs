@@ -386,6 +386,92 @@ fn duplicates_are_dropped_and_bad_results_refused() {
     assert_exactly_once(&out, 2, 2);
 }
 
+/// The farmed preprocess's perimeter: a hand-written client holding a
+/// part's lease submits every kind of bad part (refused with the right
+/// status, nothing kept), tries the part's lease as a render task's and
+/// the other way round (the tags do not cross), then the genuine part
+/// (committed, and a repeat acknowledged as a duplicate); a real worker
+/// finishes the job with the frames of the reference.
+#[test]
+fn bad_preprocess_parts_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer-time", "--resolution", "16x16", "--seed", "4", "--frames", "0..2", "--iterations", "1"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--lease-ms", "20000"], "serve");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let mut c = client(&url, None).await;
+        let reg = pb::RegisterRequest { protocol_version: PROTOCOL_VERSION, worker_version: "test".into(), hostname: "probe".into(), threads: 1 };
+        // Not held in Register: the preprocess is the workers' to run.
+        let reg = c.register(reg).await.unwrap().into_inner();
+        let (id, job) = (reg.worker_id, reg.job.unwrap());
+        assert!(job.preprocess_digest.is_empty());
+        let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
+        let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings.clone());
+        let integrator = sweep_integrators::for_settings(&settings);
+        let mut lease = || {
+            let mut c = c.clone();
+            async move {
+                match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner().outcome {
+                    Some(pb::lease_task_response::Outcome::Task(g)) => g,
+                    o => panic!("no grant: {o:?}"),
+                }
+            }
+        };
+        let g = lease().await;
+        assert!(g.preparation && g.key.unwrap().frame == 0, "{g:?}");
+        // Only parts before the preprocess is assembled.
+        let g1 = lease().await;
+        assert!(g1.preparation && g1.key.unwrap().frame == 1, "{g1:?}");
+        let good = integrator.prepare_part(&world, 0).unwrap();
+        let other = integrator.prepare_part(&world, 1).unwrap();
+        let part = |g: &pb::TaskGrant, b: &[u8], codec_name: &str, preparation: bool| {
+            let mut h = header(id, g, b.len(), 16, 16);
+            h.codec = codec_name.into();
+            h.preparation = preparation;
+            codec::result_messages(h, b, 4096)
+        };
+        let code = |r: Result<pb::SubmitResultResponse, tonic::Status>| r.unwrap_err().code();
+        // A render result's codec for a part; garbage; frame 1's part under frame 0's lease.
+        assert_eq!(code(submit(&mut c, part(&g, &good, codec::CODEC_TASK_RESULT, true)).await), Code::InvalidArgument);
+        let e = submit(&mut c, part(&g, &[7u8; 64], codec::CODEC_PREP_PART, true)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().contains("does not fit"), "{}", e.message());
+        let e = submit(&mut c, part(&g, &other, codec::CODEC_PREP_PART, true)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().contains("frame 1"), "{}", e.message());
+        // A part beyond the job's frames; a forged lease.
+        let mut beyond = g.clone();
+        beyond.key = Some(pb::TaskKey { iteration: 0, frame: 9 });
+        assert_eq!(code(submit(&mut c, part(&beyond, &good, codec::CODEC_PREP_PART, true)).await), Code::InvalidArgument);
+        let mut forged = g.clone();
+        forged.lease = Some(pb::Lease { epoch: g.lease.unwrap().epoch, seq: 999_999 });
+        assert_eq!(code(submit(&mut c, part(&forged, &good, codec::CODEC_PREP_PART, true)).await), Code::FailedPrecondition);
+        // The part's lease (and tag) as a render task's: refused.
+        let e = submit(&mut c, part(&g, &good, codec::CODEC_TASK_RESULT, false)).await.unwrap_err();
+        assert_ne!(e.code(), Code::Ok);
+        assert!(!out.join(".sweep/preprocess/frame-000000.part").exists(), "nothing kept from a refused part");
+        // The genuine part: committed, once.
+        let ok = submit(&mut c, part(&g, &good, codec::CODEC_PREP_PART, true)).await.unwrap();
+        assert!(ok.committed && !ok.already_committed);
+        let dup = submit(&mut c, part(&g, &good, codec::CODEC_PREP_PART, true)).await.unwrap();
+        assert!(!dup.committed && dup.already_committed);
+        assert!(out.join(".sweep/preprocess/frame-000000.part").exists());
+        let st = status(&url, None).unwrap();
+        assert_eq!(st["preprocess"]["done"], 1, "{st}");
+        let _ = c.deregister(pb::DeregisterRequest { worker_id: id }).await;
+    });
+    let mut w = worker(d.path(), &url, "W", "", &[]);
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 2);
+    assert_exactly_once(&out, 2, 1);
+}
+
 /// (f) Load: 50 workers (the real worker loop, in this process) against one
 /// coordinator process on loopback, 200 tasks; bounded in count and time.
 #[test]
