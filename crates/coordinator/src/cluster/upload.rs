@@ -100,7 +100,8 @@ pub(super) async fn submit(j: Arc<Job>, req: Request<Streaming<pb::ResultChunk>>
     if t.sha256 != codec::sha256(&data) {
         return Err(ApiError::DataLoss(format!("SHA-256 of the result of {key} does not match its trailer")).into());
     }
-    {
+    if !h.preparation {
+        // Render results only (a part's size is its file's, .sweep/preprocess).
         let mut m = lock(&j.metrics);
         m.result_bytes += data.len() as u64;
         m.results_received += 1;
