@@ -413,7 +413,7 @@ fn bad_preprocess_parts_are_refused() {
         let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
         let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings.clone());
         let integrator = sweep_integrators::for_settings(&settings);
-        let mut lease = || {
+        let lease = || {
             let mut c = c.clone();
             async move {
                 match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner().outcome {

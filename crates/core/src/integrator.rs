@@ -76,8 +76,11 @@ pub trait Integrator: Send + Sync {
     }
 
     /// Assemble the preparation from all its parts, which `parts` yields
-    /// in the order [`Integrator::preparation_parts`] names them; keep it,
-    /// as [`Integrator::prepare`] would, and return its wire form.
+    /// in the order [`Integrator::preparation_parts`] names them, and
+    /// return its wire form (the bytes [`Integrator::prepare`] returns).
+    /// Keep what [`Integrator::prior`], [`Integrator::report`] and
+    /// [`Integrator::prepared_summary`] need; the assembling process serves
+    /// the wire form and need not keep what only rendering uses.
     fn prepare_from_parts(&self, _world: &World, _parts: &mut dyn Iterator<Item = Result<Vec<u8>, PrepareError>>) -> Result<Vec<u8>, PrepareError> {
         Err(PrepareError::Mismatch(format!("{} is not prepared in parts", self.name())))
     }
@@ -117,7 +120,8 @@ pub trait Integrator: Send + Sync {
     /// worth [`Integrator::prior_worth`] iterations (c × its estimate), or
     /// `None`. Whoever merges adds it to the frame's sum once, before the
     /// first iteration's results, and shows [`shown`]. Only the process
-    /// that ran [`Integrator::prepare`] has it (it is not in the wire form).
+    /// that ran [`Integrator::prepare`] or [`Integrator::prepare_from_parts`]
+    /// has it (it is not in the wire form).
     fn prior(&self, _world: &World, _frame: u32) -> Option<sweep_film::FrameBuffer> {
         None
     }

@@ -20,6 +20,15 @@ use tokio::sync::{Notify, Semaphore, watch};
 use super::{MergeMsg, ServeConfig, lock};
 use crate::journal::Store;
 
+/// A blob the coordinator serves by digest: in memory, or a file of the
+/// job folder (the assembled preprocess: 8 bytes a pixel and frame, which
+/// at production sizes the coordinator should not hold in memory).
+#[derive(Clone, Debug)]
+pub enum Blob {
+    Memory(Arc<Vec<u8>>),
+    File { path: PathBuf, len: u64 },
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum Outcome {
     Done,
@@ -72,7 +81,7 @@ pub struct Job {
     /// The integrator's prepared state (wire form) and its digest, served to
     /// workers by FetchBlob. Set once by [`Job::run_preprocess`] while the
     /// service already answers; integrators that need none leave it empty.
-    pub preprocess: std::sync::OnceLock<(Arc<Vec<u8>>, [u8; 32])>,
+    pub preprocess: std::sync::OnceLock<(Blob, [u8; 32])>,
     /// True once render tasks may be leased: the preprocess is done (or
     /// not needed). Workers join before it when it is farmed out.
     pub ready: watch::Sender<bool>,
@@ -240,7 +249,7 @@ impl Job {
         );
         let bytes = self.integrator.prepare(&self.world);
         let d = codec::sha256(&bytes);
-        let _ = self.preprocess.set((Arc::new(bytes), d));
+        let _ = self.preprocess.set((Blob::Memory(Arc::new(bytes)), d));
         tracing::info!(
             target: "sweep::preprocess",
             seconds = format!("{:.1}", t.elapsed().as_secs_f64()),

@@ -184,7 +184,18 @@ impl Job {
         match self.integrator.prepare_from_parts(&self.world, &mut parts) {
             Ok(bytes) => {
                 let d = codec::sha256(&bytes);
-                let _ = self.preprocess.set((std::sync::Arc::new(bytes), d));
+                // Served from the job folder, so the coordinator does not hold
+                // it (in memory only if it cannot be written: a full disk).
+                let path = p.dir.join("assembled.bin");
+                let disk = lock(&self.store).disk.clone();
+                let blob = match disk.write_file(&path, &bytes) {
+                    Ok(()) => super::job::Blob::File { path, len: bytes.len() as u64 },
+                    Err(e) => {
+                        tracing::warn!("cannot keep the assembled preprocess in {}: {e}; serving it from memory", path.display());
+                        super::job::Blob::Memory(std::sync::Arc::new(bytes))
+                    }
+                };
+                let _ = self.preprocess.set((blob, d));
                 tracing::info!(
                     target: "sweep::preprocess",
                     seconds = format!("{:.1}", p.started.elapsed().as_secs_f64()),

@@ -33,6 +33,23 @@ pub(super) fn blob_stream(bytes: Arc<Vec<u8>>) -> BoxStream<pb::BlobChunk> {
     })))
 }
 
+/// A file served in chunks, each read when the stream asks for it (a
+/// positioned read from the page cache), so a blob of gigabytes costs the
+/// coordinator one chunk of memory per download. A short read (the file
+/// changed under us) ends the stream with an error; the worker checks the
+/// digest anyway.
+pub(super) fn file_stream(f: std::fs::File, total: u64) -> BoxStream<pb::BlobChunk> {
+    use std::os::unix::fs::FileExt;
+    let n = (total as usize).div_ceil(MAX_CHUNK_BYTES).max(1);
+    Box::pin(tokio_stream::iter((0..n).map(move |i| {
+        let a = (i * MAX_CHUNK_BYTES) as u64;
+        let len = (total - a.min(total)).min(MAX_CHUNK_BYTES as u64) as usize;
+        let mut data = vec![0u8; len];
+        f.read_exact_at(&mut data, a).map_err(|e| Status::from(ApiError::Unavailable(format!("reading the blob: {e}; retry"))))?;
+        Ok(pb::BlobChunk { total_bytes: total, offset: a, data })
+    })))
+}
+
 #[tonic::async_trait]
 impl pb::coordinator_server::Coordinator for Svc {
     async fn register(&self, req: Request<pb::RegisterRequest>) -> Result<Response<pb::RegisterResponse>, Status> {
@@ -213,7 +230,11 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Ok(Response::new(blob_stream(self.job.bundle.clone())));
         }
         match self.job.preprocess.get() {
-            Some((bytes, d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
+            Some((super::job::Blob::Memory(bytes), d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
+            Some((super::job::Blob::File { path, len }, d)) if r.digest == d[..] => {
+                let f = std::fs::File::open(path).map_err(|e| ApiError::Unavailable(format!("the preprocess file: {e}; retry")))?;
+                Ok(Response::new(file_stream(f, *len)))
+            }
             _ => Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into()),
         }
     }

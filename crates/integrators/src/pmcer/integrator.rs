@@ -15,19 +15,30 @@ use super::{Preprocess, preprocess, report};
 /// says which), with its preprocess once computed or installed.
 pub struct Pmcer {
     kind: IntegratorKind,
+    /// The preprocess tasks render with (computed here or installed).
     prepared: OnceLock<Preprocess>,
+    /// A preprocess assembled from parts here, for the merger and the
+    /// report only (no per-pixel arrays: the assembling process serves the
+    /// wire form and does not render; a task here would compute `prepared`).
+    assembled: OnceLock<Preprocess>,
 }
 
 impl Pmcer {
     /// A PMC-ER integrator of `kind` (`Pmcer` or `PmcerTime`) with no preprocess yet.
     pub fn new(kind: IntegratorKind) -> Self {
-        Pmcer { kind, prepared: OnceLock::new() }
+        Pmcer { kind, prepared: OnceLock::new(), assembled: OnceLock::new() }
     }
 
     /// A PMC-ER integrator with a given preprocess (e.g. a hand-made α
     /// table in a test).
     pub fn with_preprocess(kind: IntegratorKind, p: Preprocess) -> Self {
-        Pmcer { kind, prepared: OnceLock::from(p) }
+        Pmcer { kind, prepared: OnceLock::from(p), assembled: OnceLock::new() }
+    }
+
+    /// The preprocess as far as the merger and the report need it: the one
+    /// tasks render with, or the one assembled here from parts.
+    fn known(&self) -> Option<&Preprocess> {
+        self.prepared.get().or_else(|| self.assembled.get())
     }
 
     /// The preprocess, computed on first use.
@@ -64,10 +75,10 @@ impl Integrator for Pmcer {
     fn prepare_from_parts(&self, world: &World, parts: &mut dyn Iterator<Item = Result<Vec<u8>, PrepareError>>) -> Result<Vec<u8>, PrepareError> {
         let frames: Vec<u32> = world.settings.frames().collect();
         let mut decoded = parts.zip(frames).map(|(b, k)| b.and_then(|b| FramePart::from_wire(&b, world, k)));
-        let p = preprocess::assemble(world, &mut decoded)?;
+        let p = preprocess::assemble(world, &mut decoded, false)?;
         let wire = p.to_wire();
-        // A second preparation keeps the first: both are the same pure function.
-        let _ = self.prepared.set(p);
+        // A second assembly keeps the first: both are the same pure function.
+        let _ = self.assembled.set(p.without_pixels());
         Ok(wire)
     }
     fn install_prepared(&self, world: &World, wire: &[u8]) -> Result<(), PrepareError> {
@@ -80,7 +91,7 @@ impl Integrator for Pmcer {
         super::run_task(world, self.preprocess(world), key)
     }
     fn report(&self, world: &World, totals: &Counters) -> Option<(&'static str, serde_json::Value)> {
-        Some(("pmcer", report::section(world, self.preprocess(world), totals)))
+        Some(("pmcer", report::section(world, self.known().unwrap_or_else(|| self.preprocess(world)), totals)))
     }
     fn sweep_window(&self, settings: &RenderSettings) -> Option<u32> {
         // pmcer-time deposits over the whole sweep; pmcer frame by frame.
@@ -88,13 +99,13 @@ impl Integrator for Pmcer {
     }
     fn prior(&self, world: &World, frame: u32) -> Option<sweep_film::FrameBuffer> {
         // Only a preprocess computed here has its image (the wire has none).
-        self.prepared.get()?.prior(frame, world.settings.width, world.settings.height)
+        self.known()?.prior(frame, world.settings.width, world.settings.height)
     }
     fn prior_worth(&self, _world: &World) -> f64 {
-        self.prepared.get().map_or(0.0, |p| p.worth)
+        self.known().map_or(0.0, |p| p.worth)
     }
     fn prepared_summary(&self) -> Option<PreparedSummary> {
-        self.prepared.get().map(|p| PreparedSummary {
+        self.known().map(|p| PreparedSummary {
             seconds: p.seconds,
             detail: format!("16-spp preprocess: E~ = {:.6}, {} samples", p.e_tilde, p.samples),
         })

@@ -76,6 +76,18 @@ impl Preprocess {
         Some(b)
     }
 
+    /// Drop what only rendering needs — every frame's variances and γ_k,
+    /// 20 bytes a pixel and frame — keeping what the merger and the report
+    /// read (the images of the prior, the per-frame scalars, the α table).
+    /// What a process keeps after serving the wire form it will not render with.
+    pub fn without_pixels(mut self) -> Preprocess {
+        for f in &mut self.frames {
+            f.variance = Vec::new();
+            f.gamma = Distribution1D::default();
+        }
+        self
+    }
+
     /// The measurements of frame `k`.
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
@@ -263,7 +275,7 @@ pub(crate) fn chains_possible(world: &World) -> bool {
 pub fn run(world: &World) -> Preprocess {
     let t = std::time::Instant::now();
     let mut parts = world.settings.frames().map(|k| Ok(frame_part::run_frame(world, k)));
-    let mut p = assemble(world, &mut parts).expect("the local parts fit their own job");
+    let mut p = assemble(world, &mut parts, true).expect("the local parts fit their own job");
     p.seconds = t.elapsed().as_secs_f64();
     p
 }
@@ -274,7 +286,12 @@ pub fn run(world: &World) -> Preprocess {
 /// from every frame's pilot, and the worth c of the images. Sums over
 /// frames are taken in frame order, so the result is a function of the
 /// parts alone. `seconds` is the parts' own seconds, summed.
-pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart, PrepareError>>) -> Result<Preprocess, PrepareError> {
+///
+/// `for_rendering`: build each frame's γ_k. The process that assembles a
+/// farmed preprocess does not render (it serves the wire form, which holds
+/// the variances, not γ), so it leaves γ out: at 1280×720 × 48 frames that
+/// is 12 bytes a pixel and frame, 0.5 GB of the coordinator's memory.
+pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart, PrepareError>>, for_rendering: bool) -> Result<Preprocess, PrepareError> {
     let s = &world.settings;
     let spp = frame_part::spp(world);
     let ks = super::kernels(world);
@@ -306,7 +323,7 @@ pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart,
             mean_energy: part.sum / (npx * spp as f64),
             total_variance: part.variance.iter().sum(),
             r_c2g: if part.seeds > 0 { part.caustic as f64 / part.seeds as f64 } else { 0.0 },
-            gamma: Distribution1D::new(&part.variance),
+            gamma: if for_rendering { Distribution1D::new(&part.variance) } else { Distribution1D::default() },
             variance: part.variance,
             image: part.image,
         });

@@ -380,8 +380,8 @@ mod tests {
         // Assembly checks the order and the count.
         let parts = [run_frame(&w, 2), p.clone(), run_frame(&w, 4)];
         let mut swapped = [&parts[1], &parts[0], &parts[2]].into_iter().map(|p| Ok(p.clone()));
-        assert!(super::super::preprocess::assemble(&w, &mut swapped).unwrap_err().to_string().contains("frame 3"));
+        assert!(super::super::preprocess::assemble(&w, &mut swapped, true).unwrap_err().to_string().contains("frame 3"));
         let mut short = parts[..2].iter().map(|p| Ok(p.clone()));
-        assert!(super::super::preprocess::assemble(&w, &mut short).unwrap_err().to_string().contains("before frame 4"));
+        assert!(super::super::preprocess::assemble(&w, &mut short, true).unwrap_err().to_string().contains("before frame 4"));
     }
 }
