@@ -34,7 +34,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use sweep_job::{Grant, LeaseId, Scheduler, Submit, TaskKey};
+use sweep_job::{Grant, LeaseGrant, LeaseId, Scheduler, Submit, TaskKey};
 use sweep_proto::{ApiError, codec, pb};
 
 use super::{Job, Outcome, lock};
@@ -123,19 +123,30 @@ impl Job {
         self.assemble_if_complete();
     }
 
-    /// A part's lease tag (leasetag.rs, under the parts' own digest).
-    pub(super) fn part_tag(&self, p: &Prep, key: TaskKey, lease: LeaseId) -> Vec<u8> {
-        self.lease_key.tag(&p.tag_digest, key, lease)
+    /// LeaseTask while the preprocess is not assembled: a part if one is
+    /// pending, else wait (all leased, or all in and the assembly
+    /// running), or the hold. `None` when it is not farmed out.
+    pub(super) fn grant_part(&self, worker: u64) -> Option<Grant> {
+        let g = lock(&self.prep.as_ref()?.sched).grant(worker, self.now_ms());
+        Some(if g == Grant::Done { Grant::Wait { retry_after_ms: 200 } } else { g })
     }
 
-    /// LeaseTask while the preprocess is not assembled: a part if one is
-    /// pending (`Grant::Task`), else wait, or the hold.
-    pub(super) fn grant_part(&self, worker: u64) -> Option<(Grant, &Prep)> {
-        let p = self.prep.as_ref()?;
-        let g = lock(&p.sched).grant(worker, self.now_ms());
-        // Every part committed, the assembly running: wait for it.
-        let g = if g == Grant::Done { Grant::Wait { retry_after_ms: 200 } } else { g };
-        Some((g, p))
+    /// The grant a worker receives: a render task's names the preprocess to
+    /// render with; a part's is tagged under the parts' own digest.
+    pub(super) fn grant_message(&self, g: &LeaseGrant, preparation: bool) -> pb::TaskGrant {
+        let (lease_tag, preprocess_digest) = match (&self.prep, preparation) {
+            (Some(p), true) => (self.lease_key.tag(&p.tag_digest, g.key, g.lease), Vec::new()),
+            _ => (self.lease_tag(g.key, g.lease), self.preprocess.get().map(|p| p.1.to_vec()).unwrap_or_default()),
+        };
+        pb::TaskGrant {
+            key: Some(g.key.into()),
+            lease: Some(g.lease.into()),
+            job_digest: self.job_digest.to_vec(),
+            lease_ms: self.cfg.lease_ms as u32,
+            lease_tag,
+            preparation,
+            preprocess_digest,
+        }
     }
 
     /// Check and keep a part a worker uploaded (blocking: file I/O), then

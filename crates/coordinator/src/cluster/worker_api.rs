@@ -156,58 +156,22 @@ impl pb::coordinator_server::Coordinator for Svc {
             if let Some(d) = lock(&j.disk_error).clone() {
                 return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(d)) }));
             }
-            // Before the preprocess is assembled: its parts, or wait.
-            if !*j.ready.borrow() {
-                let wait = match j.grant_part(r.worker_id) {
-                    Some((Grant::Task(g), p)) => {
-                        if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
-                            w.busy = true;
-                        }
-                        tracing::debug!(worker = r.worker_id, frame = g.key.frame, "preprocess part leased");
-                        j.changed();
-                        return Ok(Response::new(pb::LeaseTaskResponse {
-                            outcome: Some(O::Task(pb::TaskGrant {
-                                key: Some(g.key.into()),
-                                lease: Some(g.lease.into()),
-                                job_digest: j.job_digest.to_vec(),
-                                lease_ms: j.cfg.lease_ms as u32,
-                                lease_tag: j.part_tag(p, g.key, g.lease),
-                                preparation: true,
-                                preprocess_digest: Vec::new(),
-                            })),
-                        }));
-                    }
-                    Some((Grant::Held(reason), _)) => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(reason)) })),
-                    Some((Grant::Wait { retry_after_ms }, _)) => retry_after_ms,
-                    Some((Grant::Done, _)) | None => 200,
-                };
-                let now = Instant::now();
-                if now >= deadline {
-                    return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::RetryAfterMs(wait.min(5000) as u32)) }));
-                }
-                let sleep = Duration::from_millis(wait).min(deadline - now);
-                let _ = tokio::time::timeout(sleep, notified).await;
-                continue;
-            }
-            let g = lock(&j.sched).grant(r.worker_id, j.now_ms());
+            // Before the preprocess is assembled only its parts are leased
+            // (farmed out; run here, no worker is registered before it).
+            let ready = *j.ready.borrow();
+            let g = if ready {
+                lock(&j.sched).grant(r.worker_id, j.now_ms())
+            } else {
+                j.grant_part(r.worker_id).unwrap_or(Grant::Wait { retry_after_ms: 200 })
+            };
             let wait = match g {
                 Grant::Task(g) => {
                     if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
                         w.busy = true;
                     }
-                    tracing::debug!(worker = r.worker_id, key = %g.key, "leased");
+                    tracing::debug!(worker = r.worker_id, key = %g.key, preprocess_part = !ready, "leased");
                     j.changed();
-                    return Ok(Response::new(pb::LeaseTaskResponse {
-                        outcome: Some(O::Task(pb::TaskGrant {
-                            key: Some(g.key.into()),
-                            lease: Some(g.lease.into()),
-                            job_digest: j.job_digest.to_vec(),
-                            lease_ms: j.cfg.lease_ms as u32,
-                            lease_tag: j.lease_tag(g.key, g.lease),
-                            preparation: false,
-                            preprocess_digest: j.preprocess.get().map(|p| p.1.to_vec()).unwrap_or_default(),
-                        })),
-                    }));
+                    return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Task(j.grant_message(&g, !ready))) }));
                 }
                 Grant::Done => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Done(true)) })),
                 Grant::Held(reason) => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(reason)) })),
