@@ -279,6 +279,7 @@ fn header(id: u64, g: &pb::TaskGrant, len: usize, w: u32, h: u32) -> pb::ResultH
         total_bytes: len as u64,
         stats: Some(pb::TaskStats::default()),
         lease_tag: g.lease_tag.clone(),
+        preparation: false,
     }
 }
 
@@ -383,6 +384,92 @@ fn duplicates_are_dropped_and_bad_results_refused() {
     assert!(w.wait(Duration::from_secs(30)).success());
     assert_same_frames(&r, &out, 2);
     assert_exactly_once(&out, 2, 2);
+}
+
+/// The farmed preprocess's perimeter: a hand-written client holding a
+/// part's lease submits every kind of bad part (refused with the right
+/// status, nothing kept), tries the part's lease as a render task's and
+/// the other way round (the tags do not cross), then the genuine part
+/// (committed, and a repeat acknowledged as a duplicate); a real worker
+/// finishes the job with the frames of the reference.
+#[test]
+fn bad_preprocess_parts_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer-time", "--resolution", "16x16", "--seed", "4", "--frames", "0..2", "--iterations", "1"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let r = reference(d.path(), &f);
+    let out = d.path().join("out");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--lease-ms", "20000"], "serve");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let mut c = client(&url, None).await;
+        let reg = pb::RegisterRequest { protocol_version: PROTOCOL_VERSION, worker_version: "test".into(), hostname: "probe".into(), threads: 1 };
+        // Not held in Register: the preprocess is the workers' to run.
+        let reg = c.register(reg).await.unwrap().into_inner();
+        let (id, job) = (reg.worker_id, reg.job.unwrap());
+        assert!(job.preprocess_digest.is_empty());
+        let settings: sweep_core::RenderSettings = serde_json::from_str(&job.settings_json).unwrap();
+        let world = sweep_core::World::new(Arc::new(sweep_scene::load(&scene()).unwrap()), settings.clone());
+        let integrator = sweep_integrators::for_settings(&settings);
+        let lease = || {
+            let mut c = c.clone();
+            async move {
+                match c.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 5000 }).await.unwrap().into_inner().outcome {
+                    Some(pb::lease_task_response::Outcome::Task(g)) => g,
+                    o => panic!("no grant: {o:?}"),
+                }
+            }
+        };
+        let g = lease().await;
+        assert!(g.preparation && g.key.unwrap().frame == 0, "{g:?}");
+        // Only parts before the preprocess is assembled.
+        let g1 = lease().await;
+        assert!(g1.preparation && g1.key.unwrap().frame == 1, "{g1:?}");
+        let good = integrator.prepare_part(&world, 0).unwrap();
+        let other = integrator.prepare_part(&world, 1).unwrap();
+        let part = |g: &pb::TaskGrant, b: &[u8], codec_name: &str, preparation: bool| {
+            let mut h = header(id, g, b.len(), 16, 16);
+            h.codec = codec_name.into();
+            h.preparation = preparation;
+            codec::result_messages(h, b, 4096)
+        };
+        let code = |r: Result<pb::SubmitResultResponse, tonic::Status>| r.unwrap_err().code();
+        // A render result's codec for a part; garbage; frame 1's part under frame 0's lease.
+        assert_eq!(code(submit(&mut c, part(&g, &good, codec::CODEC_TASK_RESULT, true)).await), Code::InvalidArgument);
+        let e = submit(&mut c, part(&g, &[7u8; 64], codec::CODEC_PREP_PART, true)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().contains("does not fit"), "{}", e.message());
+        let e = submit(&mut c, part(&g, &other, codec::CODEC_PREP_PART, true)).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(e.message().contains("frame 1"), "{}", e.message());
+        // A part beyond the job's frames; a forged lease.
+        let mut beyond = g.clone();
+        beyond.key = Some(pb::TaskKey { iteration: 0, frame: 9 });
+        assert_eq!(code(submit(&mut c, part(&beyond, &good, codec::CODEC_PREP_PART, true)).await), Code::InvalidArgument);
+        let mut forged = g.clone();
+        forged.lease = Some(pb::Lease { epoch: g.lease.unwrap().epoch, seq: 999_999 });
+        assert_eq!(code(submit(&mut c, part(&forged, &good, codec::CODEC_PREP_PART, true)).await), Code::FailedPrecondition);
+        // The part's lease (and tag) as a render task's: refused.
+        let e = submit(&mut c, part(&g, &good, codec::CODEC_TASK_RESULT, false)).await.unwrap_err();
+        assert_ne!(e.code(), Code::Ok);
+        assert!(!out.join(".sweep/preprocess/frame-000000.part").exists(), "nothing kept from a refused part");
+        // The genuine part: committed, once.
+        let ok = submit(&mut c, part(&g, &good, codec::CODEC_PREP_PART, true)).await.unwrap();
+        assert!(ok.committed && !ok.already_committed);
+        let dup = submit(&mut c, part(&g, &good, codec::CODEC_PREP_PART, true)).await.unwrap();
+        assert!(!dup.committed && dup.already_committed);
+        assert!(out.join(".sweep/preprocess/frame-000000.part").exists());
+        let st = status(&url, None).unwrap();
+        assert_eq!(st["preprocess"]["done"], 1, "{st}");
+        let _ = c.deregister(pb::DeregisterRequest { worker_id: id }).await;
+    });
+    let mut w = worker(d.path(), &url, "W", "", &[]);
+    assert!(s.wait(Duration::from_secs(60)).success(), "{}", tail(&s.log));
+    assert!(w.wait(Duration::from_secs(30)).success());
+    assert_same_frames(&r, &out, 2);
+    assert_exactly_once(&out, 2, 1);
 }
 
 /// (f) Load: 50 workers (the real worker loop, in this process) against one
@@ -577,9 +664,10 @@ fn an_interrupted_render_resumes_to_the_same_frames() {
     eprintln!("interrupted after {committed} of 160 commits; stopped in {stopped_in:?}");
 }
 
-/// The coordinator answers while it runs PMC-ER's preprocess: `status`
-/// says "preprocessing", a worker that joins meanwhile is held in Register
-/// (not refused, not failed) and renders the job once the preprocess is done.
+/// With `--preprocess coordinator` the coordinator runs PMC-ER's
+/// preprocess itself and answers meanwhile: `status` says
+/// "preprocessing", a worker that joins is held in Register (not refused,
+/// not failed) and renders the job once the preprocess is done.
 #[test]
 fn status_answers_during_the_preprocess_and_workers_wait_for_it() {
     let d = tempfile::tempdir().unwrap();
@@ -588,14 +676,66 @@ fn status_answers_during_the_preprocess_and_workers_wait_for_it() {
         .map(|s| s.to_string())
         .collect();
     let out = d.path().join("out");
-    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &[], "serve");
+    let (mut s, url) = serve(d.path(), &out, &f, "127.0.0.1:0", &["--preprocess", "coordinator"], "serve");
     let st = status(&url, None).expect("status answers at once");
     assert_eq!(st["state"], "preprocessing", "{st}");
+    assert!(st["preprocess"].is_null(), "not farmed out: {st}");
     let mut w = worker(d.path(), &url, "early", "", &[]);
     assert!(s.wait(Duration::from_secs(120)).success(), "{}", tail(&s.log));
     assert!(w.wait(Duration::from_secs(30)).success(), "{}", tail(&w.log));
     let log = s.log();
     assert!(log.contains("preprocess done"), "{log}");
+    assert!(!out.join(".sweep/preprocess").exists());
     assert_eq!(final_status(&out)["state"], "done");
     assert_exactly_once(&out, 8, 1);
+}
+
+/// Issue 14 item 3: the preprocess farmed out (the default). Workers join
+/// at once and lease its parts, one per frame; `status` shows them come
+/// in. The coordinator is killed with some parts in and restarted: it
+/// keeps the parts on disk (checked again, not trusted), leases only the
+/// others, now to two workers, and the frames are bit for bit those of a
+/// render whose coordinator ran the whole preprocess itself.
+#[test]
+fn the_farmed_preprocess_gives_the_coordinators_bytes_across_a_kill() {
+    let d = tempfile::tempdir().unwrap();
+    let f: Vec<String> = ["--integrator", "pmcer-time", "--resolution", "40x40", "--seed", "3", "--frames", "0..6", "--iterations", "2"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let mut rf = f.clone();
+    rf.extend(["--preprocess".to_string(), "coordinator".to_string()]);
+    let r = reference(d.path(), &rf);
+    let out = d.path().join("out");
+    let listen = format!("127.0.0.1:{}", free_port());
+    let (mut s1, url) = serve(d.path(), &out, &f, &listen, &[], "serve1");
+    let mut w1 = worker(d.path(), &url, "W1", "delay_submit_ms=400", &[]);
+    wait_until(
+        "two preprocess parts",
+        Duration::from_secs(60),
+        || status(&url, None).is_some_and(|s| s["state"] == "preprocessing" && s["preprocess"]["parts"] == 6 && s["preprocess"]["done"].as_u64().unwrap_or(0) >= 2),
+        &[&s1, &w1],
+    );
+    s1.kill9();
+    let kept = std::fs::read_dir(out.join(".sweep/preprocess")).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".part")).count();
+    assert!((2..6).contains(&kept), "{kept} parts on disk at the kill");
+    assert_eq!(sweep_coordinator::serve::journal_commits(&out).unwrap().len(), 0, "no render task before the preprocess");
+    let (mut s2, _) = serve(d.path(), &out, &f, &listen, &[], "serve2");
+    // W2 joins once W1 is back (so that neither misses the end while in backoff).
+    wait_until(
+        "W1 back",
+        Duration::from_secs(30),
+        || status(&url, None).is_some_and(|s| s["workers"].as_array().is_some_and(|w| w.iter().any(|w| w["hostname"] == "W1"))),
+        &[&s2, &w1],
+    );
+    let mut w2 = worker(d.path(), &url, "W2", "", &[]);
+    assert!(s2.wait(Duration::from_secs(120)).success(), "{}\n{}", tail(&s2.log), tail(&w1.log));
+    assert!(w1.wait(Duration::from_secs(30)).success(), "{}", tail(&w1.log));
+    assert!(w2.wait(Duration::from_secs(30)).success(), "{}", tail(&w2.log));
+    // The log's fields are coloured: compare without the escapes.
+    let log: String = s2.log().split('\u{1b}').enumerate().map(|(i, p)| if i == 0 { p } else { p.split_once('m').map_or("", |x| x.1) }).collect();
+    assert!(log.contains(&format!("kept={kept}")), "{}", tail(&s2.log));
+    assert!(log.contains("preprocess assembled from its parts"), "{}", tail(&s2.log));
+    assert_same_frames(&r, &out, 6);
+    assert_exactly_once(&out, 6, 2);
 }

@@ -54,6 +54,37 @@ pub trait Integrator: Send + Sync {
         Vec::new()
     }
 
+    /// The parts the preparation splits into, so that workers can run it
+    /// part by part (PMC-ER: one per frame, named by the frame), or `None`
+    /// when it runs in one piece or not at all. The coordinator farms the
+    /// parts out and assembles them ([`Integrator::prepare_from_parts`]);
+    /// the prepared state is the same function as [`Integrator::prepare`]'s.
+    fn preparation_parts(&self, _settings: &RenderSettings) -> Option<Vec<u32>> {
+        None
+    }
+
+    /// Compute part `part` of the preparation: its wire form, a pure
+    /// function of (world, part).
+    fn prepare_part(&self, _world: &World, part: u32) -> Result<Vec<u8>, PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} has no preparation part {part}", self.name())))
+    }
+
+    /// Check a part's wire form from a worker: it decodes and fits this
+    /// job (so the assembly cannot fail or panic on it).
+    fn check_part(&self, _world: &World, part: u32, _wire: &[u8]) -> Result<(), PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} has no preparation part {part}", self.name())))
+    }
+
+    /// Assemble the preparation from all its parts, which `parts` yields
+    /// in the order [`Integrator::preparation_parts`] names them, and
+    /// return its wire form (the bytes [`Integrator::prepare`] returns).
+    /// Keep what [`Integrator::prior`], [`Integrator::report`] and
+    /// [`Integrator::prepared_summary`] need; the assembling process serves
+    /// the wire form and need not keep what only rendering uses.
+    fn prepare_from_parts(&self, _world: &World, _parts: &mut dyn Iterator<Item = Result<Vec<u8>, PrepareError>>) -> Result<Vec<u8>, PrepareError> {
+        Err(PrepareError::Mismatch(format!("{} is not prepared in parts", self.name())))
+    }
+
     /// Install a prepared state computed elsewhere (the coordinator's, served
     /// to a worker), after checking it against this job's settings.
     fn install_prepared(&self, _world: &World, _wire: &[u8]) -> Result<(), PrepareError> {
@@ -89,7 +120,8 @@ pub trait Integrator: Send + Sync {
     /// worth [`Integrator::prior_worth`] iterations (c × its estimate), or
     /// `None`. Whoever merges adds it to the frame's sum once, before the
     /// first iteration's results, and shows [`shown`]. Only the process
-    /// that ran [`Integrator::prepare`] has it (it is not in the wire form).
+    /// that ran [`Integrator::prepare`] or [`Integrator::prepare_from_parts`]
+    /// has it (it is not in the wire form).
     fn prior(&self, _world: &World, _frame: u32) -> Option<sweep_film::FrameBuffer> {
         None
     }

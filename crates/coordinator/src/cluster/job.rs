@@ -20,6 +20,15 @@ use tokio::sync::{Notify, Semaphore, watch};
 use super::{MergeMsg, ServeConfig, lock};
 use crate::journal::Store;
 
+/// A blob the coordinator serves by digest: in memory, or a file of the
+/// job folder (the assembled preprocess: 8 bytes a pixel and frame, which
+/// at production sizes the coordinator should not hold in memory).
+#[derive(Clone, Debug)]
+pub enum Blob {
+    Memory(Arc<Vec<u8>>),
+    File { path: PathBuf, len: u64 },
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum Outcome {
     Done,
@@ -72,9 +81,12 @@ pub struct Job {
     /// The integrator's prepared state (wire form) and its digest, served to
     /// workers by FetchBlob. Set once by [`Job::run_preprocess`] while the
     /// service already answers; integrators that need none leave it empty.
-    pub preprocess: std::sync::OnceLock<(Arc<Vec<u8>>, [u8; 32])>,
-    /// True once workers may join: the preprocess is done (or not needed).
+    pub preprocess: std::sync::OnceLock<(Blob, [u8; 32])>,
+    /// True once render tasks may be leased: the preprocess is done (or
+    /// not needed). Workers join before it when it is farmed out.
     pub ready: watch::Sender<bool>,
+    /// The preprocess's parts, when workers run them (prep.rs).
+    pub prep: Option<super::prep::Prep>,
     pub scene_name: String,
     pub job_digest: [u8; 32],
     pub cfg: ServeConfig,
@@ -126,7 +138,15 @@ impl Job {
         let epoch = sched.epoch();
         let integrator = sweep_integrators::for_settings(&settings);
         let ready = watch::channel(!integrator.needs_preparation()).0;
+        let prep = if cfg.preprocess_on_workers && integrator.needs_preparation() {
+            integrator
+                .preparation_parts(&settings)
+                .and_then(|parts| super::prep::Prep::new(sched.config().clone(), parts, epoch, store.dir(), &job_digest))
+        } else {
+            None
+        };
         Job {
+            prep,
             preprocess: std::sync::OnceLock::new(),
             ready,
             state_dir: store.dir().to_path_buf(),
@@ -232,7 +252,7 @@ impl Job {
         );
         let bytes = self.integrator.prepare(&self.world);
         let d = codec::sha256(&bytes);
-        let _ = self.preprocess.set((Arc::new(bytes), d));
+        let _ = self.preprocess.set((Blob::Memory(Arc::new(bytes)), d));
         tracing::info!(
             target: "sweep::preprocess",
             seconds = format!("{:.1}", t.elapsed().as_secs_f64()),
@@ -296,6 +316,15 @@ impl Job {
     pub fn tick(&self) {
         self.probe_disk();
         let now = self.now_ms();
+        if let Some(p) = &self.prep {
+            let expired = lock(&p.sched).expire(now);
+            for (k, w) in &expired {
+                tracing::warn!(frame = k.frame, worker = w, "preprocess part lease expired: part requeued");
+            }
+            if !expired.is_empty() {
+                self.changed();
+            }
+        }
         let (expired, held_now, stop) = {
             let mut s = lock(&self.sched);
             let had_hold = s.hold_reason().is_some();

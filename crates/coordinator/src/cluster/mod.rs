@@ -15,7 +15,9 @@
 //! shared state and its bookkeeping: disk trouble, the preprocess, the
 //! periodic check), [`job_status`] (the `JobStatus` snapshot), [`upload`] (the
 //! result stream's checks), [`commit`] (one result's commit), [`group_commit`]
-//! (the batch: verdicts, renames, one journal fsync, scheduler), [`worker_api`] and [`control_api`] (the two gRPC services)
+//! (the batch: verdicts, renames, one journal fsync, scheduler), [`prep`]
+//! (the preprocess farmed out to workers, part by part), [`worker_api`] and
+//! [`control_api`] (the two gRPC services)
 //! and [`merger`] (the merger thread).
 
 use std::sync::Mutex;
@@ -27,6 +29,7 @@ pub mod group_commit;
 pub mod job;
 pub mod job_status;
 pub mod merger;
+pub mod prep;
 pub mod upload;
 pub mod worker_api;
 

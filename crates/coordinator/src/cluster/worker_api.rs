@@ -33,6 +33,23 @@ pub(super) fn blob_stream(bytes: Arc<Vec<u8>>) -> BoxStream<pb::BlobChunk> {
     })))
 }
 
+/// A file served in chunks, each read when the stream asks for it (a
+/// positioned read from the page cache), so a blob of gigabytes costs the
+/// coordinator one chunk of memory per download. A short read (the file
+/// changed under us) ends the stream with an error; the worker checks the
+/// digest anyway.
+pub(super) fn file_stream(f: std::fs::File, total: u64) -> BoxStream<pb::BlobChunk> {
+    use std::os::unix::fs::FileExt;
+    let n = (total as usize).div_ceil(MAX_CHUNK_BYTES).max(1);
+    Box::pin(tokio_stream::iter((0..n).map(move |i| {
+        let a = (i * MAX_CHUNK_BYTES) as u64;
+        let len = (total - a.min(total)).min(MAX_CHUNK_BYTES as u64) as usize;
+        let mut data = vec![0u8; len];
+        f.read_exact_at(&mut data, a).map_err(|e| Status::from(ApiError::Unavailable(format!("reading the blob: {e}; retry"))))?;
+        Ok(pb::BlobChunk { total_bytes: total, offset: a, data })
+    })))
+}
+
 #[tonic::async_trait]
 impl pb::coordinator_server::Coordinator for Svc {
     async fn register(&self, req: Request<pb::RegisterRequest>) -> Result<Response<pb::RegisterResponse>, Status> {
@@ -47,10 +64,12 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Err(ApiError::Invalid(format!("threads {} is not a thread count", r.threads)).into());
         }
         let j = &self.job;
-        // Hold a worker back (long-poll, then "retry") until the preprocess
-        // is done: its JobInfo must name the preprocess it will fetch.
+        // When the coordinator runs the preprocess itself, hold a worker back
+        // (long-poll, then "retry") until it is done: its JobInfo must name
+        // the preprocess it will fetch. Farmed out, workers join at once and
+        // run its parts.
         let mut ready = j.ready.subscribe();
-        if !*ready.borrow() {
+        if !*ready.borrow() && j.prep.is_none() {
             let wait = tokio::time::timeout(Duration::from_secs(20), ready.wait_for(|r| *r)).await;
             if !matches!(wait, Ok(Ok(_))) {
                 return Err(ApiError::Preparing("the coordinator is running the preprocess; retry".into()).into());
@@ -103,8 +122,16 @@ impl pb::coordinator_server::Coordinator for Svc {
             let mut s = lock(&j.sched);
             for l in r.leases {
                 let (Some(k), Some(lease)) = (l.key, l.lease) else { continue };
-                if !s.renew(r.worker_id, lease.into(), now) && !s.committed_under(k.into(), lease.into()) {
-                    revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease) });
+                let live = match (&j.prep, l.preparation) {
+                    (Some(p), true) => {
+                        let mut ps = lock(&p.sched);
+                        ps.renew(r.worker_id, lease.into(), now) || ps.committed_under(k.into(), lease.into())
+                    }
+                    (None, true) => false,
+                    (_, false) => s.renew(r.worker_id, lease.into(), now) || s.committed_under(k.into(), lease.into()),
+                };
+                if !live {
+                    revoked.push(pb::HeldLease { key: Some(k), lease: Some(lease), preparation: l.preparation });
                 }
             }
             s.is_done()
@@ -129,23 +156,22 @@ impl pb::coordinator_server::Coordinator for Svc {
             if let Some(d) = lock(&j.disk_error).clone() {
                 return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(d)) }));
             }
-            let g = lock(&j.sched).grant(r.worker_id, j.now_ms());
+            // Before the preprocess is assembled only its parts are leased
+            // (farmed out; run here, no worker is registered before it).
+            let ready = *j.ready.borrow();
+            let g = if ready {
+                lock(&j.sched).grant(r.worker_id, j.now_ms())
+            } else {
+                j.grant_part(r.worker_id).unwrap_or(Grant::Wait { retry_after_ms: 200 })
+            };
             let wait = match g {
                 Grant::Task(g) => {
                     if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
                         w.busy = true;
                     }
-                    tracing::debug!(worker = r.worker_id, key = %g.key, "leased");
+                    tracing::debug!(worker = r.worker_id, key = %g.key, preprocess_part = !ready, "leased");
                     j.changed();
-                    return Ok(Response::new(pb::LeaseTaskResponse {
-                        outcome: Some(O::Task(pb::TaskGrant {
-                            key: Some(g.key.into()),
-                            lease: Some(g.lease.into()),
-                            job_digest: j.job_digest.to_vec(),
-                            lease_ms: j.cfg.lease_ms as u32,
-                            lease_tag: j.lease_tag(g.key, g.lease),
-                        })),
-                    }));
+                    return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Task(j.grant_message(&g, !ready))) }));
                 }
                 Grant::Done => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Done(true)) })),
                 Grant::Held(reason) => return Ok(Response::new(pb::LeaseTaskResponse { outcome: Some(O::Held(reason)) })),
@@ -168,7 +194,11 @@ impl pb::coordinator_server::Coordinator for Svc {
             return Ok(Response::new(blob_stream(self.job.bundle.clone())));
         }
         match self.job.preprocess.get() {
-            Some((bytes, d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
+            Some((super::job::Blob::Memory(bytes), d)) if r.digest == d[..] => Ok(Response::new(blob_stream(bytes.clone()))),
+            Some((super::job::Blob::File { path, len }, d)) if r.digest == d[..] => {
+                let f = std::fs::File::open(path).map_err(|e| ApiError::Unavailable(format!("the preprocess file: {e}; retry")))?;
+                Ok(Response::new(file_stream(f, *len)))
+            }
             _ => Err(ApiError::NotFound(format!("no blob with digest {}", journal::hex(&r.digest))).into()),
         }
     }
@@ -189,6 +219,19 @@ impl pb::coordinator_server::Coordinator for Svc {
             r.error.truncate(cut);
             r.error.push('…');
         }
+        if r.preparation {
+            let p = j.prep.as_ref().ok_or_else(|| ApiError::Invalid("this job's preprocess is not farmed out".into()))?;
+            tracing::warn!(worker = r.worker_id, frame = key.frame, error = %r.error, "a preprocess part failed on a worker");
+            let mut s = lock(&p.sched);
+            let before = s.hold_reason().is_some();
+            s.fail(r.worker_id, key, lease, &r.error, j.now_ms()).map_err(ApiError::from)?;
+            if let (false, Some(reason)) = (before, s.hold_reason()) {
+                tracing::error!("job on hold: the preprocess: {reason}");
+            }
+            drop(s);
+            j.changed();
+            return Ok(Response::new(pb::ReportFailureResponse {}));
+        }
         tracing::warn!(worker = r.worker_id, %key, error = %r.error, "task failed on a worker");
         let held = {
             let mut s = lock(&j.sched);
@@ -207,7 +250,10 @@ impl pb::coordinator_server::Coordinator for Svc {
     async fn deregister(&self, req: Request<pb::DeregisterRequest>) -> Result<Response<pb::DeregisterResponse>, Status> {
         let r = req.into_inner();
         let j = &self.job;
-        let keys = lock(&j.sched).release_worker(r.worker_id);
+        let mut keys = lock(&j.sched).release_worker(r.worker_id);
+        if let Some(p) = &j.prep {
+            keys.extend(lock(&p.sched).release_worker(r.worker_id));
+        }
         if let Some(w) = lock(&j.workers).get_mut(&r.worker_id) {
             w.left = true;
         }
