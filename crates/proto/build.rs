@@ -2,7 +2,9 @@
 //! the files in pure Rust and tonic-prost-build generates the code.
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../proto");
+    // Read at run time, not baked in when the script compiles: a target
+    // directory copied from another checkout must read this checkout's files.
+    let root = std::path::PathBuf::from(std::env::var("CARGO_MANIFEST_DIR")?).join("../../proto");
     let files = ["sweep/v1/sweep.proto"];
     for f in &files {
         println!("cargo:rerun-if-changed={}", root.join(f).display());
