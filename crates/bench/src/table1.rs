@@ -140,7 +140,10 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
         IntegratorKind::PmcerTime => px * 24 + sparse_px * 28 + steps * 20 + positions * 12,
         _ => (1 + sweep_integrators::pmcer::BLOCKS as u64) * px * 24 + positions * 12,
     };
-    let _ = std::fs::remove_file(&file);
+    // SWEEP_TABLE1_KEEP_RESULT=1 keeps the result file, for studying its bytes.
+    if std::env::var_os("SWEEP_TABLE1_KEEP_RESULT").is_none() {
+        let _ = std::fs::remove_file(&file);
+    }
     let frames_touched = touched.len() as u32;
     let records = r.records.len() as u64;
     Ok(Table1Row { clt_s: clt, preprocess_s: preprocess, dt_s: dt, dk_bytes: dk, frame_exr_bytes: exr, mk_bytes: mk, mk_estimate_bytes: estimate, frames_touched, records, ..Default::default() })

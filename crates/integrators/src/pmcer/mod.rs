@@ -34,6 +34,7 @@
 //! no expectation, and the bytes never depend on the thread count.
 
 pub mod alpha;
+mod blocks;
 pub mod direct;
 pub mod population;
 pub mod preprocess;
@@ -47,7 +48,6 @@ pub mod step;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use rayon::prelude::*;
 use sweep_film::FrameBuffer;
 use sweep_math::{Rgb, Vec3A};
 use sweep_sampling::Stream;
@@ -137,7 +137,7 @@ pub fn pss_kernels(world: &World) -> Vec<pss::Kernel> {
 
 /// Where a chain's deposits go: straight into the task's frame
 /// (frame-by-frame), or into a list by frame (the image sweep), merged into
-/// the window and the off-center records after the blocks finish.
+/// the window and the off-center records when the block is folded.
 enum Sink {
     Frame(FrameBuffer),
     Sweep(Vec<(u32, u32, [f32; 3])>),
@@ -398,41 +398,44 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
     }
     let vcounts = variance_counts(world, pre, key);
     let rows_per_block = s.height.div_ceil(BLOCKS);
-    let parts: Vec<(Sink, TaskStats, ChainStats)> = (0..BLOCKS)
-        .into_par_iter()
-        .map(|b| {
-            let y0 = b * rows_per_block;
-            let y1 = ((b + 1) * rows_per_block).min(s.height);
-            run_block(&ctx, world, key, y0..y1, &vcounts)
-        })
-        .collect();
     // Fixed merge order (block order, then deposit order): the bytes never
-    // depend on threads. Deposits in frames within ±window of the centre are
-    // summed per pixel where they landed (sparse, sweep_core::sparse: the
-    // memory and bytes of what was deposited, not of frames × pixels); the
-    // rest become off-center records (§9).
+    // depend on threads. Each block is folded as soon as every earlier one
+    // is (blocks.rs), so only the deposit lists of blocks still waiting for
+    // an earlier one are alive, not every block's. Deposits in frames
+    // within ±window of the centre are summed per pixel where they landed
+    // (sparse, sweep_core::sparse: the memory and bytes of what was
+    // deposited, not of frames × pixels); the rest become off-center
+    // records (§9).
     let half = s.pmcer.window as i64;
     let mut window = sweep_core::sparse::Gather::default();
     let mut records = Vec::new();
-    for (b, ts, cs) in parts {
-        match b {
-            Sink::Frame(b) => buffer.merge(&b),
-            Sink::Sweep(list) => {
-                for (k, i, rgb) in list {
-                    let c = [rgb[0] as f64, rgb[1] as f64, rgb[2] as f64];
-                    if k == key.frame {
-                        buffer.add_f64(i as usize, c);
-                    } else if (k as i64 - key.frame as i64).abs() <= half {
-                        window.add(k, i, rgb);
-                    } else {
-                        records.push(OffCenterRecord { frame: k, pixel: i, rgb });
+    blocks::run_in_order(
+        BLOCKS,
+        |b| {
+            let y0 = b * rows_per_block;
+            let y1 = ((b + 1) * rows_per_block).min(s.height);
+            run_block(&ctx, world, key, y0..y1, &vcounts)
+        },
+        |_, (b, ts, cs)| {
+            match b {
+                Sink::Frame(b) => buffer.merge(&b),
+                Sink::Sweep(list) => {
+                    for (k, i, rgb) in list {
+                        let c = [rgb[0] as f64, rgb[1] as f64, rgb[2] as f64];
+                        if k == key.frame {
+                            buffer.add_f64(i as usize, c);
+                        } else if (k as i64 - key.frame as i64).abs() <= half {
+                            window.add(k, i, rgb);
+                        } else {
+                            records.push(OffCenterRecord { frame: k, pixel: i, rgb });
+                        }
                     }
                 }
             }
-        }
-        stats.add(&ts);
-        cstats.add(&cs);
-    }
+            stats.add(&ts);
+            cstats.add(&cs);
+        },
+    );
     stats.seconds = t.elapsed().as_secs_f64();
     let others = window.finish();
     (TaskResult { key, buffer, stats, counters: Default::default(), others, records }, cstats)
