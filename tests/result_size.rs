@@ -5,7 +5,7 @@
 //!
 //! The figure at production size (256² × 45 frames) is a bench:
 //! `sweep-bench table1 --resolution 256x256 --frames 0..45 --first-task-only`
-//! (docs/benchmarks.md §5).
+//! (docs/benchmarks.md §9).
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -21,6 +21,22 @@ fn task(integrator: IntegratorKind, frame: u32) -> TaskResult {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
     let world = World::new(scene, settings(integrator));
     sweep_integrators::for_settings(&world.settings).run_task(&world, TaskKey { iteration: 0, frame })
+}
+
+/// The result's postcard bytes with its dense buffer and sparse frames
+/// unpacked (their raw sections in place of the packed ones; the few
+/// bytes of length varints that differ are not counted).
+fn unpacked_len(r: &TaskResult) -> u64 {
+    use sweep_core::packed::{pack, shuffle_f64};
+    let packed = postcard::to_stdvec(r).unwrap().len() as u64;
+    let flat: Vec<f64> = r.buffer.px.iter().flatten().copied().collect();
+    let dense = shuffle_f64(&flat);
+    let mut raw = packed - pack(&dense).len() as u64 + dense.len() as u64;
+    for o in &r.others {
+        let e = o.encode();
+        raw = raw - pack(&e).len() as u64 + e.len() as u64;
+    }
+    raw
 }
 
 fn varint_len(v: u64) -> u64 {
@@ -39,27 +55,35 @@ fn a_windowed_result_is_sparse_bounded_and_merges_to_the_dense_bits() {
     assert!(t.records.is_empty(), "a 9-frame job has no frame outside a ±20 window");
     assert_eq!(t.others.iter().map(|o| o.frame).collect::<Vec<_>>(), (0..9).filter(|&f| f != centre).collect::<Vec<_>>());
 
-    // The bound: per window frame its number, the count and then per
-    // touched pixel one index varint (gaps below 2^13 here: ≤ 2 bytes) and
-    // at most three f64.
+    // The bound: per window frame its number, the packed section's length,
+    // method and unpacked length (sweep_core::packed: never more than
+    // stored), the count and then per touched pixel one index varint (gaps
+    // below 2^13 here: ≤ 2 bytes) and at most three f64.
     let touched: u64 = t.others.iter().map(|o| o.len() as u64).sum();
     let sparse_bytes: u64 = t.others.iter().map(|o| postcard::to_stdvec(o).unwrap().len() as u64).sum();
-    let bound: u64 = t.others.iter().map(|o| 1 + 2 * varint_len(o.len() as u64 * 26 + 2) + o.len() as u64 * 26).sum();
+    let bound: u64 = t.others.iter().map(|o| 2 + 3 * varint_len(o.len() as u64 * 26 + 2) + o.len() as u64 * 26).sum();
     assert!(sparse_bytes <= bound, "{sparse_bytes} bytes for {touched} pixels, bound {bound}");
     // What the dense form cost: a full f64 buffer per window frame.
     let dense_bytes = t.others.len() as u64 * (px * 24 + 8);
     let old_total = t_bytes - sparse_bytes + dense_bytes;
+    // Both results as they were before their pixel sections were packed
+    // (codec version 2), for the record: what the deflate saves each.
+    let (fbf_raw, t_raw) = (unpacked_len(&fbf), unpacked_len(&t));
     eprintln!(
         "64x64 x 9 frames, centre {centre}: frame-by-frame {fbf_bytes} B; time perturbation {t_bytes} B = {:.2}x \
-         (dense window frames would be {old_total} B = {:.2}x); {touched} of {} window pixels touched ({:.1}%), \
-         {:.1} B per touched pixel",
+         (unpacked: {fbf_raw} B and {t_raw} B = {:.2}x; dense window frames would be {old_total} B); \
+         {touched} of {} window pixels touched ({:.1}%), {:.1} B per touched pixel",
         t_bytes as f64 / fbf_bytes as f64,
-        old_total as f64 / fbf_bytes as f64,
+        t_raw as f64 / fbf_raw as f64,
         t.others.len() as u64 * px,
         100.0 * touched as f64 / (t.others.len() as u64 * px) as f64,
         sparse_bytes as f64 / touched.max(1) as f64
     );
     assert!(t_bytes < old_total, "sparse must never cost more than the dense frames here");
+    // Measured 2.04x packed (3.48x unpacked, the form before packing): a
+    // result whose sections lost their deflate fails this.
+    assert!(t_bytes <= 3 * fbf_bytes, "{t_bytes} B over {fbf_bytes} B");
+    assert!(fbf_bytes < fbf_raw && t_bytes < t_raw, "packing must save bytes on both kinds of result");
 
     // The merge on real data: adding the sparse sums into accumulators that
     // hold values gives the bits of adding full buffers holding the same

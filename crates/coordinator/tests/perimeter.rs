@@ -177,9 +177,10 @@ fn a_folder_of_another_result_codec_is_refused_before_its_merge() {
     let mpath = out.join(".sweep/manifest.json");
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(&mpath).unwrap()).unwrap();
     assert_eq!((m["format"].as_u64(), m["codec"].as_str()), (Some(2), Some(codec::CODEC_TASK_RESULT)));
-    // Another codec recorded: refused, nothing touched.
+    // Another codec recorded (version 2, before the pixel sections were
+    // deflated): refused, nothing touched.
     let mut other = m.clone();
-    other["codec"] = "postcard-task-result-1".into();
+    other["codec"] = "postcard-task-result-2".into();
     std::fs::write(&mpath, serde_json::to_vec_pretty(&other).unwrap()).unwrap();
     let touched = |p: &std::path::Path| std::fs::read_dir(p).unwrap().map(|e| e.unwrap().file_name()).collect::<std::collections::BTreeSet<_>>();
     let before = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));
@@ -188,7 +189,7 @@ fn a_folder_of_another_result_codec_is_refused_before_its_merge() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     let last = err.lines().last().unwrap_or("");
     assert!(
-        last.starts_with("error: ") && last.contains(&format!("{n} committed result(s) not yet merged")) && last.contains("postcard-task-result-1") && last.contains("finish the render with the version that started it"),
+        last.starts_with("error: ") && last.contains(&format!("{n} committed result(s) not yet merged")) && last.contains("postcard-task-result-2") && last.contains("finish the render with the version that started it"),
         "{err}"
     );
     let after = (std::fs::read(out.join(".sweep/journal.log")).unwrap(), std::fs::read(&mpath).unwrap(), touched(&out.join(".sweep/results")));

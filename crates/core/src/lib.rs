@@ -15,6 +15,7 @@
 
 pub mod camera;
 pub mod integrator;
+pub mod packed;
 pub mod path;
 pub mod settings;
 pub mod sparse;

@@ -30,7 +30,7 @@
 //! tiles would need the dense tile in memory and a general compressor,
 //! which finds little in f64 mantissas beyond these zero bytes.
 
-use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::de::{self, Deserializer};
 use serde::ser::{SerializeTuple, Serializer};
 use serde::{Deserialize, Serialize};
 use sweep_film::FrameBuffer;
@@ -285,54 +285,25 @@ fn get_varint(b: &[u8], at: &mut usize) -> Result<u64, SparseError> {
     Err(SparseError::Varint(start))
 }
 
-/// On the wire a sparse frame is the pair (frame, packed bytes); serde's
+/// On the wire a sparse frame is the pair (frame, bytes): its
+/// [`SparseFrame::encode`] form as a packed section (packed.rs: deflated,
+/// which finds the repeated f32 triples of equal deposition), as serde's
 /// bytes type, so postcard writes a length and the bytes as they are.
 impl Serialize for SparseFrame {
     fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
-        struct Bytes<'a>(&'a [u8]);
-        impl Serialize for Bytes<'_> {
-            fn serialize<S: Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
-                ser.serialize_bytes(self.0)
-            }
-        }
-        let packed = self.encode();
+        let packed = crate::packed::pack(&self.encode());
         let mut t = ser.serialize_tuple(2)?;
         t.serialize_element(&self.frame)?;
-        t.serialize_element(&Bytes(&packed))?;
+        t.serialize_element(&crate::packed::Bytes(&packed))?;
         t.end()
     }
 }
 
 impl<'de> Deserialize<'de> for SparseFrame {
     fn deserialize<D: Deserializer<'de>>(de: D) -> Result<SparseFrame, D::Error> {
-        struct Packed(Vec<u8>);
-        impl<'de> Deserialize<'de> for Packed {
-            fn deserialize<D: Deserializer<'de>>(de: D) -> Result<Packed, D::Error> {
-                struct V;
-                impl<'de> Visitor<'de> for V {
-                    type Value = Packed;
-                    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                        f.write_str("the packed bytes of a sparse frame")
-                    }
-                    fn visit_bytes<E: de::Error>(self, v: &[u8]) -> Result<Packed, E> {
-                        Ok(Packed(v.to_vec()))
-                    }
-                    fn visit_byte_buf<E: de::Error>(self, v: Vec<u8>) -> Result<Packed, E> {
-                        Ok(Packed(v))
-                    }
-                    fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<Packed, A::Error> {
-                        let mut v = Vec::new();
-                        while let Some(b) = a.next_element::<u8>()? {
-                            v.push(b);
-                        }
-                        Ok(Packed(v))
-                    }
-                }
-                de.deserialize_byte_buf(V)
-            }
-        }
-        let (frame, Packed(bytes)) = <(u32, Packed)>::deserialize(de)?;
-        SparseFrame::decode(frame, &bytes).map_err(de::Error::custom)
+        let (frame, crate::packed::Packed(bytes)) = <(u32, crate::packed::Packed)>::deserialize(de)?;
+        let raw = crate::packed::unpack(&bytes).map_err(de::Error::custom)?;
+        SparseFrame::decode(frame, &raw).map_err(de::Error::custom)
     }
 }
 

@@ -48,7 +48,9 @@ pub struct TaskResult {
     /// Which task.
     pub key: TaskKey,
     /// Sum of this task's estimates per pixel, already normalised so that
-    /// the frame is the mean over iterations of these buffers.
+    /// the frame is the mean over iterations of these buffers. On the wire
+    /// its f64 bits shuffled by byte and deflated (packed.rs).
+    #[serde(with = "crate::packed::dense")]
     pub buffer: FrameBuffer,
     /// Samples, rays, non-finite samples, time.
     pub stats: TaskStats,
@@ -187,6 +189,51 @@ mod tests {
     /// pixels receive several additions and any reordering within a frame
     /// would change bits (checked: putting a share's records before its
     /// window sums fails this test).
+    /// A result through postcard (its dense buffer and sparse frames
+    /// packed, packed.rs) comes back with every bit, and any truncation of
+    /// its bytes is refused. The buffer's values are of every kind: sums
+    /// with zero low bytes, full f64, zeros, so both the deflated and the
+    /// stored form occur across the two results.
+    #[test]
+    fn results_round_trip_bit_for_bit_and_truncations_are_refused() {
+        let mut r = Lcg(3);
+        for (w, h) in [(16u32, 8u32), (1, 1)] {
+            let mut buffer = FrameBuffer::new(w, h);
+            for (i, p) in buffer.px.iter_mut().enumerate() {
+                *p = match i % 3 {
+                    0 => [r.value() as f64, r.value() as f64 + r.value() as f64, 0.0],
+                    1 => [r.next() as f64 / 7.0, f64::from_bits(r.next() << 20 | r.next()), 1e-310],
+                    _ => [0.0; 3],
+                };
+            }
+            let deposits: Vec<(u32, u32, [f32; 3])> = (0..200).map(|_| ((r.next() % 3) as u32, (r.next() % (w * h) as u64) as u32, [r.value(), r.value(), r.value()])).collect();
+            let result = TaskResult {
+                key: TaskKey { iteration: 1, frame: 1 },
+                buffer,
+                stats: TaskStats { samples: 5, rays: 9, non_finite: 0, seconds: 0.5 },
+                others: crate::sparse::gather(deposits).into_iter().filter(|s| s.frame != 1).collect(),
+                records: vec![OffCenterRecord { frame: 40, pixel: 0, rgb: [1.0, 2.0, 3.0] }],
+                counters: Counters::from([("steps".to_string(), 3.0)]),
+            };
+            let flat: Vec<f64> = result.buffer.px.iter().flatten().copied().collect();
+            let method = crate::packed::pack(&crate::packed::shuffle_f64(&flat))[0];
+            assert_eq!(method, if w > 1 { crate::packed::DEFLATE } else { crate::packed::STORED }, "{w}x{h}");
+            let bytes = postcard::to_stdvec(&result).unwrap();
+            let back: TaskResult = postcard::from_bytes(&bytes).unwrap();
+            assert_eq!(bits(&back.buffer), bits(&result.buffer));
+            assert_eq!((back.buffer.width, back.buffer.height), (w, h));
+            assert_eq!(back.others.len(), result.others.len());
+            for (a, b) in back.others.iter().zip(&result.others) {
+                assert_eq!((a.frame, &a.pixels), (b.frame, &b.pixels));
+                assert_eq!(a.rgb.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(), b.rgb.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>());
+            }
+            assert_eq!((back.key, &back.records, &back.counters, &back.stats), (result.key, &result.records, &result.counters, &result.stats));
+            for cut in 0..bytes.len() {
+                assert!(postcard::from_bytes::<TaskResult>(&bytes[..cut]).is_err(), "{w}x{h}: cut at {cut}");
+            }
+        }
+    }
+
     #[test]
     fn shares_merge_to_the_bits_of_merge_into() {
         let (w, h, frames) = (8u32, 4u32, 5u32);

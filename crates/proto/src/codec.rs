@@ -13,9 +13,12 @@ pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 /// Results travel as the postcard encoding of `sweep_core::TaskResult`
 /// (f64 buffers bit for bit: the coordinator sums exactly what the worker
 /// computed). Version 2: window frames as sparse frames
-/// (`sweep_core::sparse`) instead of dense buffers; a coordinator refuses
-/// another version by name before receiving any data.
-pub const CODEC_TASK_RESULT: &str = "postcard-task-result-2";
+/// (`sweep_core::sparse`) instead of dense buffers. Version 3: the dense
+/// buffer and each sparse frame deflated (`sweep_core::packed`). A
+/// coordinator refuses another version by name before receiving any data,
+/// and a job folder holding unmerged results of another version
+/// (coordinator compat.rs).
+pub const CODEC_TASK_RESULT: &str = "postcard-task-result-3";
 /// The codec of a preprocess part (the integrator's own wire form of it).
 pub const CODEC_PREP_PART: &str = "sweep-prep-part-v1";
 
