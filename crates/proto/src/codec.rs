@@ -16,8 +16,8 @@ pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 /// (`sweep_core::sparse`) instead of dense buffers. Version 3: the dense
 /// buffer and each sparse frame deflated (`sweep_core::packed`). A
 /// coordinator refuses another version by name before receiving any data,
-/// and a job folder holding unmerged results of another version
-/// (coordinator compat.rs).
+/// and refuses to resume a job folder holding unmerged results of another
+/// version (coordinator compat.rs).
 pub const CODEC_TASK_RESULT: &str = "postcard-task-result-3";
 /// The codec of a preprocess part (the integrator's own wire form of it).
 pub const CODEC_PREP_PART: &str = "sweep-prep-part-v1";
