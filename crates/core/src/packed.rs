@@ -7,8 +7,11 @@
 //! hold the very same f32 triple, and the f64 sums of a few deposits end
 //! in zero bytes. zlib (deflate, through `miniz_oxide`, pure Rust, already
 //! in the tree for PNG) finds both: at 256² × 45 frames of cornell-caustics
-//! it takes a sparse section to about 37 % of its bytes and a dense frame
-//! to about half (docs/benchmarks.md §9). Lossless: what is inflated is
+//! the 168 k pixels of a task's window frames that hold one deposit hold
+//! only 3 080 distinct triples, and deflate takes the sparse sections to
+//! 37 % of their bytes, the dense centre frame to 47 % (`pmcer-time`) and
+//! 80 % (`pmcer`, whose sums have more deposits: fewer zero bytes)
+//! (docs/benchmarks.md §9). Lossless: what is inflated is
 //! the encoder's input byte for byte, so the coordinator still adds the
 //! worker's very bits.
 //!

@@ -27,8 +27,10 @@
 //! deposition"). Every value keeps its bits, so what the coordinator sums is
 //! exactly what the worker computed. Raw deposits would cost 12 bytes
 //! *each*, more than the sum for any pixel with two or more; compressed
-//! tiles would need the dense tile in memory and a general compressor,
-//! which finds little in f64 mantissas beyond these zero bytes.
+//! tiles would need the dense tile in memory. On the wire this form is
+//! then deflated (packed.rs): a general compressor does find more, the
+//! f32 triples that equal deposition repeats across pixels (at 256² × 45
+//! frames it takes these bytes to 37 %, docs/benchmarks.md §9).
 
 use serde::de::{self, Deserializer};
 use serde::ser::{SerializeTuple, Serializer};
