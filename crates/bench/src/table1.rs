@@ -10,8 +10,10 @@
 //!   frames and the off-center records of time perturbation) and write
 //!   those frames (EXR + PNG), as the embedded coordinator does.
 //! * **Dk**: bytes of that task's result data on disk: the `TaskResult`
-//!   serialised with postcard (the compact serde form), and the bytes of
-//!   one frame's EXR for comparison.
+//!   serialised with postcard (the compact serde form), which is what a
+//!   worker uploads; beside it the same with its pixel sections unpacked
+//!   (`sweep_core::packed`: as results were before they were deflated),
+//!   and the bytes of one frame's EXR for comparison.
 //! * **Mk**: peak memory of that task, measured: the process's resident
 //!   high-water mark (VmHWM) is reset just before the task (Linux
 //!   `/proc/self/clear_refs` = 5) and read after it, minus the resident set
@@ -65,6 +67,9 @@ pub struct Table1Row {
     pub preprocess_s: f64,
     pub dt_s: f64,
     pub dk_bytes: u64,
+    /// Dk with the dense buffer and sparse frames unpacked (the length
+    /// varints that differ are not counted).
+    pub dk_unpacked_bytes: u64,
     /// Frames the first task deposited into (1 frame by frame).
     pub frames_touched: u32,
     /// Off-center records of the first task.
@@ -91,6 +96,19 @@ fn reset_peak() -> bool {
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
+/// `packed` bytes of `r` with its pixel sections in their unpacked form.
+fn unpacked_len(packed: u64, r: &sweep_core::TaskResult) -> u64 {
+    use sweep_core::packed::{pack, shuffle_f64};
+    let flat: Vec<f64> = r.buffer.px.iter().flatten().copied().collect();
+    let dense = shuffle_f64(&flat);
+    let mut raw = packed - pack(&dense).len() as u64 + dense.len() as u64;
+    for o in &r.others {
+        let e = o.encode();
+        raw = raw - pack(&e).len() as u64 + e.len() as u64;
+    }
+    raw
+}
+
 fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table1Row> {
     let key = TaskKey { iteration: 0, frame: s.first_frame };
     let rss0 = status_kb("VmRSS:");
@@ -108,6 +126,7 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     // Dk: the result as data on disk (postcard, the compact serde form).
     let data = postcard::to_allocvec(&r)?;
     let dk = data.len() as u64;
+    let dk_unpacked = unpacked_len(dk, &r);
     let file = scratch.join("task_0000.postcard");
     sweep_film::io::write_bytes(&file, &data)?;
     drop(data);
@@ -146,7 +165,7 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     }
     let frames_touched = touched.len() as u32;
     let records = r.records.len() as u64;
-    Ok(Table1Row { clt_s: clt, preprocess_s: preprocess, dt_s: dt, dk_bytes: dk, frame_exr_bytes: exr, mk_bytes: mk, mk_estimate_bytes: estimate, frames_touched, records, ..Default::default() })
+    Ok(Table1Row { clt_s: clt, preprocess_s: preprocess, dt_s: dt, dk_bytes: dk, dk_unpacked_bytes: dk_unpacked, frame_exr_bytes: exr, mk_bytes: mk, mk_estimate_bytes: estimate, frames_touched, records, ..Default::default() })
 }
 
 pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
@@ -209,10 +228,15 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
     if let [a, b] = &rows[..] {
         if a.dk_bytes > 0 && b.dk_bytes > 0 {
             eprintln!(
-                "table1 {name}: Dk {} / {} = {:.2}× ({} frames touched, {} records)",
+                "table1 {name}: Dk {} / {} = {:.2}× ({} / {} B; unpacked {} / {} B = {:.2}×; {} frames touched, {} records)",
                 b.method,
                 a.method,
                 b.dk_bytes as f64 / a.dk_bytes as f64,
+                b.dk_bytes,
+                a.dk_bytes,
+                b.dk_unpacked_bytes,
+                a.dk_unpacked_bytes,
+                b.dk_unpacked_bytes as f64 / a.dk_unpacked_bytes.max(1) as f64,
                 b.frames_touched,
                 b.records
             );
@@ -242,7 +266,7 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
         machine.load_start,
         machine.load_end
     )?;
-    writeln!(md, "| method | N_uniform | N_variance | Clt s (preprocess) | Dt s | frames touched (records) | Dk (result, postcard) | frame EXR | Mk measured (VmHWM Δ) | Mk estimate (buffers) | animation s | Err [Fan06] | relMSE (trimmed) | TFE | F |")?;
+    writeln!(md, "| method | N_uniform | N_variance | Clt s (preprocess) | Dt s | frames touched (records) | Dk (result, postcard; unpacked) | frame EXR | Mk measured (VmHWM Δ) | Mk estimate (buffers) | animation s | Err [Fan06] | relMSE (trimmed) | TFE | F |")?;
     writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for r in &rows {
         if !r.implemented {
@@ -251,7 +275,7 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
         }
         writeln!(
             md,
-            "| {} (`{}`) | {} | {} | {:.2} ({:.2}) | {:.3} | {} ({}) | {:.2} MB | {:.2} MB | {} | {:.1} MB | {:.1} | {} | {} ({}) | {} | {:.3} |",
+            "| {} (`{}`) | {} | {} | {:.2} ({:.2}) | {:.3} | {} ({}) | {:.2} MB ({:.2} MB) | {:.2} MB | {} | {:.1} MB | {:.1} | {} | {} ({}) | {} | {:.3} |",
             r.method,
             r.integrator,
             r.n_uniform,
@@ -262,6 +286,7 @@ pub fn run(o: &Table1Options) -> Result<Vec<Table1Row>> {
             r.frames_touched,
             r.records,
             r.dk_bytes as f64 / 1e6,
+            r.dk_unpacked_bytes as f64 / 1e6,
             r.frame_exr_bytes as f64 / 1e6,
             r.mk_bytes.map_or("unavailable".to_string(), |b| format!("{:.1} MB", b as f64 / 1e6)),
             r.mk_estimate_bytes as f64 / 1e6,
