@@ -84,7 +84,9 @@ pub fn pack(raw: &[u8]) -> Vec<u8> {
 }
 
 /// The inverse of [`pack`], refusing anything else before it costs
-/// more memory than [`MAX_RATIO`] times its bytes.
+/// more memory than [`MAX_RATIO`] times its bytes. (Bytes after the end of
+/// a zlib stream are not looked at: the stream, its checksum and its
+/// length are, and the whole result's SHA-256 covers every byte.)
 pub fn unpack(b: &[u8]) -> Result<Vec<u8>, PackError> {
     let (&method, rest) = b.split_first().ok_or(PackError::Truncated)?;
     let mut at = 0usize;
