@@ -76,23 +76,24 @@ impl pb::coordinator_server::Coordinator for Svc {
             }
         }
         let id = ((j.epoch as u64) << 32) | j.next_worker.fetch_add(1, Ordering::Relaxed);
+        // The task tables before the worker table, the order `status` takes
+        // them in (the other order could deadlock with it).
+        let s = lock(&j.sched);
+        let ps = j.prep.as_ref().map(|p| lock(&p.sched));
         let mut ws = lock(&j.workers);
         if ws.len() >= j.cfg.max_workers {
             // Prune the departed: those that left, then those lost for three
             // leases that hold nothing (their leases were requeued long ago).
-            let s = lock(&j.sched);
-            let gone = |w: &WorkerRec, id: u64| {
-                w.left || (w.last_seen.elapsed() > Duration::from_millis(3 * j.cfg.lease_ms) && s.leases_of(id).is_empty())
-            };
+            let idle = |id: u64| s.leases_of(id).is_empty() && ps.as_ref().is_none_or(|p| p.leases_of(id).is_empty());
+            let gone = |w: &WorkerRec, id: u64| w.left || (w.last_seen.elapsed() > Duration::from_millis(3 * j.cfg.lease_ms) && idle(id));
             let before = ws.len();
             ws.retain(|&id, w| !gone(w, id));
-            drop(s);
             tracing::info!(pruned = before - ws.len(), "worker table full: departed workers pruned");
             if ws.len() >= j.cfg.max_workers {
-                drop(ws);
                 return Err(ApiError::Busy { retry_after_ms: 5000 }.into());
             }
         }
+        drop((s, ps));
         ws.insert(
             id,
             WorkerRec {
