@@ -24,19 +24,9 @@ fn task(integrator: IntegratorKind, frame: u32) -> TaskResult {
 }
 
 /// The result's postcard bytes with its dense buffer and sparse frames
-/// unpacked (their raw sections in place of the packed ones; the few
-/// bytes of length varints that differ are not counted).
+/// unpacked (sweep_core::packed::unpacked_len).
 fn unpacked_len(r: &TaskResult) -> u64 {
-    use sweep_core::packed::{pack, shuffle_f64};
-    let packed = postcard::to_stdvec(r).unwrap().len() as u64;
-    let flat: Vec<f64> = r.buffer.px.iter().flatten().copied().collect();
-    let dense = shuffle_f64(&flat);
-    let mut raw = packed - pack(&dense).len() as u64 + dense.len() as u64;
-    for o in &r.others {
-        let e = o.encode();
-        raw = raw - pack(&e).len() as u64 + e.len() as u64;
-    }
-    raw
+    sweep_core::packed::unpacked_len(postcard::to_stdvec(r).unwrap().len() as u64, r)
 }
 
 fn varint_len(v: u64) -> u64 {

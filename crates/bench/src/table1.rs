@@ -96,19 +96,6 @@ fn reset_peak() -> bool {
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
-/// `packed` bytes of `r` with its pixel sections in their unpacked form.
-fn unpacked_len(packed: u64, r: &sweep_core::TaskResult) -> u64 {
-    use sweep_core::packed::{pack, shuffle_f64};
-    let flat: Vec<f64> = r.buffer.px.iter().flatten().copied().collect();
-    let dense = shuffle_f64(&flat);
-    let mut raw = packed - pack(&dense).len() as u64 + dense.len() as u64;
-    for o in &r.others {
-        let e = o.encode();
-        raw = raw - pack(&e).len() as u64 + e.len() as u64;
-    }
-    raw
-}
-
 fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table1Row> {
     let key = TaskKey { iteration: 0, frame: s.first_frame };
     let rss0 = status_kb("VmRSS:");
@@ -126,7 +113,7 @@ fn first_task(world: &World, s: &RenderSettings, scratch: &Path) -> Result<Table
     // Dk: the result as data on disk (postcard, the compact serde form).
     let data = postcard::to_allocvec(&r)?;
     let dk = data.len() as u64;
-    let dk_unpacked = unpacked_len(dk, &r);
+    let dk_unpacked = sweep_core::packed::unpacked_len(dk, &r);
     let file = scratch.join("task_0000.postcard");
     sweep_film::io::write_bytes(&file, &data)?;
     drop(data);

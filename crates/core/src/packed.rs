@@ -113,6 +113,21 @@ pub fn unpack(b: &[u8]) -> Result<Vec<u8>, PackError> {
     }
 }
 
+/// The bytes `r`'s wire form (`packed` bytes long) would take with its
+/// dense buffer and sparse frames in their raw, undeflated form (the few
+/// bytes of length varints that differ are not counted): what deflate
+/// saves, for the benchmarks and the size test.
+pub fn unpacked_len(packed: u64, r: &crate::TaskResult) -> u64 {
+    let flat: Vec<f64> = r.buffer.px.iter().flatten().copied().collect();
+    let dense = shuffle_f64(&flat);
+    let mut raw = packed - pack(&dense).len() as u64 + dense.len() as u64;
+    for o in &r.others {
+        let e = o.encode();
+        raw = raw - pack(&e).len() as u64 + e.len() as u64;
+    }
+    raw
+}
+
 /// Little-endian f64 values regrouped by byte: all values' byte 0, then
 /// all byte 1, … (their sign-and-exponent bytes, nearly alike, then sit
 /// together, where deflate finds them: a dense frame packs ~15 % smaller
