@@ -92,7 +92,7 @@ fn prepare_locked(
     let state_dir = out.join(crate::journal::STATE_DIR);
     let lock = crate::lock::lock_job(out, &state_dir)?;
     // We hold the lock: any temporary file here is a killed run's debris.
-    let dirs = [out.to_path_buf(), state_dir.clone(), state_dir.join("results"), state_dir.join("accum")];
+    let dirs = [out.to_path_buf(), state_dir.clone(), state_dir.join("results"), state_dir.join("accum"), state_dir.join("preprocess")];
     let removed = crate::diskio::remove_orphan_temps(&dirs);
     if removed > 0 {
         tracing::info!(files = removed, "removed temporary files left by an earlier run");
