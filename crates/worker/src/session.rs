@@ -20,10 +20,10 @@ use crate::fault::Fault;
 use crate::upload::Outbox;
 
 /// What a grant made: a render task's result, or a preprocess part's
-/// wire form (with its seconds and the job's size).
+/// wire form and the seconds it took.
 enum Work {
     Task(Box<sweep_core::TaskResult>),
-    Part(Result<Vec<u8>, sweep_core::PrepareError>, f64, u32, u32),
+    Part(Vec<u8>, f64),
 }
 
 enum SessionEnd {
@@ -284,6 +284,7 @@ impl Worker {
                         h.push(pb::HeldLease { key: Some(key), lease: Some(lease), preparation: prep });
                     }
                     let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
+                    let (width, height) = (world.settings.width, world.settings.height);
                     let pool = self.pool.clone();
                     let k: sweep_core::TaskKey = key.into();
                     if prep {
@@ -295,9 +296,12 @@ impl Worker {
                         pool.install(|| {
                             let t = Instant::now();
                             if prep {
-                                Work::Part(integrator.prepare_part(&world, k.frame), t.elapsed().as_secs_f64(), world.settings.width, world.settings.height)
+                                integrator
+                                    .prepare_part(&world, k.frame)
+                                    .map(|b| Work::Part(b, t.elapsed().as_secs_f64()))
+                                    .map_err(|e| format!("preprocess part failed: {e}"))
                             } else {
-                                Work::Task(Box::new(integrator.run_task(&world, k)))
+                                Ok(Work::Task(Box::new(integrator.run_task(&world, k))))
                             }
                         })
                     });
@@ -315,11 +319,7 @@ impl Worker {
                         }
                     };
                     let failed = |msg: String| pb::ReportFailureRequest { worker_id: id, key: Some(key), lease: Some(lease), error: msg, preparation: prep };
-                    let r = match r {
-                        Ok(Work::Part(Err(e), ..)) => Err(format!("preprocess part failed: {e}")),
-                        Ok(w) => Ok(w),
-                        Err(e) => Err(format!("{} panicked: {e}", if prep { "preprocess part" } else { "task" })),
-                    };
+                    let r = r.unwrap_or_else(|e| Err(format!("{} panicked: {e}", if prep { "preprocess part" } else { "task" })));
                     let r = match r {
                         Ok(r) => r,
                         Err(msg) => {
@@ -334,7 +334,7 @@ impl Worker {
                     self.report.tasks_rendered += 1;
                     self.outbox = Some(match r {
                         Work::Task(r) => Outbox::new(key, lease, &g, &r)?,
-                        Work::Part(bytes, seconds, w, h) => Outbox::part(key, lease, &g, bytes.unwrap_or_default(), seconds, w, h),
+                        Work::Part(bytes, seconds) => Outbox::part(key, lease, &g, bytes, seconds, width, height),
                     });
                     if self.fault.delay_submit_ms > 0 {
                         tokio::time::sleep(Duration::from_millis(self.fault.delay_submit_ms)).await;

@@ -21,8 +21,7 @@ impl Job {
                 if let (true, Some(r)) = (hold.is_empty(), ps.hold_reason()) {
                     hold = format!("the preprocess: {r}");
                 }
-                let leased: std::collections::BTreeMap<u64, usize> =
-                    lock(&self.workers).keys().map(|&id| (id, ps.leases_of(id).len())).filter(|x| x.1 > 0).collect();
+                let leased: std::collections::BTreeSet<u64> = lock(&self.workers).keys().copied().filter(|&id| !ps.leases_of(id).is_empty()).collect();
                 (p.parts.len() as u32, ps.counts().committed as u32, leased)
             }
             None => (0, 0, Default::default()),
@@ -37,7 +36,7 @@ impl Job {
             .iter()
             .map(|(&id, w)| {
                 let all = s.leases_of(id);
-                let busy = !all.is_empty() || part_leases.contains_key(&id);
+                let busy = !all.is_empty() || part_leases.contains(&id);
                 // Bounded per worker, so the status stays below the message limit.
                 let leases: Vec<pb::TaskKey> = all.into_iter().take(crate::limits::MAX_LISTED_LEASES).map(|(k, _)| k.into()).collect();
                 let ago = now.duration_since(w.last_seen).as_millis() as u64;
