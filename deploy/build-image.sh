@@ -27,6 +27,24 @@ fi
 ctx=$(mktemp -d)
 trap 'rm -rf "$ctx"' EXIT
 mkdir -p "$ctx/deploy/bin"
-cp "$BIN_DIR/coordinator" "$BIN_DIR/worker" "$ctx/deploy/bin/"
+# Debug information is most of a binary's size (a test build's is ~110 MB) and
+# a container never reads it: strip it where binutils are here. The same
+# binary named twice (the test suite's `worker` is the coordinator's, which
+# dispatches on its name) goes in once, with `worker` a link to it. On a
+# machine with little disk this keeps the context and the layer to a
+# fraction of two full copies.
+put() {
+  if command -v strip >/dev/null 2>&1; then
+    strip --strip-debug -o "$2" "$1"
+  else
+    cp "$1" "$2"
+  fi
+}
+put "$BIN_DIR/coordinator" "$ctx/deploy/bin/coordinator"
+if cmp -s "$BIN_DIR/coordinator" "$BIN_DIR/worker"; then
+  ln -s coordinator "$ctx/deploy/bin/worker"
+else
+  put "$BIN_DIR/worker" "$ctx/deploy/bin/worker"
+fi
 cp -r scenes "$ctx/scenes"
 docker build -q -f deploy/Dockerfile.runtime --build-arg BASE="$BASE" -t "${SWEEP_IMAGE:-sweep:local}" "$ctx"
