@@ -49,6 +49,10 @@ pub struct AccuracyOptions {
     pub pmcer_kernels: Option<sweep_core::KernelSpace>,
     /// PMC-ER direct-only positions per pixel per iteration (None: the default).
     pub pmcer_direct_samples: Option<u32>,
+    /// PMC-ER time-perturbation radii, seconds (None: the default).
+    pub pmcer_time_radii: Option<Vec<f32>>,
+    /// PMC-ER chain length N_equal (None: the default).
+    pub pmcer_n_equal: Option<u32>,
     /// Frame-coherent seeds B, every integrator (None: the default, 1).
     pub coherent_frames: Option<u32>,
     pub seed: u64,
@@ -193,6 +197,12 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(k) = o.pmcer_kernels {
         s.pmcer.kernels = k;
+    }
+    if let Some(r) = &o.pmcer_time_radii {
+        s.pmcer.time_radii_s = r.clone();
+    }
+    if let Some(n) = o.pmcer_n_equal {
+        s.pmcer.n_equal = n.max(1);
     }
     if let Some(r) = o.pmcer_radii {
         s.pmcer.radii_unit = r;
@@ -379,7 +389,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, frame-coherent seeds B = {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, time radii {:?} s, N_equal {}, frame-coherent seeds B = {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -391,6 +401,8 @@ fn write_markdown(
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
         o.pmcer_radii.unwrap_or(base.pmcer.radii_unit).name(),
+        o.pmcer_time_radii.as_ref().unwrap_or(&base.pmcer.time_radii_s),
+        o.pmcer_n_equal.unwrap_or(base.pmcer.n_equal),
         o.coherent_frames.unwrap_or(base.coherent_frames),
         o.seed
     )?;

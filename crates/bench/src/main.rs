@@ -147,6 +147,12 @@ struct AccuracyArgs {
     /// PMC-ER radii: pixels | diagonal (default: the settings' default).
     #[arg(long)]
     pmcer_radii: Option<String>,
+    /// PMC-ER time-perturbation radii in seconds, comma-separated (default: the settings' 0.066,0.165).
+    #[arg(long, value_delimiter = ',')]
+    pmcer_time_radii: Option<Vec<f32>>,
+    /// PMC-ER steps per chain N_equal (default: the settings' 20).
+    #[arg(long)]
+    pmcer_n_equal: Option<u32>,
     /// Frame-coherent seeds B for every integrator of the run (default: the command line's, 4; 1 = independent frames).
     #[arg(long)]
     coherent_frames: Option<u32>,
@@ -256,6 +262,13 @@ fn run(cli: Cli) -> Result<()> {
                 pmcer_max_chains: a.pmcer_max_chains,
                 coherent_frames: a.coherent_frames,
                 pmcer_direct_samples: a.pmcer_direct_samples,
+                pmcer_time_radii: match a.pmcer_time_radii {
+                    Some(r) if r.is_empty() || r.iter().any(|x| !(x.is_finite() && *x > 0.0)) => {
+                        anyhow::bail!("--pmcer-time-radii: expected positive seconds, e.g. 0.066,0.165")
+                    }
+                    r => r,
+                },
+                pmcer_n_equal: a.pmcer_n_equal,
                 pmcer_kernels: match a.pmcer_kernels.as_deref() {
                     None => None,
                     Some("path") => Some(sweep_core::KernelSpace::Path),

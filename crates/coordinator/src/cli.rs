@@ -197,6 +197,10 @@ pub struct RenderFlags {
     /// chains with a raised deposit (algorithm.md §15.3).
     #[arg(long)]
     pub max_chains: Option<u32>,
+    /// PMC-ER steps per Markov chain, N_equal (default 10; the paper's 20
+    /// costs more per seed than it gains, docs/benchmarks.md §12).
+    #[arg(long)]
+    pub n_equal: Option<u32>,
     /// PMC-ER lens/caustic radii: pixels (5, 10, 50 px at any resolution)
     /// or diagonal (0.625%, 1.25%, 6.25% of the image diagonal; algorithm.md §15.4).
     #[arg(long)]

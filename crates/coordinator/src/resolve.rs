@@ -185,6 +185,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
     if let Some(c) = f.max_chains {
         pmcer.max_chains = c;
     }
+    if let Some(n) = f.n_equal {
+        if !(1..=10_000).contains(&n) {
+            return Err(ResolveError::Value { flag: "--n-equal", value: n.to_string(), why: "must be in [1, 10000]" });
+        }
+        pmcer.n_equal = n;
+    }
     pmcer.radii_unit = match f.radii.as_deref() {
         None => pmcer.radii_unit,
         Some("pixels") => sweep_core::RadiiUnit::Pixels,
@@ -432,6 +438,17 @@ mod tests {
         let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { max_chains: v, ..Default::default() }).unwrap().pmcer.max_chains;
         assert_eq!(get(None), sweep_core::PmcerSettings::default().max_chains);
         assert_eq!(get(Some(32)), 32);
+    }
+
+    #[test]
+    fn n_equal_flag() {
+        let sc = scene();
+        let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { n_equal: v, ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.n_equal, sweep_core::PmcerSettings::default().n_equal);
+        assert_eq!(get(Some(1)).unwrap().pmcer.n_equal, 1);
+        assert_eq!(get(Some(20)).unwrap().pmcer.n_equal, 20);
+        assert!(get(Some(0)).unwrap_err().to_string().contains("--n-equal"));
+        assert!(get(Some(10_001)).unwrap_err().to_string().contains("--n-equal"));
     }
 
     #[test]

@@ -132,7 +132,10 @@ fn is_auto_glass(g: &sweep_scene::GlassMode) -> bool {
 pub struct PmcerSettings {
     /// Population size per task.
     pub population: u32,
-    /// Perturbations per chain (N_equal = N_MCMC).
+    /// Perturbations per chain (N_equal = N_MCMC). 10 by default, not the
+    /// paper's 20: at equal time shorter chains give lower flicker on every
+    /// scene measured and lower or equal error (docs/benchmarks.md §12);
+    /// any value is unbiased (each step deposits Ẽ/N_equal).
     pub n_equal: u32,
     /// Fraction of the population eliminated per inner iteration.
     pub elimination: f32,
@@ -358,7 +361,7 @@ impl Default for PmcerSettings {
     fn default() -> Self {
         PmcerSettings {
             population: 5000,
-            n_equal: 20,
+            n_equal: 10,
             elimination: 0.4,
             n_uniform: 4,
             n_variance: 0,
