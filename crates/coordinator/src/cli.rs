@@ -189,8 +189,9 @@ pub struct RenderFlags {
     /// non-specular (every path with no specular vertex does; chains only
     /// for caustics and what mirrors and glass show), caustics (every
     /// path but the caustic class E D S+ (D|L) does; chains only for
-    /// caustics) or auto (the default: non-specular when no material has a
-    /// delta lobe, separate otherwise; decided from the scene).
+    /// caustics) or auto (non-specular when no material has a delta lobe,
+    /// separate otherwise; decided from the scene). Default: non-specular
+    /// (docs/benchmarks.md §12).
     #[arg(long)]
     pub direct: Option<String>,
     /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C

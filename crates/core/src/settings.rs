@@ -168,7 +168,8 @@ pub struct PmcerSettings {
     #[serde(default)]
     pub alpha: AlphaMode,
     /// What becomes of direct-lighting seeds, [Eye, Light] and
-    /// [Eye, Diffuse, Light] (algorithm.md §15.2). `auto` (the default) is
+    /// [Eye, Diffuse, Light] (algorithm.md §15.2). `non-specular` by
+    /// default since session 8 (docs/benchmarks.md §12); `auto` is
     /// resolved from the scene by `World::new`; a job folder written
     /// before the field existed reads `separate`.
     #[serde(default = "separate")]
@@ -294,7 +295,10 @@ pub enum DirectMode {
     /// run only on paths with a specular vertex (caustics, what is seen in a
     /// mirror or through glass). The same split as `Separate` by a larger
     /// class, closed under every kernel for the same reason (algorithm.md
-    /// §15.2): a scene with nothing specular runs no chain at all.
+    /// §15.2): a scene with nothing specular runs no chain at all. The
+    /// default: at equal time it has 0.59–0.65× pt's relMSE and 0.70–0.78×
+    /// its flicker on cornell-caustics and cb1, against `separate`'s
+    /// 0.83–0.93× and 0.95–1.05× (docs/benchmarks.md §12).
     NonSpecular,
     /// Every path outside the caustic class E D S+ (D|L)… deposits its own
     /// estimate; chains run only on caustics, the one class the path
@@ -309,7 +313,8 @@ pub enum DirectMode {
     /// so no integrator sees it): `non-specular` when no material has a
     /// delta lobe — nothing specular, so no chain runs and PMC-ER is its
     /// seed path tracer, which on such scenes path tracing already does
-    /// well (docs/benchmarks.md §11) — and `separate` otherwise.
+    /// well (docs/benchmarks.md §11) — and `separate` otherwise. The
+    /// default of sessions 6–7 (what a job folder of theirs holds).
     Auto,
 }
 
@@ -374,7 +379,7 @@ impl Default for PmcerSettings {
             window: 20,
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
-            direct: DirectMode::Auto,
+            direct: DirectMode::NonSpecular,
             max_chains: 0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],

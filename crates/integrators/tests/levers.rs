@@ -224,14 +224,15 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
     assert_deposits_match_seed_energy(&world, &st);
 }
 
-/// `direct = auto` (the default) is decided from the scene by `World::new`:
+/// `direct = auto` is decided from the scene by `World::new`:
 /// `non-specular` where no material has a delta lobe (no chain runs, the
 /// seeds are the path tracer's), `separate` where something is specular.
 #[test]
 fn direct_auto_runs_no_chain_on_a_diffuse_box_and_separate_chains_with_glass() {
     let key = TaskKey { iteration: 0, frame: 0 };
-    let s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 16, 3) };
-    assert_eq!(s.pmcer.direct, DirectMode::Auto);
+    let mut s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 16, 3) };
+    assert_eq!(s.pmcer.direct, DirectMode::NonSpecular, "the default");
+    s.pmcer.direct = DirectMode::Auto;
     let diffuse = World::new(Arc::new(diffuse_box()), s.clone());
     assert_eq!(diffuse.settings.pmcer.direct, DirectMode::NonSpecular);
     let (_, st) = task_with_stats(&diffuse, key);
