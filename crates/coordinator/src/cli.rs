@@ -189,9 +189,10 @@ pub struct RenderFlags {
     /// non-specular (every path with no specular vertex does; chains only
     /// for caustics and what mirrors and glass show), caustics (every
     /// path but the caustic class E D S+ (D|L) does; chains only for
-    /// caustics) or auto (non-specular when no material has a delta lobe,
-    /// separate otherwise; decided from the scene). Default: non-specular
-    /// (docs/benchmarks.md §12).
+    /// caustics) or auto (the default: non-specular when no material has
+    /// a delta lobe; otherwise separate when the preprocess finds at least
+    /// 45% of the light on indirect diffuse paths, non-specular below;
+    /// docs/benchmarks.md §12).
     #[arg(long)]
     pub direct: Option<String>,
     /// PMC-ER chain cap C per seed (0 = none): a seed with E > C·Ẽ runs C

@@ -168,9 +168,9 @@ pub struct PmcerSettings {
     #[serde(default)]
     pub alpha: AlphaMode,
     /// What becomes of direct-lighting seeds, [Eye, Light] and
-    /// [Eye, Diffuse, Light] (algorithm.md §15.2). `non-specular` by
-    /// default since session 8 (docs/benchmarks.md §12); `auto` is
-    /// resolved from the scene by `World::new`; a job folder written
+    /// [Eye, Diffuse, Light] (algorithm.md §15.2). `auto` (the default)
+    /// is decided from the scene and its preprocess (`World::new`,
+    /// `Preprocess::direct_mode`); a job folder written
     /// before the field existed reads `separate`.
     #[serde(default = "separate")]
     pub direct: DirectMode,
@@ -295,10 +295,11 @@ pub enum DirectMode {
     /// run only on paths with a specular vertex (caustics, what is seen in a
     /// mirror or through glass). The same split as `Separate` by a larger
     /// class, closed under every kernel for the same reason (algorithm.md
-    /// §15.2): a scene with nothing specular runs no chain at all. The
-    /// default: at equal time it has 0.59–0.65× pt's relMSE and 0.70–0.78×
-    /// its flicker on cornell-caustics and cb1, against `separate`'s
-    /// 0.83–0.93× and 0.95–1.05× (docs/benchmarks.md §12).
+    /// §15.2): a scene with nothing specular runs no chain at all. What
+    /// `auto` chooses unless most light is indirect: at equal time it has
+    /// 0.59–0.65× pt's relMSE and 0.70–0.78× its flicker on
+    /// cornell-caustics and cb1, against `separate`'s 0.83–0.93× and
+    /// 0.95–1.05× (docs/benchmarks.md §12).
     NonSpecular,
     /// Every path outside the caustic class E D S+ (D|L)… deposits its own
     /// estimate; chains run only on caustics, the one class the path
@@ -309,12 +310,15 @@ pub enum DirectMode {
     /// the path tracer's. The same split by a vertex-kind class, closed
     /// under every kernel (algorithm.md §15.2).
     Caustics,
-    /// Decided from the scene (effect analysis; `World::new` resolves it,
-    /// so no integrator sees it): `non-specular` when no material has a
-    /// delta lobe — nothing specular, so no chain runs and PMC-ER is its
-    /// seed path tracer, which on such scenes path tracing already does
-    /// well (docs/benchmarks.md §11) — and `separate` otherwise. The
-    /// default of sessions 6–7 (what a job folder of theirs holds).
+    /// Decided from the scene (the default): `non-specular` when no
+    /// material has a delta lobe (`World::new`; nothing specular, so no
+    /// chain runs and PMC-ER is its seed path tracer, which on such scenes
+    /// path tracing already does well, docs/benchmarks.md §11); with
+    /// something specular, by the preprocess (`Preprocess::direct_mode`):
+    /// `separate` when at least 45% of the light travels on indirect
+    /// diffuse paths (a room lit by bounced light), `non-specular`
+    /// otherwise (docs/benchmarks.md §12). Sessions 6–7 read it as
+    /// `separate` on every scene with something specular.
     Auto,
 }
 
@@ -379,7 +383,7 @@ impl Default for PmcerSettings {
             window: 20,
             s_caustics: 0.0,
             alpha: AlphaMode::Adaptive,
-            direct: DirectMode::NonSpecular,
+            direct: DirectMode::Auto,
             max_chains: 0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],

@@ -56,14 +56,13 @@ impl World {
         }
         let window = settings.render_window();
         let effects = effects::analyze(&scene, window, settings.shutter);
-        // PMC-ER's `direct = auto`, decided from the scene: chains only
-        // where something is specular (`DirectMode::Auto`).
-        if settings.pmcer.direct == crate::settings::DirectMode::Auto {
-            settings.pmcer.direct = if effects.specular.enabled {
-                crate::settings::DirectMode::Separate
-            } else {
-                crate::settings::DirectMode::NonSpecular
-            };
+        // PMC-ER's `direct = auto` on a scene with nothing specular: no
+        // chain can run on anything but direct deposits, so `non-specular`.
+        // With something specular it stays `auto` here, and the preprocess
+        // decides (`Preprocess::direct_mode`: by the share of the light on
+        // indirect diffuse paths).
+        if settings.pmcer.direct == crate::settings::DirectMode::Auto && !effects.specular.enabled {
+            settings.pmcer.direct = crate::settings::DirectMode::NonSpecular;
         }
         let lights = LightSet::new(&scene, window.0);
         let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);

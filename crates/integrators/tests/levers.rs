@@ -224,21 +224,48 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
     assert_deposits_match_seed_energy(&world, &st);
 }
 
-/// `direct = auto` is decided from the scene by `World::new`:
-/// `non-specular` where no material has a delta lobe (no chain runs, the
-/// seeds are the path tracer's), `separate` where something is specular.
+/// `direct = auto` (the default) is decided from the scene: `non-specular`
+/// where no material has a delta lobe (`World::new`; no chain runs, the
+/// seeds are the path tracer's); with something specular by the
+/// preprocess's share of light on indirect diffuse paths
+/// (`Preprocess::direct_mode`): cornell-caustics (≈ 0.14 at 64²) chains only
+/// what passes through glass or a mirror, the basement, lit only by bounced
+/// light (≈ 0.6), chains its indirect diffuse light too (`separate`). The
+/// task's own bookkeeping shows which split it ran: `non-specular` deposits
+/// ≈ 90% of the energy without chains here, `separate` ≈ 40% in the basement.
 #[test]
-fn direct_auto_runs_no_chain_on_a_diffuse_box_and_separate_chains_with_glass() {
+fn direct_auto_follows_the_scene_and_its_share_of_indirect_light() {
     let key = TaskKey { iteration: 0, frame: 0 };
-    let mut s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 16, 3) };
-    assert_eq!(s.pmcer.direct, DirectMode::NonSpecular, "the default");
+    let mut s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 32, 3) };
+    assert_eq!(s.pmcer.direct, DirectMode::Auto, "the default");
     s.pmcer.direct = DirectMode::Auto;
     let diffuse = World::new(Arc::new(diffuse_box()), s.clone());
     assert_eq!(diffuse.settings.pmcer.direct, DirectMode::NonSpecular);
     let (_, st) = task_with_stats(&diffuse, key);
     assert_eq!(st.chains, 0, "{st:?}");
-    let glass = World::new(Arc::new(sweep_scenegen::demos::cornell_caustics()), s);
-    assert_eq!(glass.settings.pmcer.direct, DirectMode::Separate);
-    let (_, st) = task_with_stats(&glass, key);
-    assert!(st.chains > 0 && st.direct_seeds > 0, "{st:?}");
+    for (name, scene, separate) in [
+        ("cornell-caustics", sweep_scenegen::demos::cornell_caustics(), false),
+        ("basement", sweep_scenegen::paper::basement(), true),
+    ] {
+        let world = World::new(Arc::new(scene), s.clone());
+        assert_eq!(world.settings.pmcer.direct, DirectMode::Auto, "{name}: left to the preprocess");
+        let pre = pmcer::preprocess::run(&world);
+        let share = pre.indirect_share;
+        let want = if separate { DirectMode::Separate } else { DirectMode::NonSpecular };
+        assert_eq!(pre.direct_mode(DirectMode::Auto), want, "{name}: indirect share {share}");
+        // Far from the threshold (0.45) both ways, so the choice is robust.
+        if separate {
+            assert!(share > 0.52, "{name}: indirect share {share}");
+        } else {
+            assert!(share < 0.3, "{name}: indirect share {share}");
+        }
+        let (_, st) = pmcer::run_task_with_stats(&world, &pre, key);
+        let direct = st.direct_energy / st.seed_energy;
+        assert!(st.chains > 0, "{name}: {st:?}");
+        if separate {
+            assert!(direct < 0.6, "{name}: {direct} of the energy deposited without chains");
+        } else {
+            assert!(direct > 0.8, "{name}: {direct} of the energy deposited without chains");
+        }
+    }
 }

@@ -20,7 +20,7 @@ pub const CODEC_F64LE_RGB: &str = "f64le-rgb";
 /// version (coordinator compat.rs).
 pub const CODEC_TASK_RESULT: &str = "postcard-task-result-3";
 /// The codec of a preprocess part (the integrator's own wire form of it).
-pub const CODEC_PREP_PART: &str = "sweep-prep-part-v1";
+pub const CODEC_PREP_PART: &str = "sweep-prep-part-v2";
 
 /// The SHA-256 digest every blob and result is named and checked by.
 pub fn sha256(bytes: &[u8]) -> [u8; 32] {

@@ -54,6 +54,13 @@ pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
     SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular())).deposited_directly(mode)
 }
 
+/// Indirect diffuse light: no specular vertex, and not [Eye, Light] or
+/// [Eye, Diffuse, Light] — what `non-specular` deposits directly and
+/// `separate` leaves to chains.
+pub fn is_indirect_diffuse(p: &Path) -> bool {
+    deposits_directly(DirectMode::NonSpecular, p) && !deposits_directly(DirectMode::Separate, p)
+}
+
 /// [Eye, Light] or [Eye, Diffuse, Light] ([`SeedClass::of`]).
 pub fn is_direct(p: &Path) -> bool {
     SeedClass::of(&p.v, &[], false).direct

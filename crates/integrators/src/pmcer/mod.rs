@@ -386,7 +386,8 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
         max_chains: s.pmcer.max_chains,
         pss: pks,
         space: pss::Space { width: s.width as f32, height: s.height as f32, frames: s.frames() },
-        direct: s.pmcer.direct,
+        // `auto` decided by the preprocess (Preprocess::direct_mode).
+        direct: pre.direct_mode(s.pmcer.direct),
     };
     let mut buffer = FrameBuffer::new(s.width, s.height);
     let mut stats = TaskStats::default();
@@ -491,7 +492,7 @@ fn run_block(
     let mut next = 0usize;
     let mut pending: Vec<Member<ChainSeed>> = Vec::new();
     let mut seed_stats = ChainStats::default();
-    let separate = p.direct != sweep_core::DirectMode::Chains;
+    let separate = ctx.direct != sweep_core::DirectMode::Chains;
     let pss_mode = p.kernels == KernelSpace::Pss;
     // d_kj direct-only positions per pixel (algorithm.md §15.2, as Mitsuba
     // 0.6 ERPT's directSamples): with `direct = separate` or `non-specular`.
@@ -501,7 +502,7 @@ fn run_block(
     let mut direct_deposits: Vec<(Option<u32>, usize, Rgb)> = Vec::new();
     // One recorder for every position of the block, reset per position, so
     // a position allocates nothing for the seeds it deposits directly.
-    let mut recorder = SeedRecorder::new(Vec3A::ZERO, [0.0; 2], 0.0, None).splitting(p.direct);
+    let mut recorder = SeedRecorder::new(Vec3A::ZERO, [0.0; 2], 0.0, None).splitting(ctx.direct);
     // Draw members from the pool (one position may yield several seed paths).
     let mut draw = || -> Option<Member<ChainSeed>> {
         while pending.is_empty() {
@@ -610,7 +611,7 @@ fn run_block(
                     seed_stats.caustic_pool_seeds += 1;
                 }
                 seed_stats.seed_energy += r * e;
-                if direct::deposits_directly(p.direct, &sd.path) {
+                if direct::deposits_directly(ctx.direct, &sd.path) {
                     // I_direct: the path tracer's estimate, no chains (§15.2).
                     if let Some(pi) = sd.path.pixel_index(s.width, s.height) {
                         seed_stats.direct_seeds += 1;

@@ -59,7 +59,20 @@ pub struct Preprocess {
     /// frame has its image (`run` clears the images when c is 0, and a
     /// preprocess from the wire has neither).
     pub worth: f64,
+    /// The share of the seeds' energy on indirect diffuse paths (no
+    /// specular vertex, more than [Eye, Diffuse, Light]), over every frame:
+    /// what `direct = auto` chooses by ([`Preprocess::direct_mode`]).
+    pub indirect_share: f64,
 }
+
+/// `direct = auto` runs chains on indirect diffuse light (`separate`) when
+/// at least this share of the energy travels on it, else only on paths
+/// with a specular vertex (`non-specular`). Measured at equal time on six
+/// scenes (docs/benchmarks.md §12): the basement, lit only by bounced
+/// light (share 0.60), is 2.6× better with `separate`; room (0.30), cb1
+/// (0.20), cb2 (0.18), cornell-caustics (0.15) and chess (0.09) are
+/// better with `non-specular`. The threshold sits between the two groups.
+pub const INDIRECT_SHARE_FOR_SEPARATE: f64 = 0.45;
 
 impl Preprocess {
     /// c × the preprocess's estimate of frame `k` (the prior the merger
@@ -91,6 +104,22 @@ impl Preprocess {
     /// The measurements of frame `k`.
     pub fn frame(&self, k: u32) -> Option<&FramePre> {
         self.frames.iter().find(|f| f.frame == k)
+    }
+
+    /// The direct mode the render runs with: `mode`, except that `auto`
+    /// (which `World::new` leaves unresolved only on a scene with something
+    /// specular) becomes `separate` when the preprocess found at least
+    /// [`INDIRECT_SHARE_FOR_SEPARATE`] of the energy on indirect diffuse
+    /// paths and `non-specular` otherwise. The preprocess's samples are
+    /// its own streams, so the choice is independent of every iteration's
+    /// estimate, each of which is unbiased under either mode.
+    pub fn direct_mode(&self, mode: sweep_core::DirectMode) -> sweep_core::DirectMode {
+        use sweep_core::DirectMode::{Auto, NonSpecular, Separate};
+        match mode {
+            Auto if self.indirect_share >= INDIRECT_SHARE_FOR_SEPARATE => Separate,
+            Auto => NonSpecular,
+            m => m,
+        }
     }
 
     /// Mean α per kernel, pilot counts and acceptance: the part of the α
@@ -128,6 +157,7 @@ impl Preprocess {
             alpha_first_frame: self.alpha.first_frame,
             alpha_pilot_n: self.alpha.pilot_n.clone(),
             alpha_pilot_sum: self.alpha.pilot_sum.clone(),
+            indirect_share: self.indirect_share,
         };
         postcard::to_allocvec(&w).unwrap_or_default()
     }
@@ -140,6 +170,9 @@ impl Preprocess {
         let npx = (s.width * s.height) as usize;
         if !(w.e_tilde.is_finite() && w.e_tilde >= 0.0) {
             return Err(PrepareError::Mismatch(format!("preprocess: E~ = {} is not a finite energy", w.e_tilde)));
+        }
+        if !(0.0..=1.0).contains(&w.indirect_share) {
+            return Err(PrepareError::Mismatch(format!("preprocess: an indirect share of {}", w.indirect_share)));
         }
         let want: Vec<u32> = s.frames().collect();
         let got: Vec<u32> = w.frames.iter().map(|f| f.frame).collect();
@@ -188,7 +221,7 @@ impl Preprocess {
         table.validate(s.width, s.height, s.first_frame, frames.len())?;
         // The seconds stay where the preprocess ran: the wire form is a pure
         // function of (scene, settings, seed), so its digest is too.
-        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: 0.0, alpha: table, worth: 0.0 })
+        Ok(Preprocess { e_tilde: w.e_tilde, samples: w.samples, frames, seconds: 0.0, alpha: table, worth: 0.0, indirect_share: w.indirect_share })
     }
 }
 
@@ -214,6 +247,7 @@ struct Wire {
     alpha_first_frame: u32,
     alpha_pilot_n: Vec<u64>,
     alpha_pilot_sum: Vec<f64>,
+    indirect_share: f64,
 }
 
 /// c, the worth of the preprocess's image in iterations: its rays per
@@ -302,6 +336,7 @@ pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart,
     let mut frames = Vec::new();
     let mut pilots = Vec::new();
     let (mut sum_e, mut n, mut seconds) = (0.0f64, 0u64, 0.0f64);
+    let (mut energy, mut indirect) = (0.0f64, 0.0f64);
     let mut cost = Cost::default();
     let mut want = s.frames();
     for part in parts {
@@ -315,6 +350,8 @@ pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart,
         }
         cost.add(&part.cost);
         sum_e += part.sum;
+        energy += part.energy;
+        indirect += part.indirect;
         n += part.samples;
         seconds += part.seconds;
         let npx = part.variance.len() as f64;
@@ -345,7 +382,8 @@ pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart,
             f.image = Vec::new();
         }
     }
-    Ok(Preprocess { e_tilde, samples: n, frames, seconds, alpha, worth })
+    let indirect_share = if energy > 0.0 { (indirect / energy).clamp(0.0, 1.0) } else { 0.0 };
+    Ok(Preprocess { e_tilde, samples: n, frames, seconds, alpha, worth, indirect_share })
 }
 
 #[cfg(test)]
@@ -376,6 +414,14 @@ mod tests {
         let bytes = p.to_wire();
         let q = Preprocess::from_wire(&bytes, &w.settings).unwrap();
         assert_eq!(p.e_tilde.to_bits(), q.e_tilde.to_bits());
+        // The share `auto` decides by travels too (workers decide the same),
+        // and an impossible one is refused.
+        assert!(p.indirect_share > 0.0 && p.indirect_share < 1.0, "{}", p.indirect_share);
+        assert_eq!(p.indirect_share.to_bits(), q.indirect_share.to_bits());
+        for v in [1.5, -0.1, f64::NAN] {
+            let bad = Preprocess { indirect_share: v, ..p.clone() };
+            assert!(Preprocess::from_wire(&bad.to_wire(), &w.settings).unwrap_err().to_string().contains("indirect share"), "{v}");
+        }
         assert_eq!(p.frames.len(), q.frames.len());
         for (a, b) in p.frames.iter().zip(&q.frames) {
             assert_eq!(a.variance, b.variance);

@@ -66,6 +66,13 @@ pub struct FramePart {
     pub caustic: u64,
     /// All seeds (R_C2G's denominator).
     pub seeds: u64,
+    /// Σ luminance of every seed's contribution (pixel order).
+    pub energy: f64,
+    /// The part of `energy` on indirect diffuse paths: no specular vertex
+    /// and more than [Eye, Diffuse, Light] (what `separate` chains and
+    /// `non-specular` path traces; `direct = auto` chooses by its share,
+    /// [`super::preprocess::Preprocess::direct_mode`]).
+    pub indirect: f64,
     /// Per-pixel sample variance of luminance (γ_k before normalising).
     pub variance: Vec<f64>,
     /// The frame's path-traced estimate from samples 2.. of each pixel
@@ -90,6 +97,9 @@ struct PixelPre {
     /// Caustic seeds, all seeds (R_C2G).
     caustic: u64,
     seeds: u64,
+    /// Σ seed energy, and its part on indirect diffuse paths.
+    energy: f64,
+    indirect: f64,
     /// Pilot proposals and Σ acceptance per kernel (α).
     pilot_n: Vec<u64>,
     pilot_a: Vec<f64>,
@@ -171,6 +181,13 @@ pub fn run_frame(world: &World, k: u32) -> FramePart {
                     if sd.path.is_caustic() {
                         acc.caustic += 1;
                     }
+                    let le = sd.contrib.luminance() as f64;
+                    if valid && le.is_finite() && le > 0.0 {
+                        acc.energy += le;
+                        if super::direct::is_indirect_diffuse(&sd.path) {
+                            acc.indirect += le;
+                        }
+                    }
                     if i == 0 && !super::direct::deposits_directly(s.pmcer.direct, &sd.path) {
                         acc.cost.chain_energy += sd.contrib.luminance() as f64;
                     }
@@ -236,6 +253,8 @@ pub fn run_frame(world: &World, k: u32) -> FramePart {
         samples: npx as u64 * spp as u64,
         caustic: per_px.iter().map(|p| p.caustic).sum(),
         seeds: per_px.iter().map(|p| p.seeds).sum(),
+        energy: per_px.iter().map(|p| p.energy).sum(),
+        indirect: per_px.iter().map(|p| p.indirect).sum(),
         variance,
         image,
         cost,
@@ -280,6 +299,9 @@ impl FramePart {
             return bad(format!("{} samples ({} seeds, {} caustic) where {want_samples} belong", p.samples, p.seeds, p.caustic));
         }
         let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !(ok(p.energy) && ok(p.indirect) && p.indirect <= p.energy) {
+            return bad(format!("indirect energy {} of {}", p.indirect, p.energy));
+        }
         let finite = ok(p.sum)
             && ok(p.cost.chain_energy)
             && ok(p.seconds)
@@ -371,6 +393,9 @@ mod tests {
         q.pilot_n.push(1);
         q.pilot_sum.push(0.5);
         assert!(why(&q, 3).contains("pilot"));
+        let mut q = p.clone();
+        q.indirect = q.energy * 2.0 + 1.0;
+        assert!(why(&q, 3).contains("indirect"));
         let mut q = p.clone();
         q.samples += 1;
         assert!(why(&q, 3).contains("samples"));

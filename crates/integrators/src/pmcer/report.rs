@@ -138,7 +138,10 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             p.s_caustics
         )
     };
-    let direct = match p.direct {
+    // `auto` is resolved by World::new (nothing specular) or by the
+    // preprocess's indirect share; the tasks ran with `mode`.
+    let mode = pre.direct_mode(p.direct);
+    let direct = match mode {
         sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
         sweep_core::DirectMode::Separate | sweep_core::DirectMode::Auto => format!(
             "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
@@ -149,13 +152,19 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
             p.direct_samples
         ),
     };
-    // `auto` (the default) was resolved from the scene by World::new.
-    let direct = if world.effects.specular.enabled || p.direct != sweep_core::DirectMode::NonSpecular {
-        direct
-    } else {
+    let direct = if p.direct == sweep_core::DirectMode::Auto {
+        format!(
+            "{direct}; what --direct auto, the default, chooses here: the preprocess found {:.1}% of the light on indirect diffuse paths, {} the {:.0}% from which auto chains that light too (separate)",
+            100.0 * pre.indirect_share,
+            if pre.indirect_share >= super::preprocess::INDIRECT_SHARE_FOR_SEPARATE { "at or above" } else { "below" },
+            100.0 * super::preprocess::INDIRECT_SHARE_FOR_SEPARATE
+        )
+    } else if !world.effects.specular.enabled && p.direct == sweep_core::DirectMode::NonSpecular {
         format!("{direct}; what --direct auto, the default, chooses when no material has a delta lobe (effects.specular)")
+    } else {
+        direct
     };
-    let direct = if p.direct == sweep_core::DirectMode::Caustics {
+    let direct = if mode == sweep_core::DirectMode::Caustics {
         format!(
             "caustics: every seed path outside the caustic class E D S+ (D|L) deposits its path-traced estimate at its own pixel, no chains; chains only for caustics; direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples

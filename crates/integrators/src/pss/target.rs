@@ -83,8 +83,9 @@ impl SeedClass {
     pub fn deposited_directly(self, mode: DirectMode) -> bool {
         match mode {
             DirectMode::Chains => false,
-            // `auto` never reaches an integrator (World::new resolves it);
-            // read as the setting it resolves to with something specular.
+            // `auto` never reaches a task (Preprocess::direct_mode resolves
+            // it); the preprocess's cost estimate reads it as `separate`,
+            // the mode with more chains.
             DirectMode::Separate | DirectMode::Auto => self.direct,
             DirectMode::NonSpecular => self.non_specular,
             DirectMode::Caustics => !self.caustic,
