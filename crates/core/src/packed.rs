@@ -36,8 +36,11 @@ pub const DEFLATE: u8 = 1;
 pub const MAX_RATIO: usize = 32;
 /// The most one section may unpack to: a 4096 × 4096 dense frame (400 MiB).
 pub const MAX_SECTION: usize = 4096 * 4096 * 24;
-/// miniz's level 6 (its default): at 256² level 9 saved under 1 % more.
-const LEVEL: u8 = 6;
+/// miniz's level 1 (its fastest). Level 6 (its default) made 6% fewer
+/// bytes but cost 4% more CPU and 7% more wall time in a 128² × 8-frame
+/// `pmcer-time` render (the worker compresses every result, in-process
+/// too; docs/benchmarks.md §12); level 9 saved under 1% more than 6 at 256².
+const LEVEL: u8 = 1;
 
 /// Why bytes are not a packed section.
 #[derive(Clone, Debug, PartialEq, Eq, Error)]
@@ -292,12 +295,14 @@ mod tests {
 
     #[test]
     fn compressible_bytes_are_deflated_and_incompressible_stored() {
-        // Four symbols at random: about 2 bits a byte, as deflate finds.
+        // Four symbols at random: 2 bits a byte of entropy; deflate at
+        // level 1 reaches about 2.7, so anything past 4 means it did not
+        // compress.
         let mut r = Lcg(5);
         let rep: Vec<u8> = (0..10_000).map(|_| (r.next() % 4) as u8).collect();
         let p = pack(&rep);
         assert_eq!(p[0], DEFLATE);
-        assert!(p.len() < rep.len() / 3, "{} bytes", p.len());
+        assert!(p.len() < rep.len() / 2, "{} bytes", p.len());
         // All zeros deflate far past MAX_RATIO: sent stored, never larger than before + header.
         let zeros = vec![0u8; 100_000];
         let p = pack(&zeros);
