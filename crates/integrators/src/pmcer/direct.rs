@@ -58,7 +58,8 @@ pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
 /// [Eye, Diffuse, Light] — what `non-specular` deposits directly and
 /// `separate` leaves to chains.
 pub fn is_indirect_diffuse(p: &Path) -> bool {
-    deposits_directly(DirectMode::NonSpecular, p) && !deposits_directly(DirectMode::Separate, p)
+    let c = SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular()));
+    c.non_specular && !c.direct
 }
 
 /// [Eye, Light] or [Eye, Diffuse, Light] ([`SeedClass::of`]).

@@ -189,7 +189,7 @@ pub fn run_frame(world: &World, k: u32) -> FramePart {
                         }
                     }
                     if i == 0 && !super::direct::deposits_directly(s.pmcer.direct, &sd.path) {
-                        acc.cost.chain_energy += sd.contrib.luminance() as f64;
+                        acc.cost.chain_energy += le;
                     }
                 }
                 if pilot && valid {

@@ -143,12 +143,17 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
     let mode = pre.direct_mode(p.direct);
     let direct = match mode {
         sweep_core::DirectMode::Chains => "chains: direct-lighting seeds ([E,L], [E,D,L]) run chains like every other seed".to_string(),
+        // `Auto` never comes out of `direct_mode`; listed for the match.
         sweep_core::DirectMode::Separate | sweep_core::DirectMode::Auto => format!(
             "separate: direct-lighting seeds ([E,L], [E,D,L]) deposit their path-traced estimate at their own pixel, no chains, pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
-        sweep_core::DirectMode::NonSpecular | sweep_core::DirectMode::Caustics => format!(
+        sweep_core::DirectMode::NonSpecular => format!(
             "non-specular: every seed path with no specular vertex deposits its path-traced estimate at its own pixel, no chains; chains only for paths with a specular vertex (caustics, mirrors, glass); direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
+            p.direct_samples
+        ),
+        sweep_core::DirectMode::Caustics => format!(
+            "caustics: every seed path outside the caustic class E D S+ (D|L) deposits its path-traced estimate at its own pixel, no chains; chains only for caustics; direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
             p.direct_samples
         ),
     };
@@ -161,14 +166,6 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         )
     } else if !world.effects.specular.enabled && p.direct == sweep_core::DirectMode::NonSpecular {
         format!("{direct}; what --direct auto, the default, chooses when no material has a delta lobe (effects.specular)")
-    } else {
-        direct
-    };
-    let direct = if mode == sweep_core::DirectMode::Caustics {
-        format!(
-            "caustics: every seed path outside the caustic class E D S+ (D|L) deposits its path-traced estimate at its own pixel, no chains; chains only for caustics; direct lighting pooled with {} direct-only position(s) per pixel per task (algorithm.md §15.2)",
-            p.direct_samples
-        )
     } else {
         direct
     };
