@@ -36,6 +36,16 @@ impl Blas {
         Some(Blas { bvh, tris: tris_o, ids: ids_o, lo, hi })
     }
 
+    /// Heap bytes held (nodes, primitive order, triangles, ids).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(&self.bvh.nodes[..])
+            + size_of_val(&self.bvh.primitive_indices[..])
+            + self.bvh.exact_node_aabbs.as_ref().map_or(0, |a| size_of_val(&a[..]))
+            + size_of_val(&self.tris[..])
+            + size_of_val(&self.ids[..])
+    }
+
     pub(crate) fn bounds(&self) -> (Vec3A, Vec3A) {
         (self.lo, self.hi)
     }

@@ -106,6 +106,16 @@ impl Accel {
         Accel { fixed, mesh_blas, moving, tlas, fixed_xf, masked: scene.textures.any_mask() }
     }
 
+    /// Heap bytes held, approximately (what a cache of structures budgets).
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        self.fixed.as_ref().map_or(0, Blas::heap_bytes)
+            + self.mesh_blas.iter().flatten().map(Blas::heap_bytes).sum::<usize>()
+            + self.tlas.as_ref().map_or(0, |t| size_of_val(&t.nodes[..]) + size_of_val(&t.primitive_indices[..]))
+            + size_of_val(&self.fixed_xf[..])
+            + self.moving.len() * std::mem::size_of::<Moving>()
+    }
+
     /// True when nothing needs per-ray transforms.
     pub fn is_static(&self) -> bool {
         self.moving.is_empty()

@@ -14,6 +14,7 @@
 //! * [`integrator`]: prepare once per job, run a task, describe its statistics.
 
 pub mod camera;
+pub mod frame_cache;
 pub mod integrator;
 pub mod packed;
 pub mod path;

@@ -6,6 +6,7 @@ use sweep_math::Ray;
 use sweep_scene::{Effects, Scene, effects};
 use sweep_shading::LightSet;
 
+use crate::frame_cache::{DEFAULT_FRAME_CACHE_BYTES, FrameCache};
 use crate::{CameraModel, RenderSettings};
 
 /// Scene + acceleration + lights + camera for one job: what an integrator queries.
@@ -21,8 +22,11 @@ pub struct World {
     /// The camera for the image size.
     pub camera: CameraModel,
     /// Shared acceleration structure when nothing moves in the whole render
-    /// window; otherwise each task builds one for its own window.
+    /// window; otherwise one per frame, kept across tasks in `frames`.
     shared: Option<Arc<Accel>>,
+    /// The per-frame structures of a moving scene, kept across tasks
+    /// (frame_cache.rs).
+    frames: FrameCache,
 }
 
 /// A world restricted to one time window: the acceleration structure valid
@@ -67,7 +71,7 @@ impl World {
         let lights = LightSet::new(&scene, window.0);
         let camera = CameraModel::new(scene.camera.clone(), settings.width, settings.height);
         let shared = (!effects.object_motion.enabled).then(|| Arc::new(Accel::build(&scene, window)));
-        World { scene, settings, effects, lights, camera, shared }
+        World { scene, settings, effects, lights, camera, shared, frames: FrameCache::new(DEFAULT_FRAME_CACHE_BYTES) }
     }
 
     /// The view for rays with times in `window`. A static scene shares one
@@ -80,6 +84,22 @@ impl World {
             None => Arc::new(Accel::build(&self.scene, window)),
         };
         WindowView { world: self, accel }
+    }
+
+    /// The view of frame `k` (rays within its shutter): the shared
+    /// structure of a static scene, else the frame's, built once and kept
+    /// across tasks while it fits the cache's budget (frame_cache.rs).
+    pub fn frame_view(&self, k: u32) -> WindowView<'_> {
+        let accel = match &self.shared {
+            Some(a) => a.clone(),
+            None => self.frames.get_or_build(k, || Accel::build(&self.scene, self.settings.frame_window(k))),
+        };
+        WindowView { world: self, accel }
+    }
+
+    /// The per-frame structures kept (for tests and reports).
+    pub fn frame_cache(&self) -> &FrameCache {
+        &self.frames
     }
 }
 
@@ -125,7 +145,7 @@ impl<'w> FrameViews<'w> {
     pub fn frame(&self, k: u32) -> &WindowView<'w> {
         let s = &self.world.settings;
         let i = (k.clamp(s.first_frame, s.end_frame - 1) - s.first_frame) as usize;
-        self.views[i].get_or_init(|| self.world.view(s.frame_window(s.first_frame + i as u32)))
+        self.views[i].get_or_init(|| self.world.frame_view(s.first_frame + i as u32))
     }
 
     /// The view for rays at `time` (that of the nearest frame if `time` is
@@ -206,5 +226,40 @@ mod tests {
         let back: RenderSettings = serde_json::from_str(&old).unwrap();
         assert_eq!(back.layering, Layering::Reciprocal);
         assert_eq!(serde_json::to_string(&back).unwrap(), old, "re-serialises unchanged");
+    }
+
+    /// A moving scene's frame structures are built once per frame and
+    /// kept across tasks (frame_cache.rs): a second task's views of the
+    /// same frames are the very structures, and they answer rays exactly
+    /// as a structure built afresh for the frame's window does.
+    #[test]
+    fn frame_structures_are_built_once_and_answer_as_a_fresh_build() {
+        use sweep_math::{AnimatedTransform, Interpolation, Ray, Vec3A};
+        let mut b = SceneBuilder::new();
+        let m = b.material(Material::emitter("light", Rgb::WHITE));
+        let q = b.mesh(shapes::quad("q", Vec3::new(-0.5, 0.0, -0.5), Vec3::X, Vec3::Z, m));
+        let times = [0.0, 0.1];
+        let pts = [Vec3::ZERO, Vec3::new(0.3, 0.0, 0.0)];
+        b.instance("q", q, AnimatedTransform::new(vec![sweep_scene::builder::translate_keys(&times, &pts, Interpolation::Linear)]));
+        b.camera_look_at(Vec3::new(0.0, 1.0, 5.0), Vec3::ZERO, Vec3::Y, 0.8);
+        let w = World::new(Arc::new(b.build()), RenderSettings { end_frame: 3, ..RenderSettings::default() });
+        for _task in 0..2 {
+            let v = FrameViews::new(&w);
+            for k in 0..3 {
+                v.frame(k);
+            }
+        }
+        assert_eq!(w.frame_cache().builds(), 3, "one build per frame over two tasks");
+        assert!(Arc::ptr_eq(&w.frame_view(2).accel, &FrameViews::new(&w).frame(2).accel));
+        // Straight down at x = 0.55: on the quad at frames 1 and 2 (moved
+        // right by 0.1 and 0.2), past its edge at frame 0.
+        for k in 0..3u32 {
+            let fresh = w.view(w.settings.frame_window(k));
+            let t = w.settings.frame_window(k).0;
+            let ray = Ray::new(Vec3A::new(0.55, 1.0, 0.0), Vec3A::new(0.0, -1.0, 0.0), t);
+            let kept = w.frame_view(k).intersect(&ray).map(|(h, _)| h.t);
+            assert_eq!(kept, fresh.intersect(&ray).map(|(h, _)| h.t), "frame {k}");
+            assert_eq!(kept.is_some(), k > 0, "frame {k}");
+        }
     }
 }

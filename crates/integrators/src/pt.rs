@@ -256,7 +256,7 @@ fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut Ta
 pub fn run_task(world: &World, key: TaskKey) -> TaskResult {
     let t = Instant::now();
     let s = &world.settings;
-    let view = world.view(s.frame_window(key.frame));
+    let view = world.frame_view(key.frame);
     let mut buffer = FrameBuffer::new(s.width, s.height);
     let w = s.width as usize;
     let stats: TaskStats = buffer
