@@ -54,7 +54,9 @@ pub struct Worker {
     pool: Arc<rayon::ThreadPool>,
     threads: usize,
     loaded: Option<Loaded>,
-    outbox: Option<Outbox>,
+    /// Results not yet answered, oldest first (two at most: one waits
+    /// while the next renders).
+    outbox: std::collections::VecDeque<Outbox>,
     stop: watch::Receiver<bool>,
     /// What it has done so far.
     pub report: JoinReport,
@@ -74,7 +76,7 @@ impl Worker {
             .thread_name(|i| format!("render-{i}"))
             .build()
             .context("cannot start render threads")?;
-        Ok(Worker { args, fault: Fault::from_env(), pool: Arc::new(pool), threads, loaded: None, outbox: None, stop, report: JoinReport::default() })
+        Ok(Worker { args, fault: Fault::from_env(), pool: Arc::new(pool), threads, loaded: None, outbox: Default::default(), stop, report: JoinReport::default() })
     }
 
     /// Work until the job is done (Ok) or a fatal error (wrong token, other
@@ -83,7 +85,7 @@ impl Worker {
         let mut backoff = Backoff::new();
         let mut unreachable_since: Option<Instant> = None;
         loop {
-            if stopping(&self.stop) && self.outbox.is_none() {
+            if stopping(&self.stop) && self.outbox.is_empty() {
                 return Ok(self.report.clone());
             }
             let ch = match connect(&self.args.host, self.args.token.as_deref(), self.args.tls_ca.as_ref(), self.args.tls_domain.as_deref()).await {
@@ -198,160 +200,285 @@ impl Worker {
         client: &mut Client,
         id: u64,
         job: &pb::JobInfo,
-        held: &Arc<Mutex<Vec<pb::HeldLease>>>,
+        held: &Held,
         done: &Arc<AtomicBool>,
         lost: &Arc<AtomicBool>,
     ) -> Result<SessionEnd> {
         let chunk = self.args.chunk_bytes.clamp(1, (job.max_chunk_bytes as usize).clamp(1, MAX_CHUNK_BYTES));
+        // Pipelining: up to two tasks render at once on the one thread
+        // pool, and while they do, finished results upload and the next
+        // task is leased (without waiting). So the render threads neither
+        // idle through encode, upload and lease, nor through the tail of a
+        // task where one thread still works on its last rows; measured in
+        // docs/benchmarks.md §13.
+        let mut running: std::collections::VecDeque<Running> = Default::default();
         loop {
-            if let Some(ob) = &self.outbox {
-                match ob.submit(client, id, chunk, &self.fault).await {
-                    Ok(r) => {
-                        if r.committed {
-                            self.report.committed += 1;
-                        } else {
-                            self.report.duplicates += 1;
-                        }
-                        let lease = ob.lease;
-                        if let Ok(mut h) = held.lock() {
-                            h.retain(|l| l.lease != Some(lease));
-                        }
-                        self.outbox = None;
+            if running.is_empty() {
+                // Nothing renders: deliver what is waiting, then lease (waiting for work).
+                match self.flush(client, id, chunk, held).await? {
+                    Flushed::All => {}
+                    Flushed::Busy(ms) => {
+                        self.sleep(Duration::from_millis(ms)).await;
+                        continue;
                     }
-                    Err(e) => match e {
-                        ApiError::StaleLease(_) | ApiError::Invalid(_) | ApiError::DataLoss(_) | ApiError::NotFound(_) => {
-                            tracing::warn!("result refused: {e}; dropping it");
-                            self.report.refused += 1;
-                            let lease = ob.lease;
-                            if let Ok(mut h) = held.lock() {
-                                h.retain(|l| l.lease != Some(lease));
-                            }
-                            self.outbox = None;
-                        }
-                        ApiError::UnknownWorker(_) => return Ok(SessionEnd::Reconnect),
-                        ApiError::Busy { retry_after_ms } => {
-                            self.sleep(Duration::from_millis(retry_after_ms as u64)).await;
-                            continue;
-                        }
-                        ApiError::Unauthenticated(m) => bail!("the coordinator refused this worker: {m}"),
-                        other => {
-                            tracing::warn!("submit: {other}; will retry");
-                            return Ok(SessionEnd::Reconnect);
-                        }
-                    },
+                    Flushed::Reconnect => return Ok(SessionEnd::Reconnect),
                 }
-            }
-            if stopping(&self.stop) || done.load(Ordering::SeqCst) {
-                let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
-                return Ok(SessionEnd::Leave);
-            }
-            if lost.load(Ordering::SeqCst) {
-                return Ok(SessionEnd::Reconnect);
-            }
-            let mut stop = self.stop.clone();
-            let resp = tokio::select! {
-                r = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 10_000 }) => r,
-                _ = stop.changed() => continue,
-            };
-            let resp = match resp {
-                Ok(r) => r.into_inner(),
-                Err(s) => {
-                    let e = ApiError::from(&s);
-                    if let ApiError::Unauthenticated(m) = e {
-                        bail!("the coordinator refused this worker: {m}");
-                    }
-                    tracing::warn!("lease: {}; reconnecting", s.message());
+                if stopping(&self.stop) || done.load(Ordering::SeqCst) {
+                    let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                    return Ok(SessionEnd::Leave);
+                }
+                if lost.load(Ordering::SeqCst) {
                     return Ok(SessionEnd::Reconnect);
                 }
-            };
-            match resp.outcome {
-                Some(Outcome::Task(g)) => {
-                    if g.job_digest != job.job_digest {
+                let mut stop = self.stop.clone();
+                let resp = tokio::select! {
+                    r = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 10_000 }) => r,
+                    _ = stop.changed() => continue,
+                };
+                let resp = match resp {
+                    Ok(r) => r.into_inner(),
+                    Err(s) => {
+                        if let ApiError::Unauthenticated(m) = ApiError::from(&s) {
+                            bail!("the coordinator refused this worker: {m}");
+                        }
+                        tracing::warn!("lease: {}; reconnecting", s.message());
                         return Ok(SessionEnd::Reconnect);
                     }
-                    let (Some(key), Some(lease)) = (g.key, g.lease) else { continue };
-                    let prep = g.preparation;
-                    let loaded = self.loaded.as_mut().expect("loaded before the session");
-                    if !prep {
-                        // A render task names the assembled preprocess (farmed
-                        // out, it did not exist when this worker joined).
-                        if let Err(e) = loaded.ensure_prepared(client, &g.preprocess_digest).await {
-                            tracing::warn!("cannot install the job's preprocess: {e:#}; reconnecting");
-                            return Ok(SessionEnd::Reconnect);
+                };
+                let l = match resp.outcome {
+                    Some(Outcome::Task(g)) => match Leased::new(g, job, held) {
+                        Some(Ok(l)) => l,
+                        Some(Err(())) => return Ok(SessionEnd::Reconnect),
+                        None => continue,
+                    },
+                    Some(Outcome::RetryAfterMs(ms)) => {
+                        self.sleep(Duration::from_millis((ms as u64).clamp(10, 2000))).await;
+                        continue;
+                    }
+                    Some(Outcome::Done(_)) => {
+                        let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                        tracing::info!("the job is done");
+                        return Ok(SessionEnd::Leave);
+                    }
+                    Some(Outcome::Held(reason)) => {
+                        tracing::warn!("job on hold: {reason}");
+                        self.sleep(Duration::from_millis(job.heartbeat_ms.max(100) as u64)).await;
+                        continue;
+                    }
+                    None => continue,
+                };
+                match self.start(client, l).await {
+                    Some(r) => running.push_back(r),
+                    None => return Ok(SessionEnd::Reconnect),
+                }
+            }
+            // Tasks render: upload what waits and start a second one meanwhile.
+            let mut reconnect = false;
+            match self.flush(client, id, chunk, held).await? {
+                // Busy: the results wait for the next turn; the renders go on.
+                Flushed::All | Flushed::Busy(_) => {}
+                Flushed::Reconnect => reconnect = true,
+            }
+            if !reconnect && running.len() < 2 && !stopping(&self.stop) && !done.load(Ordering::SeqCst) && !lost.load(Ordering::SeqCst) {
+                // Never wait here: a lease that blocks could outlive the
+                // render, and the result that would unblock it would wait.
+                if let Ok(r) = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 0 }).await {
+                    match r.into_inner().outcome {
+                        Some(Outcome::Task(g)) => match Leased::new(g, job, held) {
+                            Some(Ok(l)) => match self.start(client, l).await {
+                                Some(r) => running.push_back(r),
+                                None => reconnect = true,
+                            },
+                            Some(Err(())) => reconnect = true,
+                            None => {}
+                        },
+                        Some(Outcome::Done(_)) => done.store(true, Ordering::SeqCst),
+                        _ => {}
+                    }
+                }
+            }
+            let Some(Running { l, mut render }) = running.pop_front() else { continue };
+            let r = loop {
+                tokio::select! {
+                    r = &mut render => break r,
+                    _ = tokio::time::sleep(Duration::from_millis(50)) => {
+                        if done.load(Ordering::SeqCst) {
+                            // The job finished without us: no point in finishing these tasks.
+                            let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
+                            return Ok(SessionEnd::Leave);
                         }
                     }
-                    if let Ok(mut h) = held.lock() {
-                        h.push(pb::HeldLease { key: Some(key), lease: Some(lease), preparation: prep });
-                    }
-                    let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
-                    let (width, height) = (world.settings.width, world.settings.height);
-                    let pool = self.pool.clone();
-                    let k: sweep_core::TaskKey = key.into();
-                    if prep {
-                        tracing::debug!(frame = k.frame, "running a preprocess part");
-                    } else {
-                        tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
-                    }
-                    let render = tokio::task::spawn_blocking(move || {
-                        pool.install(|| {
-                            let t = Instant::now();
-                            if prep {
-                                integrator
-                                    .prepare_part(&world, k.frame)
-                                    .map(|b| Work::Part(b, t.elapsed().as_secs_f64()))
-                                    .map_err(|e| format!("preprocess part failed: {e}"))
-                            } else {
-                                Ok(Work::Task(Box::new(integrator.run_task(&world, k))))
-                            }
-                        })
-                    });
-                    let mut render = render;
-                    let r = loop {
-                        tokio::select! {
-                            r = &mut render => break r,
-                            _ = tokio::time::sleep(Duration::from_millis(50)) => {
-                                if done.load(Ordering::SeqCst) {
-                                    // The job finished without us: no point in finishing this task.
-                                    let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
-                                    return Ok(SessionEnd::Leave);
-                                }
-                            }
-                        }
-                    };
-                    let failed = |msg: String| pb::ReportFailureRequest { worker_id: id, key: Some(key), lease: Some(lease), error: msg, preparation: prep };
-                    let r = r.unwrap_or_else(|e| Err(format!("{} panicked: {e}", if prep { "preprocess part" } else { "task" })));
-                    let r = match r {
-                        Ok(r) => r,
-                        Err(msg) => {
-                            tracing::error!(iteration = k.iteration, frame = k.frame, "{msg}");
-                            let _ = client.report_failure(failed(msg)).await;
-                            if let Ok(mut h) = held.lock() {
-                                h.retain(|l| l.lease != Some(lease));
-                            }
-                            continue;
-                        }
-                    };
+                }
+            };
+            let k: sweep_core::TaskKey = l.key.into();
+            let r = r.unwrap_or_else(|e| Err(format!("{} panicked: {e}", if l.prep { "preprocess part" } else { "task" })));
+            match r {
+                Ok(w) => {
                     self.report.tasks_rendered += 1;
-                    self.outbox = Some(match r {
-                        Work::Task(r) => Outbox::new(key, lease, &g, &r)?,
-                        Work::Part(bytes, seconds) => Outbox::part(key, lease, &g, bytes, seconds, width, height),
-                    });
+                    let ob = self.encode(&l, w).await?;
+                    self.outbox.push_back(ob);
                     if self.fault.delay_submit_ms > 0 {
                         tokio::time::sleep(Duration::from_millis(self.fault.delay_submit_ms)).await;
                     }
                 }
-                Some(Outcome::RetryAfterMs(ms)) => self.sleep(Duration::from_millis((ms as u64).clamp(10, 2000))).await,
-                Some(Outcome::Done(_)) => {
-                    let _ = client.deregister(pb::DeregisterRequest { worker_id: id }).await;
-                    tracing::info!("the job is done");
-                    return Ok(SessionEnd::Leave);
+                Err(msg) => {
+                    tracing::error!(iteration = k.iteration, frame = k.frame, "{msg}");
+                    let failed = pb::ReportFailureRequest { worker_id: id, key: Some(l.key), lease: Some(l.lease), error: msg, preparation: l.prep };
+                    let _ = client.report_failure(failed).await;
+                    release(held, l.lease);
                 }
-                Some(Outcome::Held(reason)) => {
-                    tracing::warn!("job on hold: {reason}");
-                    self.sleep(Duration::from_millis(job.heartbeat_ms.max(100) as u64)).await;
+            }
+            if reconnect {
+                // Keep what the other render makes: its result uploads after
+                // the reconnect, under its lease's tag (as the outbox does).
+                while let Some(r) = running.pop_front() {
+                    self.finish_orphan(r).await?;
                 }
-                None => {}
+                return Ok(SessionEnd::Reconnect);
             }
         }
+    }
+
+    /// Upload the waiting results in order, until one is not answered.
+    async fn flush(&mut self, client: &mut Client, id: u64, chunk: usize, held: &Held) -> Result<Flushed> {
+        while let Some(ob) = self.outbox.front() {
+            let lease = ob.lease;
+            match ob.submit(client, id, chunk, &self.fault).await {
+                Ok(r) => {
+                    if r.committed {
+                        self.report.committed += 1;
+                    } else {
+                        self.report.duplicates += 1;
+                    }
+                    release(held, lease);
+                    self.outbox.pop_front();
+                }
+                Err(e) => match e {
+                    ApiError::StaleLease(_) | ApiError::Invalid(_) | ApiError::DataLoss(_) | ApiError::NotFound(_) => {
+                        tracing::warn!("result refused: {e}; dropping it");
+                        self.report.refused += 1;
+                        release(held, ob.lease);
+                        self.outbox.pop_front();
+                    }
+                    ApiError::UnknownWorker(_) => return Ok(Flushed::Reconnect),
+                    ApiError::Busy { retry_after_ms } => return Ok(Flushed::Busy(retry_after_ms as u64)),
+                    ApiError::Unauthenticated(m) => bail!("the coordinator refused this worker: {m}"),
+                    other => {
+                        tracing::warn!("submit: {other}; will retry");
+                        return Ok(Flushed::Reconnect);
+                    }
+                },
+            }
+        }
+        Ok(Flushed::All)
+    }
+
+    /// Start rendering `l` on the render threads (installing the job's
+    /// preprocess first if a render task needs it); `None`: reconnect.
+    async fn start(&mut self, client: &mut Client, l: Leased) -> Option<Running> {
+        let loaded = self.loaded.as_mut().expect("loaded before the session");
+        if !l.prep {
+            // A render task names the assembled preprocess (farmed
+            // out, it did not exist when this worker joined).
+            if let Err(e) = loaded.ensure_prepared(client, &l.g.preprocess_digest).await {
+                tracing::warn!("cannot install the job's preprocess: {e:#}; reconnecting");
+                return None;
+            }
+        }
+        let (world, integrator) = (loaded.world.clone(), loaded.integrator.clone());
+        let pool = self.pool.clone();
+        let k: sweep_core::TaskKey = l.key.into();
+        let prep = l.prep;
+        if prep {
+            tracing::debug!(frame = k.frame, "running a preprocess part");
+        } else {
+            tracing::debug!(iteration = k.iteration, frame = k.frame, "rendering");
+        }
+        let render = tokio::task::spawn_blocking(move || {
+            pool.install(|| {
+                let t = Instant::now();
+                if prep {
+                    integrator
+                        .prepare_part(&world, k.frame)
+                        .map(|b| Work::Part(b, t.elapsed().as_secs_f64()))
+                        .map_err(|e| format!("preprocess part failed: {e}"))
+                } else {
+                    Ok(Work::Task(Box::new(integrator.run_task(&world, k))))
+                }
+            })
+        });
+        Some(Running { l, render })
+    }
+
+    /// Wait for a render begun before a reconnect and keep its result.
+    async fn finish_orphan(&mut self, r: Running) -> Result<()> {
+        if let Ok(Ok(w)) = r.render.await {
+            self.report.tasks_rendered += 1;
+            let ob = self.encode(&r.l, w).await?;
+            self.outbox.push_back(ob);
+        }
+        Ok(())
+    }
+
+    /// The result `w` of `l` encoded for upload (off the async threads).
+    async fn encode(&self, l: &Leased, w: Work) -> Result<Outbox> {
+        let (width, height) = self.loaded.as_ref().map_or((0, 0), |x| (x.world.settings.width, x.world.settings.height));
+        let g = l.g.clone();
+        let (key, lease) = (l.key, l.lease);
+        tokio::task::spawn_blocking(move || match w {
+            Work::Task(r) => Outbox::new(key, lease, &g, &r),
+            Work::Part(bytes, seconds) => Ok(Outbox::part(key, lease, &g, bytes, seconds, width, height)),
+        })
+        .await
+        .map_err(|e| anyhow!("encoding a result panicked: {e}"))?
+    }
+}
+
+type Held = Arc<Mutex<Vec<pb::HeldLease>>>;
+
+/// What the session's upload loop ended with.
+enum Flushed {
+    /// Every waiting result is answered.
+    All,
+    /// The coordinator asked to wait this long, ms.
+    Busy(u64),
+    /// The coordinator is lost or forgot us.
+    Reconnect,
+}
+
+/// A task leased (its grant), renewed by the heartbeat until its result is answered.
+struct Leased {
+    g: pb::TaskGrant,
+    key: pb::TaskKey,
+    lease: pb::Lease,
+    prep: bool,
+}
+
+impl Leased {
+    /// The grant `g` as a lease the heartbeat renews; `Some(Err)`: it is
+    /// another job's (reconnect), `None`: it names no task.
+    fn new(g: pb::TaskGrant, job: &pb::JobInfo, held: &Held) -> Option<std::result::Result<Leased, ()>> {
+        if g.job_digest != job.job_digest {
+            return Some(Err(()));
+        }
+        let (Some(key), Some(lease)) = (g.key, g.lease) else { return None };
+        let prep = g.preparation;
+        if let Ok(mut h) = held.lock() {
+            h.push(pb::HeldLease { key: Some(key), lease: Some(lease), preparation: prep });
+        }
+        Some(Ok(Leased { g, key, lease, prep }))
+    }
+}
+
+/// A task on the render threads.
+struct Running {
+    l: Leased,
+    render: tokio::task::JoinHandle<std::result::Result<Work, String>>,
+}
+
+/// Stop renewing `lease` (its result is answered, or it failed).
+fn release(held: &Held, lease: pb::Lease) {
+    if let Ok(mut h) = held.lock() {
+        h.retain(|l| l.lease != Some(lease));
     }
 }
