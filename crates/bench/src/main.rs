@@ -123,8 +123,9 @@ struct AccuracyArgs {
     /// Samples per pixel of one pt iteration.
     #[arg(long, default_value_t = 2)]
     pt_spp: u32,
-    /// PMC-ER stratified positions per pixel per iteration (N_uniform; the paper's 4 makes iterations 4x coarser).
-    #[arg(long, default_value_t = 1)]
+    /// PMC-ER stratified positions per pixel per iteration (N_uniform; default 2, pt's --pt-spp default,
+    /// so both pay the same per-iteration cost per sample; the paper's 4 makes iterations coarser).
+    #[arg(long, default_value_t = 2)]
     pmcer_uniform: u32,
     /// PMC-ER preprocess samples per pixel (default: the paper's 16).
     #[arg(long)]
