@@ -17,8 +17,10 @@ use std::sync::{Arc, Mutex};
 use sweep_accel::Accel;
 
 /// What a world keeps of frame structures by default: 1 GiB. The bundled
-/// scenes need 0.1–4 MiB a frame, so every frame of a shot stays; a frame
-/// bigger than the budget is built per task, as without the cache.
+/// scenes have at most 4 428 triangles, so a frame's structure is well
+/// under 1 MiB (about 90 bytes a triangle: CWBVH nodes, the reordered
+/// triangles, their ids) and every frame of a shot stays; a frame bigger
+/// than the budget is built per task, as without the cache.
 pub const DEFAULT_FRAME_CACHE_BYTES: usize = 1 << 30;
 
 /// Frame structures kept up to a byte budget (least recently used out first).
