@@ -205,7 +205,7 @@ impl Worker {
         lost: &Arc<AtomicBool>,
     ) -> Result<SessionEnd> {
         let chunk = self.args.chunk_bytes.clamp(1, (job.max_chunk_bytes as usize).clamp(1, MAX_CHUNK_BYTES));
-        // Pipelining: up to two tasks render at once on the one thread
+        // Pipelining: up to two render tasks at once on the one thread
         // pool, and while they do, finished results upload and the next
         // task is leased (without waiting). So the render threads neither
         // idle through encode, upload and lease, nor through the tail of a
@@ -279,7 +279,11 @@ impl Worker {
                 Flushed::All | Flushed::Busy(_) => {}
                 Flushed::Reconnect => reconnect = true,
             }
-            if !reconnect && running.len() < 2 && !stopping(&self.stop) && !done.load(Ordering::SeqCst) && !lost.load(Ordering::SeqCst) {
+            // Preprocess parts run one at a time: each reports its own wall
+            // seconds, and the preprocess's time is their sum (preprocess.rs),
+            // which two overlapping parts would overstate.
+            let alone = running.iter().any(|r| r.l.prep);
+            if !reconnect && !alone && running.len() < 2 && !stopping(&self.stop) && !done.load(Ordering::SeqCst) && !lost.load(Ordering::SeqCst) {
                 // Never wait here: a lease that blocks could outlive the
                 // render, and the result that would unblock it would wait.
                 if let Ok(r) = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 0 }).await {
