@@ -1,6 +1,7 @@
 //! The worker's life with one coordinator: register, load the job, then
-//! the session loop (upload what the outbox holds, lease a task, render it
-//! with every thread, keep the result in the outbox) beside a heartbeat
+//! the session loop (lease a task and render it with every thread; while
+//! it renders, upload what the outbox holds and lease and start a second
+//! render task; keep each result in the outbox) beside a heartbeat
 //! that renews the leases it holds; reconnect with backoff when the
 //! coordinator is lost, leave when the job is done or on a stop signal.
 
@@ -68,7 +69,7 @@ fn stopping(stop: &watch::Receiver<bool>) -> bool {
 
 impl Worker {
     /// A worker with `args`, its render threads started; it stops (after
-    /// its current task) once `stop` turns true.
+    /// the tasks it is rendering) once `stop` turns true.
     pub fn new(args: JoinArgs, stop: watch::Receiver<bool>) -> Result<Worker> {
         let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
         let pool = rayon::ThreadPoolBuilder::new()
