@@ -236,9 +236,8 @@ fn direct_separate_keeps_the_bookkeeping_in_the_image_sweep() {
 #[test]
 fn direct_auto_follows_the_scene_and_its_share_of_indirect_light() {
     let key = TaskKey { iteration: 0, frame: 0 };
-    let mut s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 32, 3) };
+    let s = RenderSettings { pmcer: sweep_core::PmcerSettings::default(), ..settings(Integrator::Pmcer, 32, 3) };
     assert_eq!(s.pmcer.direct, DirectMode::Auto, "the default");
-    s.pmcer.direct = DirectMode::Auto;
     let diffuse = World::new(Arc::new(diffuse_box()), s.clone());
     assert_eq!(diffuse.settings.pmcer.direct, DirectMode::NonSpecular);
     let (_, st) = task_with_stats(&diffuse, key);

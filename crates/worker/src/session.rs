@@ -248,9 +248,9 @@ impl Worker {
                 };
                 let l = match resp.outcome {
                     Some(Outcome::Task(g)) => match Leased::new(g, job, held) {
-                        Some(Ok(l)) => l,
-                        Some(Err(())) => return Ok(SessionEnd::Reconnect),
-                        None => continue,
+                        Granted::Task(l) => l,
+                        Granted::OtherJob => return Ok(SessionEnd::Reconnect),
+                        Granted::NoTask => continue,
                     },
                     Some(Outcome::RetryAfterMs(ms)) => {
                         self.sleep(Duration::from_millis((ms as u64).clamp(10, 2000))).await;
@@ -290,12 +290,12 @@ impl Worker {
                 if let Ok(r) = client.lease_task(pb::LeaseTaskRequest { worker_id: id, wait_ms: 0 }).await {
                     match r.into_inner().outcome {
                         Some(Outcome::Task(g)) => match Leased::new(g, job, held) {
-                            Some(Ok(l)) => match self.start(client, l).await {
+                            Granted::Task(l) => match self.start(client, l).await {
                                 Some(r) => running.push_back(r),
                                 None => reconnect = true,
                             },
-                            Some(Err(())) => reconnect = true,
-                            None => {}
+                            Granted::OtherJob => reconnect = true,
+                            Granted::NoTask => {}
                         },
                         Some(Outcome::Done(_)) => done.store(true, Ordering::SeqCst),
                         _ => {}
@@ -459,19 +459,28 @@ struct Leased {
     prep: bool,
 }
 
+/// What a task grant is to this session.
+enum Granted {
+    /// A task of this job, now renewed by the heartbeat.
+    Task(Leased),
+    /// Another job's: the coordinator changed jobs (reconnect).
+    OtherJob,
+    /// A grant naming no task (ignored).
+    NoTask,
+}
+
 impl Leased {
-    /// The grant `g` as a lease the heartbeat renews; `Some(Err)`: it is
-    /// another job's (reconnect), `None`: it names no task.
-    fn new(g: pb::TaskGrant, job: &pb::JobInfo, held: &Held) -> Option<std::result::Result<Leased, ()>> {
+    /// The grant `g` as a lease the heartbeat renews, if it is one of this job's.
+    fn new(g: pb::TaskGrant, job: &pb::JobInfo, held: &Held) -> Granted {
         if g.job_digest != job.job_digest {
-            return Some(Err(()));
+            return Granted::OtherJob;
         }
-        let (Some(key), Some(lease)) = (g.key, g.lease) else { return None };
+        let (Some(key), Some(lease)) = (g.key, g.lease) else { return Granted::NoTask };
         let prep = g.preparation;
         if let Ok(mut h) = held.lock() {
             h.push(pb::HeldLease { key: Some(key), lease: Some(lease), preparation: prep });
         }
-        Some(Ok(Leased { g, key, lease, prep }))
+        Granted::Task(Leased { g, key, lease, prep })
     }
 }
 

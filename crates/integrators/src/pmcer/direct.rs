@@ -51,15 +51,12 @@ use crate::pt::{self, Recorder};
 /// which every path-space kernel keeps (module docs), so both are closed
 /// under the chains.
 pub fn deposits_directly(mode: DirectMode, p: &Path) -> bool {
-    SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular())).deposited_directly(mode)
+    class(p).deposited_directly(mode)
 }
 
-/// Indirect diffuse light: no specular vertex, and not [Eye, Light] or
-/// [Eye, Diffuse, Light] — what `non-specular` deposits directly and
-/// `separate` leaves to chains.
-pub fn is_indirect_diffuse(p: &Path) -> bool {
-    let c = SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular()));
-    c.non_specular && !c.direct
+/// The classes of the whole recorded path `p` ([`SeedClass::of`]).
+pub fn class(p: &Path) -> SeedClass {
+    SeedClass::of(&p.v, &[], p.v.iter().any(|v| v.is_specular()))
 }
 
 /// [Eye, Light] or [Eye, Diffuse, Light] ([`SeedClass::of`]).

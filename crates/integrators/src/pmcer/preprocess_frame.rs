@@ -182,13 +182,14 @@ pub fn run_frame(world: &World, k: u32) -> FramePart {
                         acc.caustic += 1;
                     }
                     let le = sd.contrib.luminance() as f64;
+                    let class = super::direct::class(&sd.path);
                     if valid && le.is_finite() && le > 0.0 {
                         acc.energy += le;
-                        if super::direct::is_indirect_diffuse(&sd.path) {
+                        if class.indirect_diffuse() {
                             acc.indirect += le;
                         }
                     }
-                    if i == 0 && !super::direct::deposits_directly(s.pmcer.direct, &sd.path) {
+                    if i == 0 && !class.deposited_directly(s.pmcer.direct) {
                         acc.cost.chain_energy += le;
                     }
                 }

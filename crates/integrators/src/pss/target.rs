@@ -77,6 +77,12 @@ impl SeedClass {
             && (3..n).any(|i| at(i).is_some_and(|v| !v.is_specular()));
         SeedClass { direct, non_specular: !(prefix_specular || tail.iter().any(|v| v.is_specular())), caustic }
     }
+    /// Indirect diffuse light: no specular vertex, and not [Eye, Light] or
+    /// [Eye, Diffuse, Light] — what `non-specular` deposits directly and
+    /// `separate` leaves to chains (the share `direct = auto` decides by).
+    pub fn indirect_diffuse(self) -> bool {
+        self.non_specular && !self.direct
+    }
     /// Whether `mode` deposits such a path without chains (the one rule:
     /// `pmcer::direct::deposits_directly` classifies a recorded path and
     /// asks this).
