@@ -156,8 +156,8 @@ def node_locals(g, buffers, t):
 
 def material_of(g, idx):
     if idx is None:
-        return {"name": "default", "base_color": [0.8, 0.8, 0.8], "metallic": 0.0, "transmission": 0.0,
-                "ior": 1.5, "volume": False, "emission": [0.0, 0.0, 0.0], "double_sided": False}
+        return {"name": "default", "base_color": [0.8, 0.8, 0.8], "metallic": 0.0, "roughness": 1.0, "transmission": 0.0,
+                "ior": 1.5, "specular": [1.0, 1.0, 1.0], "volume": False, "emission": [0.0, 0.0, 0.0], "double_sided": False}
     m = g["materials"][idx]
     pbr = m.get("pbrMetallicRoughness", {})
     ext = m.get("extensions", {})
@@ -166,8 +166,15 @@ def material_of(g, idx):
         "name": m.get("name", f"material {idx}"),
         "base_color": pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0])[:3],
         "metallic": pbr.get("metallicFactor", 1.0),
+        "roughness": pbr.get("roughnessFactor", 1.0),
         "transmission": ext.get("KHR_materials_transmission", {}).get("transmissionFactor", 0.0),
         "ior": ext.get("KHR_materials_ior", {}).get("ior", 1.5),
+        # KHR_materials_specular's factor × colour (default 1): the weight of
+        # the dielectric layer, which scenegen writes as a mirror's
+        # reflectance on an ior-0 dielectric over black (sweep_scene's
+        # exact_kind).
+        "specular": [ext.get("KHR_materials_specular", {}).get("specularFactor", 1.0) * c
+                     for c in ext.get("KHR_materials_specular", {}).get("specularColorFactor", [1.0, 1.0, 1.0])],
         "volume": "KHR_materials_volume" in ext,
         "emission": [c * strength for c in m.get("emissiveFactor", [0.0, 0.0, 0.0])],
         "double_sided": m.get("doubleSided", False),

@@ -24,6 +24,8 @@ two renderers compute the same estimator as closely as their models allow:
 - materials as sweep's loader reads glTF: transmission ≥ 0.5 → `dielectric`
   (ior, `thindielectric` without KHR_materials_volume), else metallic ≥ 0.5 →
   perfect mirror (`conductor`, material none, reflectance = base colour),
+  else a smooth ior-0 dielectric over black → the same mirror with
+  reflectance specularFactor × specularColorFactor (scenegen's mirror),
   else Lambertian `diffuse`; sweep's diffuse and mirror reflect on both
   sides, so they are wrapped in `twosided`; emission → one-sided `area`
   emitter on a black diffuse surface;
@@ -69,6 +71,13 @@ def bsdf_for(mat):
         return d
     if mat["metallic"] >= 0.5:
         return {"type": "twosided", "bsdf": {"type": "conductor", "material": "none", "specular_reflectance": c}}
+    if mat["ior"] == 0.0 and mat["base_color"] == [0.0, 0.0, 0.0] and mat.get("roughness", 0.0) == 0.0:
+        # An ior-0 dielectric over black: Fresnel 1 at every angle, so a
+        # mirror of reflectance specularFactor × specularColorFactor (how
+        # scenegen writes a mirror since the glTF material loader; before,
+        # mirrors were metallic and this read them as black diffuse).
+        r = {"type": "rgb", "value": mat.get("specular", [1.0, 1.0, 1.0])}
+        return {"type": "twosided", "bsdf": {"type": "conductor", "material": "none", "specular_reflectance": r}}
     return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": c}}
 
 

@@ -40,8 +40,11 @@ share one reference.
 Settings mapping (see bench/mitsuba_cornell.py): Mitsuba max_depth =
 sweep's + 1 (it counts segments, sweep counts intersections), both with
 their default roulette (Mitsuba rr_depth 5; sweep's default rr_depth),
-NEE + BSDF sampling with MIS in both, box pixel filter, Mitsuba's
-`independent` sampler. The `llvm_ad_rgb` variant is Mitsuba's fast CPU
+NEE + BSDF sampling with MIS in both, box pixel filter, sweep's default
+sampler (padded Sobol; a build or wrapper may pass `--sampler lhs`) and
+Mitsuba's `--mitsuba-sampler` (default `independent`, its own default;
+`ldsampler` is its (0,2)-sequence sampler, the like-for-like partner of
+sweep's padded Sobol). The `llvm_ad_rgb` variant is Mitsuba's fast CPU
 path (vectorised JIT): its whole-process time includes the kernel
 compilation, as sweep's includes its BVH build.
 
@@ -102,6 +105,7 @@ def mitsuba_child(a):
     export_dir = tempfile.mkdtemp(prefix="ptvm-ply-")
     manifest = gltf_to_ply.export(a.scene, export_dir, a.time)
     d = mitsuba_cornell.scene_dict(mi, export_dir, manifest, w, h, a.max_depth, rr_depth=5)
+    d["sensor"]["sampler"] = {"type": a.mitsuba_sampler}
     scene = mi.load_dict(d)
     t = time.perf_counter()
     img = mi.render(scene, spp=a.spp, seed=a.seed)
@@ -144,9 +148,10 @@ def render_sweep(a, scene, frame, spp, seed, out_exr, binary=None):
             "rr_depth": rj["settings"].get("rr_depth")}
 
 
-def render_mitsuba(a, scene, frame, spp, seed, out_exr):
+def render_mitsuba(a, scene, frame, spp, seed, out_exr, sampler=None):
     t = frame / scene_fps(scene)
     cmd = [sys.executable, os.path.abspath(__file__), "--_mitsuba-child", "--scene", scene, "--time", repr(t),
+           "--mitsuba-sampler", sampler or a.mitsuba_sampler,
            "--spp", str(spp), "--seed", str(seed), "--out", out_exr, "--resolution", a.resolution,
            "--threads", str(a.threads), "--variant", a.variant, "--max-depth", str(a.max_depth)]
     wall, cpu, stdout = run_timed(cmd, llvm_env())
@@ -180,7 +185,9 @@ def reference(a, scene, frame):
         render_sweep(a, scene, frame, a.ref_spp, 900_001, ps)
     if not os.path.exists(pm):
         print(f"  reference: Mitsuba {a.ref_spp} spp ...", file=sys.stderr, flush=True)
-        render_mitsuba(a, scene, frame, a.ref_spp, 900_001, pm)
+        # Always `independent`, so that one cached reference serves every
+        # --mitsuba-sampler (all are unbiased).
+        render_mitsuba(a, scene, frame, a.ref_spp, 900_001, pm, sampler="independent")
     s, m = read_exr(ps), read_exr(pm)
     ref = 0.5 * (s + m)
     # Relative difference of the image means, z from the pixel spread of the difference.
@@ -213,6 +220,9 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--max-depth", type=int, default=64, help="sweep's; Mitsuba gets + 1")
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--mitsuba-sampler", default="independent",
+                    help="Mitsuba's sampler for the timed runs: independent (its default), stratified, multijitter, "
+                         "orthogonal or ldsampler (its (0,2)-sequence sampler, the counterpart of sweep's --sampler sobol)")
     ap.add_argument("--ref-dir", default=os.path.join(tempfile.gettempdir(), "ptvm-ref"))
     ap.add_argument("--json", help="also write the results here")
     # Child mode (internal).
@@ -235,7 +245,7 @@ def main():
     print(f"machine: {machine()}; load average at start {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
     print(f"sweep builds: {', '.join(f'{l} = {p}' for l, p in a.sweeps)}")
     print(f"{a.resolution}, {a.spp} spp, max depth {a.max_depth}, {a.threads} threads, reference 2×{a.ref_spp} spp, "
-          f"{a.repeat} timed runs each, Mitsuba {a.variant}")
+          f"{a.repeat} timed runs each, Mitsuba {a.variant} with the {a.mitsuba_sampler} sampler")
     rows = []
     work = tempfile.mkdtemp(prefix="ptvm-")
     for item in a.scenes.split(","):

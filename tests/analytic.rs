@@ -203,6 +203,35 @@ fn rectangle_light_direct_only_max_depth_one() {
     l.check("max depth 1", &w, 4);
 }
 
+/// The path tracer's samplers on the large close light: both unbiased
+/// against the closed form (z-tests, as above), and padded Sobol's per-pixel
+/// variance — direct light only, where its first-bounce nets stratify the
+/// light position and the BSDF direction jointly — well below that of
+/// Latin-hypercube sampling, which stratifies only the pixel area. The
+/// variance is measured across k iterations per pixel and averaged over
+/// 1024 pixels (each with k − 1 = 15 degrees of freedom, so the mean has a
+/// relative standard error near √(2/15/1024) ≈ 1.1%); the bound 0.8 is far
+/// from both noise and the measured ratio (about 0.4).
+#[test]
+fn padded_sobol_lowers_the_variance_of_direct_light_without_bias() {
+    let l = RectLight { rho: 0.8, le: 2.0, rect: [-2.0, 2.0, -2.0, 2.0], h: 0.25 };
+    let sobol = l.world(Vec3::new(2.0, 0.1, 0.3), Vec3::new(2.0, 0.0, 0.3), 0.8, 16, 8, 1);
+    assert_eq!(sobol.settings.sampler, sweep_core::SamplerKind::Sobol, "the default");
+    let mut s = sobol.settings.clone();
+    s.sampler = sweep_core::SamplerKind::Lhs;
+    let lhs = World::new(sobol.scene.clone(), s);
+    let k = 16;
+    let mean_var = |w: &World, what: &str| {
+        l.check(what, w, k);
+        let runs = render_runs(w, 0, k);
+        let pv = runs.pixel_mean_var(|p| p[1]);
+        pv.iter().map(|(_, v)| v).sum::<f64>() / pv.len() as f64
+    };
+    let (v_sobol, v_lhs) = (mean_var(&sobol, "padded Sobol"), mean_var(&lhs, "Latin hypercube"));
+    eprintln!("per-pixel variance of the mean: padded Sobol {v_sobol:e}, Latin hypercube {v_lhs:e}, ratio {:.3}", v_sobol / v_lhs);
+    assert!(v_sobol < 0.8 * v_lhs, "padded Sobol {v_sobol:e} against Latin hypercube {v_lhs:e}");
+}
+
 // ------------------------------------------------- punctual (delta) lights
 
 /// A diffuse floor (albedo ρ, y = 0, 100 m) lit only by one punctual light:

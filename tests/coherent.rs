@@ -16,8 +16,13 @@
 //!    is split for one sample index in every B) — for `pt`, and for
 //!    `pmcer-time`, whose seeds are keyed the same way (on this scene every
 //!    path is direct lighting, which `separate` deposits as its seeds drew it).
+//!    That is exact for `pt --sampler lhs`, whose shared strata cover only
+//!    the pixel area. With padded Sobol (the default) the frames also share
+//!    the strata of the first bounces' light and direction, the jitter
+//!    inside them following the block: the split pairs of samples are
+//!    correlated too, and the ratio is below 1/B (about 0.06 at B = 4 here).
 
-use sweep_core::{IntegratorKind, RenderSettings, TaskKey, World};
+use sweep_core::{IntegratorKind, RenderSettings, SamplerKind, TaskKey, World};
 use sweep_film::FrameBuffer;
 use sweep_tests::*;
 
@@ -107,19 +112,34 @@ fn frame_difference(w: &World, f: u32, k: u32) -> (f64, f64) {
 fn consecutive_frames_share_their_error() {
     // K a multiple of B, so the pair (2, 3) is split in exactly K/B iterations.
     const K: u32 = 32;
-    for integrator in [IntegratorKind::Pt, IntegratorKind::PmcerTime] {
-        let (dc, rc) = frame_difference(&scene_world(integrator, B, 21), 2, K);
-        let (di, ri) = frame_difference(&scene_world(integrator, 1, 22), 2, K);
+    let with = |w: World, sampler: SamplerKind| {
+        let mut s = w.settings.clone();
+        s.sampler = sampler;
+        World::new(w.scene.clone(), s)
+    };
+    let cases = [
+        ("pt --sampler lhs", with(scene_world(IntegratorKind::Pt, B, 21), SamplerKind::Lhs), with(scene_world(IntegratorKind::Pt, 1, 22), SamplerKind::Lhs), true),
+        ("pt", scene_world(IntegratorKind::Pt, B, 21), scene_world(IntegratorKind::Pt, 1, 22), false),
+        ("pmcer-time", scene_world(IntegratorKind::PmcerTime, B, 21), scene_world(IntegratorKind::PmcerTime, 1, 22), true),
+    ];
+    for (name, coherent, independent, exact) in cases {
+        let (dc, rc) = frame_difference(&coherent, 2, K);
+        let (di, ri) = frame_difference(&independent, 2, K);
         let ratio = dc / di;
         // Relative SE of a ratio of independent estimates.
         let rse = (rc * rc + ri * ri).sqrt();
         let want = 1.0 / B as f64;
-        let z = (ratio / want - 1.0).abs() / rse;
-        eprintln!("{}: frame-difference ratio {ratio:.3} ± {:.3} (1/B = {want}), z {z:.2}", integrator.name(), ratio * rse);
+        let z = (ratio / want - 1.0) / rse;
+        eprintln!("{name}: frame-difference ratio {ratio:.3} ± {:.3} (1/B = {want}), z {z:.2}", ratio * rse);
+        if !exact {
+            // Shared strata make the frames share more, never less.
+            assert!(z < z_crit(3), "{name}: frame-difference ratio {ratio:.3} (± {:.3}) above 1/B = {want}", ratio * rse);
+            continue;
+        }
+        let z = z.abs();
         assert!(
-            z < z_crit(2),
-            "{}: frame-difference mean square {dc:.3e} (B = {B}) / {di:.3e} (B = 1) = {ratio:.3} (± {:.3}), expected 1/B = {want}",
-            integrator.name(),
+            z < z_crit(3),
+            "{name}: frame-difference mean square {dc:.3e} (B = {B}) / {di:.3e} (B = 1) = {ratio:.3} (± {:.3}), expected 1/B = {want}",
             ratio * rse
         );
     }

@@ -237,6 +237,14 @@ pub struct RenderFlags {
     /// Fresnel transmission of both directions; darker under grazing light).
     #[arg(long)]
     pub layering: Option<String>,
+    /// How `pt` draws each pixel's samples: sobol (Owen-scrambled
+    /// (0,2)-sequences for the pixel, the shutter and the first three
+    /// bounces, padded by random permutations, as pbrt-v4's padded Sobol
+    /// sampler; the default) or lhs (Latin-hypercube strata over the pixel
+    /// and the shutter only, every other number independent; earlier
+    /// versions' sampler). Both are unbiased.
+    #[arg(long)]
+    pub sampler: Option<String>,
     /// Compensate glTF metals' and dielectric layers' GGX lobes for multiple
     /// scattering, as Cycles' Multiscatter GGX (Blender's default
     /// distribution) does: a white rough metal then reflects everything.

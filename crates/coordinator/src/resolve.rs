@@ -29,6 +29,8 @@ pub enum ResolveError {
     Glass(String),
     #[error("--layering '{0}': expected cycles or reciprocal")]
     Layering(String),
+    #[error("--sampler '{0}': expected sobol or lhs")]
+    Sampler(String),
     #[error("{flag} {value}: {why}")]
     Value { flag: &'static str, value: String, why: &'static str },
     /// Frame timing sweep cannot render consistently (overlapping shutters).
@@ -225,6 +227,10 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         None => scene.layering,
         Some(s) => sweep_scene::Layering::parse(s).ok_or_else(|| ResolveError::Layering(s.to_string()))?,
     };
+    let sampler = match f.sampler.as_deref() {
+        None => d.sampler,
+        Some(s) => sweep_core::SamplerKind::parse(s).ok_or_else(|| ResolveError::Sampler(s.to_string()))?,
+    };
     let settings = RenderSettings {
         integrator,
         width,
@@ -246,6 +252,7 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         layering,
         multiscatter: f.multiscatter || scene.multiscatter,
         coherent_frames,
+        sampler,
     };
     // One frame's shutter never overlaps the next (timeline.rs).
     settings.timeline().check()?;
@@ -334,6 +341,16 @@ mod tests {
         assert_eq!(get(Some("thin")).unwrap().glass, GlassMode::Thin);
         assert_eq!(get(Some("auto")).unwrap().glass, GlassMode::Auto);
         assert!(get(Some("solid")).unwrap_err().to_string().contains("--glass"));
+    }
+
+    #[test]
+    fn sampler_flag() {
+        let sc = scene();
+        let get = |v: Option<&str>| resolve_settings(&sc, &RenderFlags { sampler: v.map(str::to_string), ..Default::default() });
+        assert_eq!(get(None).unwrap().sampler, sweep_core::SamplerKind::Sobol);
+        assert_eq!(get(Some("lhs")).unwrap().sampler, sweep_core::SamplerKind::Lhs);
+        assert_eq!(get(Some("sobol")).unwrap().sampler, sweep_core::SamplerKind::Sobol);
+        assert!(matches!(get(Some("halton")), Err(ResolveError::Sampler(_))));
     }
 
     #[test]

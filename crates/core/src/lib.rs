@@ -26,7 +26,7 @@ pub mod world;
 
 pub use camera::CameraModel;
 pub use integrator::{Integrator, PrepareError, PreparedSummary};
-pub use settings::{AlphaMode, DirectMode, IntegratorKind, KernelSpace, PmcerSettings, RadiiUnit, RenderSettings};
+pub use settings::{AlphaMode, DirectMode, IntegratorKind, KernelSpace, PmcerSettings, RadiiUnit, RenderSettings, SamplerKind};
 pub use sparse::SparseFrame;
 pub use task::{Counters, FrameShare, TaskKey, TaskResult, TaskStats};
 pub use timeline::Timeline;

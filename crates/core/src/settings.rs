@@ -26,6 +26,37 @@ impl IntegratorKind {
     }
 }
 
+/// How the path tracer draws a pixel's samples (sweep_sampling::padded_sobol).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SamplerKind {
+    /// Latin-hypercube strata over the pixel area and the shutter, every
+    /// other number independent (every version before `sobol` existed).
+    Lhs,
+    /// Owen-scrambled (0,2)-sequences padded by random permutations for the
+    /// camera and the first three bounces, then independent numbers (pbrt-v4's
+    /// `PaddedSobolSampler`); the default.
+    Sobol,
+}
+
+impl SamplerKind {
+    /// The name the command line and `render.json` use.
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Lhs => "lhs",
+            SamplerKind::Sobol => "sobol",
+        }
+    }
+    /// The kind named `s` (`lhs` or `sobol`).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "lhs" => Some(SamplerKind::Lhs),
+            "sobol" => Some(SamplerKind::Sobol),
+            _ => None,
+        }
+    }
+}
+
 /// Everything a render depends on besides the scene and the seed-independent defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RenderSettings {
@@ -101,6 +132,20 @@ pub struct RenderSettings {
     /// before it existed read and re-serialise unchanged.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub coherent_frames: u32,
+    /// How `pt` draws a pixel's samples ([`SamplerKind`]). Settings written
+    /// before it existed rendered with Latin-hypercube strata, so they read
+    /// as `Lhs` (a resumed job keeps its bytes) and re-serialise unchanged:
+    /// the field is written only when it is not `Lhs`.
+    #[serde(default = "lhs", skip_serializing_if = "is_lhs")]
+    pub sampler: SamplerKind,
+}
+
+fn lhs() -> SamplerKind {
+    SamplerKind::Lhs
+}
+
+fn is_lhs(k: &SamplerKind) -> bool {
+    *k == SamplerKind::Lhs
 }
 
 fn one() -> u32 {
@@ -468,6 +513,7 @@ impl Default for RenderSettings {
             layering: sweep_scene::Layering::Cycles,
             multiscatter: false,
             coherent_frames: 1,
+            sampler: SamplerKind::Sobol,
         }
     }
 }

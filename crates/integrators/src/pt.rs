@@ -10,9 +10,11 @@ use rayon::prelude::*;
 use std::time::Instant;
 use sweep_film::FrameBuffer;
 use sweep_math::{Ray, Rgb};
-use sweep_sampling::{PathSampler, Stream, mis::power_heuristic};
+use sweep_sampling::padded_sobol::Slot;
+use sweep_sampling::{PathSampler, PixelNets, Stream, mis::power_heuristic};
 use sweep_shading::{Bsdf, Sampled, bsdf::Mode, lights::emitted};
 
+use sweep_core::SamplerKind;
 use sweep_core::path::{Vertex, VertexKind};
 use sweep_core::task::{TaskKey, TaskResult, TaskStats};
 use sweep_core::world::{WindowView, World};
@@ -214,37 +216,83 @@ fn permutation(n: u32, rng: &mut Stream) -> Vec<u32> {
     p
 }
 
-/// One pixel's `spp` samples for `key`: Latin-hypercube strata over the
-/// pixel area (and the shutter), each sample a stream keyed by
-/// (seed, frame, pixel, global sample index) — thread count never matters.
+/// How a path-traced sample reads its numbers (`render_pixel`, `trace`):
+/// the pixel position (2) and the shutter time (1), then per bounce the
+/// light choice (1), the light position (2), the lobe (1), the direction
+/// (2) and, from bounce `rr_depth` on, roulette (1). Padded Sobol sampling
+/// stratifies each 2D decision jointly; of the 1D ones, the time and the
+/// first bounce's light and lobe choices (many lights; glass seen from the
+/// eye) are stratified and the later ones drawn independently, which is
+/// cheaper and loses little (docs/benchmarks.md §14).
+/// At a zero shutter the time is not drawn from (`Timeline::sample_time`),
+/// so it takes no stratum.
+pub fn layout(rr_depth: u32, shutter: bool) -> impl Iterator<Item = Slot> {
+    let camera = [Slot::Two, if shutter { Slot::One } else { Slot::Free }].into_iter();
+    let bounces = (0u32..).flat_map(move |depth| {
+        let choice = if depth == 0 { Slot::One } else { Slot::Free };
+        let rr = (depth + 1 >= rr_depth).then_some(Slot::Free);
+        [choice, Slot::Two, choice, Slot::Two].into_iter().chain(rr)
+    });
+    camera.chain(bounces)
+}
+
+/// One pixel's `spp` samples for `key`, each sample's numbers a stream keyed
+/// by (seed, frame, pixel, global sample index) — thread count never
+/// matters — and stratified across the pixel's samples by the settings'
+/// sampler: padded Sobol nets (sweep_sampling::padded_sobol) for the
+/// camera and the first bounces, or Latin-hypercube strata over the pixel
+/// area and the shutter.
 fn render_pixel(view: &WindowView<'_>, key: TaskKey, x: u32, y: u32, st: &mut TaskStats) -> [f64; 3] {
     let world = view.world;
     let s = &world.settings;
     let pixel = (y * s.width + x) as u64;
     let n = s.spp;
     let first = key.iteration as u64 * n as u64;
-    let mut prng = Stream::from_keys(&[s.seed, TAG_PIXEL, s.task_stream_frame(key.frame), key.iteration as u64, pixel]);
-    let py = permutation(n, &mut prng);
-    let pt = permutation(n, &mut prng);
     let timeline = s.timeline();
     let mut sum = [0.0f64; 3];
     let mut c = PathCounters::default();
-    for i in 0..n {
-        // Keyed by the frame, or by the block of frames that shares this
-        // sample's numbers (frame-coherent seeds, settings.coherent_frames).
-        let sf = s.stream_frame(key.frame, first + i as u64);
-        let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]);
-        let fx = (i as f32 + rng.next_f32()) / n as f32;
-        let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
-        let time = timeline.sample_time_stratified(key.frame, pt[i as usize], n, || rng.next_f32());
-        let ray = world.camera.ray(x as f32 + fx, y as f32 + fy, time);
-        let l = radiance(view, ray, &mut rng, &mut c);
+    let mut add = |l: Rgb, st: &mut TaskStats| {
         if l.is_valid_radiance() {
             sum[0] += l.r as f64;
             sum[1] += l.g as f64;
             sum[2] += l.b as f64;
         } else {
             st.non_finite += 1;
+        }
+    };
+    // Keyed like the strata: by the frame, or with frame-coherent seeds by
+    // one value for every frame; the sample's own stream (keyed by the
+    // frame, or by the block of frames that shares this sample's numbers,
+    // settings.coherent_frames) supplies the jitter inside each stratum.
+    let strata_keys = [s.seed, TAG_PIXEL, s.task_stream_frame(key.frame), key.iteration as u64, pixel];
+    match s.sampler {
+        SamplerKind::Sobol => {
+            let nets = PixelNets::new(&strata_keys, n, layout(s.rr_depth, timeline.has_shutter()));
+            for i in 0..n {
+                let sf = s.stream_frame(key.frame, first + i as u64);
+                let mut rng = nets.sampler(i, Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]));
+                let [fx, fy] = rng.next_2d();
+                // Drawn at a zero shutter too, so the bounces' dimensions
+                // do not depend on it.
+                let u = rng.next_f32();
+                let time = timeline.sample_time(key.frame, || u);
+                let ray = world.camera.ray(x as f32 + fx, y as f32 + fy, time);
+                add(radiance(view, ray, &mut rng, &mut c), st);
+            }
+        }
+        SamplerKind::Lhs => {
+            let mut prng = Stream::from_keys(&strata_keys);
+            let py = permutation(n, &mut prng);
+            let pt = permutation(n, &mut prng);
+            for i in 0..n {
+                let sf = s.stream_frame(key.frame, first + i as u64);
+                let mut rng = Stream::from_keys(&[s.seed, TAG_SAMPLE, sf, pixel, first + i as u64]);
+                let fx = (i as f32 + rng.next_f32()) / n as f32;
+                let fy = (py[i as usize] as f32 + rng.next_f32()) / n as f32;
+                let time = timeline.sample_time_stratified(key.frame, pt[i as usize], n, || rng.next_f32());
+                let ray = world.camera.ray(x as f32 + fx, y as f32 + fy, time);
+                add(radiance(view, ray, &mut rng, &mut c), st);
+            }
         }
     }
     st.samples += n as u64;

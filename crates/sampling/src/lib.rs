@@ -9,10 +9,12 @@
 pub mod chi2;
 pub mod distribution;
 pub mod mis;
+pub mod padded_sobol;
 pub mod rng;
 pub mod sampler;
 pub mod warp;
 
 pub use distribution::Distribution1D;
+pub use padded_sobol::{NetSampler, PixelNets};
 pub use rng::Stream;
 pub use sampler::PathSampler;

@@ -39,6 +39,11 @@ impl Stream {
         }
     }
 
+    /// A uniform 32-bit word.
+    #[inline]
+    pub fn next_u32(&mut self) -> u32 {
+        self.rng.next_u32()
+    }
     /// Uniform in [0, 1), with 24 bits of resolution (exactly representable).
     #[inline]
     pub fn next_f32(&mut self) -> f32 {
