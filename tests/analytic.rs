@@ -210,8 +210,8 @@ fn rectangle_light_direct_only_max_depth_one() {
 /// Latin-hypercube sampling, which stratifies only the pixel area. The
 /// variance is measured across k iterations per pixel and averaged over
 /// 1024 pixels (each with k − 1 = 15 degrees of freedom, so the mean has a
-/// relative standard error near √(2/15/1024) ≈ 1.1%); the bound 0.8 is far
-/// from both noise and the measured ratio (about 0.4).
+/// relative standard error near √(2/15/1024) ≈ 1.1%); the bound 0.5 is far
+/// from both noise and the measured ratio (0.167: six times less variance).
 #[test]
 fn padded_sobol_lowers_the_variance_of_direct_light_without_bias() {
     let l = RectLight { rho: 0.8, le: 2.0, rect: [-2.0, 2.0, -2.0, 2.0], h: 0.25 };
@@ -229,7 +229,7 @@ fn padded_sobol_lowers_the_variance_of_direct_light_without_bias() {
     };
     let (v_sobol, v_lhs) = (mean_var(&sobol, "padded Sobol"), mean_var(&lhs, "Latin hypercube"));
     eprintln!("per-pixel variance of the mean: padded Sobol {v_sobol:e}, Latin hypercube {v_lhs:e}, ratio {:.3}", v_sobol / v_lhs);
-    assert!(v_sobol < 0.8 * v_lhs, "padded Sobol {v_sobol:e} against Latin hypercube {v_lhs:e}");
+    assert!(v_sobol < 0.5 * v_lhs, "padded Sobol {v_sobol:e} against Latin hypercube {v_lhs:e}");
 }
 
 // ------------------------------------------------- punctual (delta) lights

@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::sync::Arc;
 use sweep_coordinator::embedded::{Options, Progress};
-use sweep_core::{DirectMode, IntegratorKind, PmcerSettings, RenderSettings};
+use sweep_core::{DirectMode, IntegratorKind, PmcerSettings, RenderSettings, SamplerKind};
 
 fn settings(seed: u64) -> RenderSettings {
     RenderSettings {
@@ -135,15 +135,20 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// member's chains are a function of the member" (session 6: each chain
 /// draws from its own stream (member, chain index), and the chain count is
 /// decided when the member joins, so the population schedule no longer
-/// changes the numbers): a change of structure must leave every byte of every
+/// changes the numbers); the `pt-sobol` cases added by the commit "pt: padded
+/// Sobol sampling" (issue 11: a new default sampler; `pt` and `pt-shutter`
+/// now pin `--sampler lhs`, whose bytes that commit left unchanged): a
+/// change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
 fn every_integrator_renders_the_recorded_bytes() {
     use sha2::{Digest, Sha256};
     let cases: Vec<(&str, RenderSettings)> = vec![
-        ("pt", settings(3)),
-        ("pt-shutter", RenderSettings { shutter: 0.01, ..settings(3) }),
+        ("pt", RenderSettings { sampler: SamplerKind::Lhs, ..settings(3) }),
+        ("pt-shutter", RenderSettings { shutter: 0.01, sampler: SamplerKind::Lhs, ..settings(3) }),
+        ("pt-sobol", RenderSettings { sampler: SamplerKind::Sobol, ..settings(3) }),
+        ("pt-sobol-shutter", RenderSettings { shutter: 0.01, sampler: SamplerKind::Sobol, ..settings(3) }),
         ("pmcer", RenderSettings { integrator: IntegratorKind::Pmcer, ..pmcer_time(4) }),
         (
             "pmcer-uniform-caustics",
@@ -173,6 +178,8 @@ fn every_integrator_renders_the_recorded_bytes() {
     let want: &[(&str, &str)] = &[
         ("pt", "805958e083e6877a226d18c03628267f02b9d41171cb9e6b314f0b98e70b61ab"),
         ("pt-shutter", "e50b274b779dd0cf444d8702c50eb73357c3cc25626e81a9ef017e75fb0d838d"),
+        ("pt-sobol", "4fb6ea62ffac859d44d7d2c892d7e1cd185bbc4cfde734480d65b67479d2302c"),
+        ("pt-sobol-shutter", "f8ce23ef0ea1d219feb45fbc9db7d0c997d983bf51af45b5f0b651d32fba9013"),
         ("pmcer", "223b0bf92af423e5f4dd003505a8f0fb35f8e0d37bb407bacd2ac8968d99b8fd"),
         ("pmcer-uniform-caustics", "2d68080f2b84a88e00a64596cad17bf8071ad843d45b727df27e7c41a3b932b3"),
         ("pmcer-time", "4b5914f490484823a95fbf2aaf3bb850dec8b9bcc35380009d0c7bdf0f67e1ef"),
