@@ -53,7 +53,7 @@ use crate::{PathSampler, Stream};
 /// choice, light position, lobe, direction; pt.rs). Measured on the Cornell
 /// box at 256 spp (docs/benchmarks.md §14): the first bounce gives all of
 /// the gain (relMSE 0.00147 → 0.00071), the second and third nothing
-/// measurable, and each slot costs about 1% of the render.
+/// measurable; the whole sampler costs about 10% of a sample.
 pub const NET_DIMS: usize = 15;
 
 /// How a consumer reads its dimensions: one at a time or as a pair whose
