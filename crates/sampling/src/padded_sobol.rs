@@ -12,12 +12,19 @@
 //! sample in x and in y); this extends stratification to both dimensions
 //! together and to the light and BSDF decisions of the first bounces.
 //!
+//! The consumer names its decisions in a layout of [`Slot`]s: a 2D slot is
+//! a net; a 1D slot takes Latin-hypercube strata (a permutation of 0..n
+//! rotated by a uniform offset, jittered); a free slot draws from the
+//! sample's stream, for decisions where strata are not worth their cost.
+//!
 //! **Unbiasedness.** Every value is uniform on [0, 1) on its own, whatever
 //! the sample's index: the scramble ends by adding a uniformly random 32-bit
 //! word (mod 2³², in the bit-reversed domain), so its output is uniform for
-//! any input; the bits below the net's resolution come from the sample's own
-//! stream. So each sample's estimate has the path tracer's expectation, and
-//! so has their mean; only the correlations between samples change.
+//! any input; a 1D stratum is rotated by a uniform offset; the bits below the
+//! net's resolution come from the sample's own stream (one 64-bit draw,
+//! hashed per slot). So each sample's estimate has the path tracer's
+//! expectation, and so has their mean; only the correlations between
+//! samples change.
 //!
 //! **Stratification.** In the bit-reversed domain, the most significant
 //! digit of a value is the least significant bit of the word. Additions,
@@ -39,7 +46,9 @@
 //! the net's resolution — the jitter inside a point's cell — come from the
 //! sample's own stream, which frame-coherent seeds key by frame block. That
 //! is the Latin-hypercube design it replaces: strata shared, jitter per
-//! sample stream.
+//! sample stream. Since the strata now reach into the first bounce, frames
+//! split for a sample still trace correlated paths: they share more than
+//! 1/B of their error (tests/coherent.rs).
 //!
 //! Beyond [`NET_DIMS`] dimensions (deep bounces, where the integrand is too
 //! smooth and too high-dimensional for strata to matter) the sample's stream
