@@ -199,14 +199,18 @@ fn pmcer_time_matches_cycles() {
 /// filtering; Cycles reference 4 seeds × 1024 spp): the texture path
 /// (sRGB decoding, UV orientation, sampler) against Cycles.
 ///
-/// Run with `--sampler lhs`. With padded Sobol, pt's noise here is so much
-/// lower that the test resolves a small difference from Cycles in a few
-/// blocks (4 of 192 beyond the normal's 4.56, worst |z| 6.38 against the
-/// critical 6.30; rms z 1.73) that Latin-hypercube noise hid (rms z 1.27,
-/// worst 4.86: above 1 already). It is not the sampler's:
-/// `checker_floor_pt_samplers_agree` finds the two samplers equal block by
-/// block (rms z 1.00, worst 2.79). Where the floor differs from Cycles is
-/// not yet known (docs/benchmarks.md §14).
+/// Run with `--sampler lhs`. With padded Sobol at these 8 spp the block
+/// test fails (4 of 192 blocks beyond the normal's 4.56, worst |z| 6.38
+/// against the critical 6.30, rms z 1.73) although nothing systematic is
+/// there: with 64 spp per run the worst block is 4.53 and the rms z 1.33,
+/// the same as Latin hypercube's 4.76 and 1.27 (measured once each). At
+/// 8 spp a stratified render's block means are rare fireflies over a small
+/// remainder, whose 32-run variance understates their spread, and the
+/// t-test's tails no longer hold. The samplers agree block by block
+/// (`checker_floor_pt_samplers_agree`). Both resolve, at 64 spp, a global
+/// difference from Cycles of −0.15 % to −0.21 % (z −3.0 to −4.7) that
+/// is well inside the 1 % this test allows; its cause is not known
+/// (docs/benchmarks.md §14).
 #[test]
 fn checker_floor_pt_matches_cycles() {
     compare(
