@@ -415,10 +415,17 @@ async fn run_server(
             }
         }
         // Let workers hear "done" (their next LeaseTask or heartbeat) and leave.
+        // A job that was complete before any worker registered (a finished
+        // folder rendered again) still waits the linger out, so that workers
+        // already connecting hear "done" rather than a closed socket.
         let t = Instant::now();
         while t.elapsed() < linger {
-            let live = lj.workers.lock().map(|w| w.values().filter(|w| !w.left && w.last_seen.elapsed() < linger).count()).unwrap_or(0);
-            if live == 0 {
+            let (live, seen) = lj
+                .workers
+                .lock()
+                .map(|w| (w.values().filter(|w| !w.left && w.last_seen.elapsed() < linger).count(), !w.is_empty()))
+                .unwrap_or((0, true));
+            if live == 0 && seen {
                 break;
             }
             tokio::time::sleep(Duration::from_millis(50)).await;

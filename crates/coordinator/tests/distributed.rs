@@ -120,6 +120,29 @@ fn render_runs_the_service_and_equals_the_direct_loop() {
     assert_eq!(std::fs::read(outs[0].join("frame_0002.exr")).unwrap(), before);
 }
 
+/// Rendering a finished job folder again prints no warning: the local
+/// workers hear "done", not a closed socket. Before the coordinator waited
+/// out its linger for them, about half of such runs warned ("register:
+/// transport error; retrying"); ten runs make a regression all but certain
+/// to show.
+#[test]
+fn rendering_a_finished_folder_again_warns_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("done");
+    let f = ["--integrator", "pt", "--frames", "0", "--spp", "1", "--resolution", "16x16"];
+    let run = || Command::new(BIN).arg("render").arg(scene()).arg("--out").arg(&out).args(f).output().unwrap();
+    let o = run();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let before = std::fs::read(out.join("frame_0000.exr")).unwrap();
+    for _ in 0..10 {
+        let o = run();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("WARN"), "rendering a finished folder again warned: {err}");
+    }
+    assert_eq!(std::fs::read(out.join("frame_0000.exr")).unwrap(), before);
+}
+
 /// (a) Two workers: one is killed with SIGKILL while it holds a lease, the
 /// other crashes in the middle of an upload; a third finishes the job. The
 /// frames equal the undisturbed render bit for bit.
