@@ -87,7 +87,11 @@ pub enum Slot {
 #[derive(Clone, Debug)]
 pub struct PixelNets {
     /// (first dimension, kind, seeds) of each slot, in order.
-    slots: Vec<(usize, Slot, [u64; 2])>,
+    /// A fixed array, not a Vec: a pixel's nets are made once per task,
+    /// which at 1–2 spp per iteration is every couple of samples.
+    slots: [(usize, Slot, [u64; 2]); NET_DIMS],
+    /// How many of `slots` are in use.
+    len: usize,
     /// Bit d set: dimension d is a net's (else the stream's, when asked).
     net: u32,
     n: u32,
@@ -103,7 +107,8 @@ impl PixelNets {
     /// it becomes a single dimension).
     pub fn new(keys: &[u64], n: u32, layout: impl IntoIterator<Item = Slot>) -> Self {
         let base = hash_keys(keys);
-        let mut slots = Vec::with_capacity(NET_DIMS);
+        let mut slots = [(0, Slot::Free, [0u64; 2]); NET_DIMS];
+        let mut len = 0;
         let mut net = 0u32;
         let mut d = 0;
         for kind in layout {
@@ -114,7 +119,8 @@ impl PixelNets {
             let width = if kind == Slot::Two { 2 } else { 1 };
             if kind != Slot::Free {
                 let a = mix64(base ^ mix64(d as u64 + 0x5bd1_e995));
-                slots.push((d, kind, [a, mix64(a ^ 0x2545_f491_4f6c_dd1d)]));
+                slots[len] = (d, kind, [a, mix64(a ^ 0x2545_f491_4f6c_dd1d)]);
+                len += 1;
                 net |= ((1u32 << width) - 1) << d;
             }
             d += width;
@@ -122,7 +128,7 @@ impl PixelNets {
         let n = n.max(1);
         let m = if n <= 1 { 0 } else { 32 - (n - 1).leading_zeros() };
         let high = if m == 0 { 0 } else { !0u32 << (32 - m) };
-        PixelNets { slots, net, n, inv_n: 1.0 / n as f64, high }
+        PixelNets { slots, len, net, n, inv_n: 1.0 / n as f64, high }
     }
 
     /// The random numbers of sample `i` (< n); `rng` is the sample's own
@@ -137,7 +143,7 @@ impl PixelNets {
         debug_assert!(i < self.n);
         let w = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
         let mut row = [0.0f32; NET_DIMS];
-        for &(d, kind, [a, b]) in &self.slots {
+        for &(d, kind, [a, b]) in &self.slots[..self.len] {
             let jit = mix64(w ^ (d as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
             match kind {
                 Slot::Free => {}
@@ -360,7 +366,7 @@ mod tests {
 
     /// The net's words of the 2D slot starting at dimension `d`, all samples.
     fn points(nets: &PixelNets, d: usize) -> Vec<[u32; 2]> {
-        let &(_, kind, [a, b]) = nets.slots.iter().find(|s| s.0 == d).expect("a slot starts at d");
+        let &(_, kind, [a, b]) = nets.slots[..nets.len].iter().find(|s| s.0 == d).expect("a slot starts at d");
         assert_eq!(kind, Slot::Two);
         (0..nets.n).map(|i| nets.two_d(a, b, i)).collect()
     }
