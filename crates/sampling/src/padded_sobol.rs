@@ -86,10 +86,11 @@ pub enum Slot {
 /// over the first [`NET_DIMS`] dimensions and two seeds per slot.
 #[derive(Clone, Debug)]
 pub struct PixelNets {
-    /// (first dimension, kind, seeds) of each slot, in order.
+    /// (first dimension, whether a 2D slot, seeds) of each stratified slot,
+    /// in order (free slots are not stored: the stream answers them).
     /// A fixed array, not a Vec: a pixel's nets are made once per task,
     /// which at 1–2 spp per iteration is every couple of samples.
-    slots: [(usize, Slot, [u64; 2]); NET_DIMS],
+    slots: [(usize, bool, [u64; 2]); NET_DIMS],
     /// How many of `slots` are in use.
     len: usize,
     /// Bit d set: dimension d is a net's (else the stream's, when asked).
@@ -107,7 +108,7 @@ impl PixelNets {
     /// it becomes a single dimension).
     pub fn new(keys: &[u64], n: u32, layout: impl IntoIterator<Item = Slot>) -> Self {
         let base = hash_keys(keys);
-        let mut slots = [(0, Slot::Free, [0u64; 2]); NET_DIMS];
+        let mut slots = [(0, false, [0u64; 2]); NET_DIMS];
         let mut len = 0;
         let mut net = 0u32;
         let mut d = 0;
@@ -119,7 +120,7 @@ impl PixelNets {
             let width = if kind == Slot::Two { 2 } else { 1 };
             if kind != Slot::Free {
                 let a = mix64(base ^ mix64(d as u64 + 0x5bd1_e995));
-                slots[len] = (d, kind, [a, mix64(a ^ 0x2545_f491_4f6c_dd1d)]);
+                slots[len] = (d, kind == Slot::Two, [a, mix64(a ^ 0x2545_f491_4f6c_dd1d)]);
                 len += 1;
                 net |= ((1u32 << width) - 1) << d;
             }
@@ -143,19 +144,15 @@ impl PixelNets {
         debug_assert!(i < self.n);
         let w = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
         let mut row = [0.0f32; NET_DIMS];
-        for &(d, kind, [a, b]) in &self.slots[..self.len] {
+        for &(d, two, [a, b]) in &self.slots[..self.len] {
             let jit = mix64(w ^ (d as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-            match kind {
-                Slot::Free => {}
-                Slot::One => {
-                    row[d] = (((self.one_d(a, b, i) as f64 + to_unit(jit as u32) as f64) * self.inv_n) as f32).min(ONE_MINUS_EPS);
-                }
-                Slot::Two => {
-                    let [x, y] = self.two_d(a, b, i);
-                    let hi = self.high;
-                    row[d] = to_unit((x & hi) | (jit as u32 & !hi));
-                    row[d + 1] = to_unit((y & hi) | ((jit >> 32) as u32 & !hi));
-                }
+            if two {
+                let [x, y] = self.two_d(a, b, i);
+                let hi = self.high;
+                row[d] = to_unit((x & hi) | (jit as u32 & !hi));
+                row[d + 1] = to_unit((y & hi) | ((jit >> 32) as u32 & !hi));
+            } else {
+                row[d] = (((self.one_d(a, b, i) as f64 + to_unit(jit as u32) as f64) * self.inv_n) as f32).min(ONE_MINUS_EPS);
             }
         }
         NetSampler { row, net: self.net, dim: 0, rng }
@@ -227,11 +224,6 @@ impl PathSampler for NetSampler {
         let k = self.dim;
         self.dim += 1;
         if k < NET_DIMS && self.net >> k & 1 == 1 { self.row[k] } else { self.rng.next_f32() }
-    }
-
-    #[inline]
-    fn next_2d(&mut self) -> [f32; 2] {
-        [self.next_f32(), self.next_f32()]
     }
 
     #[inline]
@@ -366,8 +358,8 @@ mod tests {
 
     /// The net's words of the 2D slot starting at dimension `d`, all samples.
     fn points(nets: &PixelNets, d: usize) -> Vec<[u32; 2]> {
-        let &(_, kind, [a, b]) = nets.slots[..nets.len].iter().find(|s| s.0 == d).expect("a slot starts at d");
-        assert_eq!(kind, Slot::Two);
+        let &(_, two, [a, b]) = nets.slots[..nets.len].iter().find(|s| s.0 == d).expect("a slot starts at d");
+        assert!(two, "dimension {d} starts a 2D slot");
         (0..nets.n).map(|i| nets.two_d(a, b, i)).collect()
     }
 
