@@ -39,6 +39,8 @@ pub struct AccuracyOptions {
     pub pmcer_preprocess_spp: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (None: the scene's/default 0).
     pub pmcer_s_caustics: Option<f32>,
+    /// PMC-ER light-traced caustics λ (None: the default).
+    pub pmcer_light_caustics: Option<f32>,
     /// PMC-ER direct-lighting seeds: chains or separate (None: the default).
     pub pmcer_direct: Option<sweep_core::DirectMode>,
     /// PMC-ER chain cap C (None: the default; 0 = none).
@@ -185,6 +187,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(c) = o.pmcer_s_caustics {
         s.pmcer.s_caustics = c.max(0.0);
+    }
+    if let Some(l) = o.pmcer_light_caustics {
+        s.pmcer.light_caustics = l.max(0.0);
     }
     if let Some(d) = o.pmcer_direct {
         s.pmcer.direct = d;
@@ -389,7 +394,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, direct seeds {}, chain cap {}, radii in {}, time radii {:?} s, N_equal {}, frame-coherent seeds B = {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, light-traced caustics λ = {}, direct seeds {}, chain cap {}, radii in {}, time radii {:?} s, N_equal {}, frame-coherent seeds B = {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -398,6 +403,7 @@ fn write_markdown(
         o.pt_spp,
         o.pmcer_uniform,
         o.pmcer_s_caustics.unwrap_or(base.pmcer.s_caustics),
+        o.pmcer_light_caustics.unwrap_or(base.pmcer.light_caustics),
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
         o.pmcer_radii.unwrap_or(base.pmcer.radii_unit).name(),

@@ -133,6 +133,9 @@ struct AccuracyArgs {
     /// PMC-ER caustic regeneration pool S_caustics (default: the scene's hint, else 0).
     #[arg(long)]
     pmcer_s_caustics: Option<f32>,
+    /// PMC-ER light-traced caustics λ, light paths per pixel position (default: the settings' default).
+    #[arg(long)]
+    pmcer_light_caustics: Option<f32>,
     /// PMC-ER direct-lighting seeds: chains | separate (default: the settings' default).
     #[arg(long)]
     pmcer_direct: Option<String>,
@@ -253,6 +256,7 @@ fn run(cli: Cli) -> Result<()> {
                 pmcer_uniform: a.pmcer_uniform,
                 pmcer_preprocess_spp: a.pmcer_preprocess_spp,
                 pmcer_s_caustics: a.pmcer_s_caustics,
+                pmcer_light_caustics: a.pmcer_light_caustics,
                 pmcer_direct: match a.pmcer_direct.as_deref() {
                     None => None,
                     Some(name) => Some(

@@ -162,6 +162,12 @@ pub struct RenderFlags {
     /// their caustic paths (algorithm.md §8.3).
     #[arg(long, allow_negative_numbers = true)]
     pub s_caustics: Option<f32>,
+    /// PMC-ER light-traced caustics λ (>= 0; 0 = off): light paths per
+    /// pixel position per task, whose E D S+ L connections to the eye
+    /// (through mirrors and smooth glass) replace the path tracer's seeds
+    /// of that class (algorithm.md §8.3 (b); docs/method.md)
+    #[arg(long, allow_negative_numbers = true)]
+    pub light_caustics: Option<f32>,
     /// PMC-ER mixture weights: adaptive (a frozen per-tile table learned in
     /// the preprocess, with the MH correction; default) or uniform.
     #[arg(long)]

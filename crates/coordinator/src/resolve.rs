@@ -174,6 +174,14 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         }
         pmcer.s_caustics = sc;
     }
+    if let Some(l) = f.light_caustics {
+        // Light paths per pixel position: 64 is already far past where
+        // they stop paying; beyond that it is a typo, not a setting.
+        if !(l.is_finite() && (0.0..=64.0).contains(&l)) {
+            return Err(ResolveError::Value { flag: "--light-caustics", value: l.to_string(), why: "must be a finite number in [0, 64]" });
+        }
+        pmcer.light_caustics = l;
+    }
     pmcer.alpha = match f.alpha.as_deref() {
         None => pmcer.alpha,
         Some("adaptive") => sweep_core::AlphaMode::Adaptive,
@@ -382,6 +390,18 @@ mod tests {
         let mut b = sweep_scene::SceneBuilder::new();
         b.camera_look_at(sweep_math::Vec3::new(0.0, 0.0, 3.0), sweep_math::Vec3::ZERO, sweep_math::Vec3::Y, 0.7);
         b.build()
+    }
+
+    #[test]
+    fn light_caustics_flag() {
+        let sc = scene();
+        let ok = |v: f32| resolve_settings(&sc, &RenderFlags { light_caustics: Some(v), ..Default::default() });
+        assert_eq!(ok(2.0).unwrap().pmcer.light_caustics, 2.0);
+        assert_eq!(ok(0.0).unwrap().pmcer.light_caustics, 0.0);
+        for bad in [-1.0, f32::NAN, f32::INFINITY, 65.0] {
+            let e = ok(bad).unwrap_err().to_string();
+            assert!(e.contains("--light-caustics"), "{e}");
+        }
     }
 
     #[test]

@@ -243,6 +243,14 @@ pub struct PmcerSettings {
     /// gets path-tracer-like sample counts at a fraction of a position's cost.
     #[serde(default)]
     pub direct_samples: u32,
+    /// Light paths per pixel position for the caustic class, λ
+    /// (pmcer/light_caustics.rs; algorithm.md §8.3 (b)): each task traces
+    /// round(λ · N_uniform · W · H) paths from the area lights, whose
+    /// E D S+ L connections to the eye become the seeds of that class in
+    /// place of the path tracer's. 0 = off (the class is path traced);
+    /// a job folder written before the field existed reads 0.
+    #[serde(default)]
+    pub light_caustics: f32,
     /// Whether the preprocess's path-traced samples count in the image
     /// (docs/method.md "The preprocess in the image"): the frame shown is
     /// (Σ of the iterations + c·P)/(n + c), P the preprocess's own
@@ -434,6 +442,7 @@ impl Default for PmcerSettings {
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],
             kernels: KernelSpace::Path,
             direct_samples: 0,
+            light_caustics: 0.0,
         }
     }
 }

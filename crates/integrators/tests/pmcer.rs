@@ -534,3 +534,52 @@ fn pmcer_is_unbiased_under_a_directional_light_by_rejection() {
     let pm = replicas(&scene, Integrator::Pmcer, 16, 16, 4, |s| s.pmcer.n_equal = 50);
     assert_agree("sunlit block", &pm, &pt, 5.0);
 }
+
+/// Light-traced caustics (pmcer/light_caustics.rs) in the whole estimator:
+/// their seeds and chains in place of the path tracer's caustic seeds stay
+/// unbiased where almost all the energy is one caustic — the reference,
+/// the 17 tests and the critical value of
+/// `pmcer_is_unbiased_where_almost_all_energy_is_one_caustic`. The class
+/// itself against the path tracer: tests/light_caustics.rs.
+#[test]
+fn light_traced_caustics_are_unbiased_on_the_caustic_spot() {
+    let scene = Arc::new(caustic_spot());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 1024);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.light_caustics = 1.0;
+    });
+    assert_agree("caustic spot, light-traced caustics", &pm, &pt, 5.0);
+}
+
+/// With light-traced caustics the deposits still equal Σ R·E over all
+/// seeds, the task traced exactly round(λ·N_uniform·W·H) light paths, and
+/// they found far more of the class than the path tracer's seeds they
+/// replaced (what makes them worth their rays).
+#[test]
+fn light_traced_caustics_keep_the_energy_bookkeeping() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let mut s = settings(Integrator::Pmcer, 16, 3);
+    s.pmcer.light_caustics = 1.0;
+    let world = World::new(scene, s);
+    let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
+    assert_eq!(st.light_paths, 16 * 16 * 4);
+    assert!(st.light_seeds > 10 * st.light_replaced.max(1), "{st:?}");
+    assert_deposits_match_seed_energy(&world, &st);
+}
+
+/// "Simulate only the effects a scene calls for": with nothing specular
+/// there is no class to trace, so λ > 0 traces no light path and the task
+/// is the λ = 0 task byte for byte.
+#[test]
+fn light_traced_caustics_are_skipped_without_specular_surfaces() {
+    let scene = Arc::new(diffuse_box());
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 4);
+    let (r0, st0) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
+    s.pmcer.light_caustics = 1.0;
+    let (r1, st1) = task_with_stats(&World::new(scene, s), key);
+    assert_eq!(st1.light_paths, 0);
+    assert_eq!(st0, st1);
+    assert_eq!(r0.buffer.px, r1.buffer.px);
+}

@@ -191,6 +191,15 @@ fn pss_time_is_unbiased_in_every_frame() {
     });
 }
 
+/// Light-traced caustic seeds (pmcer/light_caustics.rs) in the image
+/// sweep: the light paths of each frame through the moving glass ball and
+/// off the turning mirror, their chains moving in time, seen by the moving
+/// camera.
+#[test]
+fn light_traced_caustics_pmcer_time_is_unbiased_in_every_frame() {
+    assert_unbiased_in_every_frame(|s| s.pmcer.light_caustics = 1.0);
+}
+
 fn assert_unbiased_in_every_frame(tweak: impl Fn(&mut RenderSettings)) {
     let scene = Arc::new(animated_box_with(true, Interpolation::Linear, Vec3::new(-0.9, 1.4, 1.6)));
     // 5 frames × 5 blocks = 25 tests: Bonferroni at family-wise 1e-3 ⇒ |z| < 5.2.

@@ -60,7 +60,15 @@ impl Caustic {
     /// Φ of a path with anchor `j`: the path tracer's integrand in this
     /// perturbation's measure (module docs).
     pub fn phi(view: &WindowView<'_>, z: &Path, j: usize) -> f32 {
-        let lum = z.color(&view.world.scene).luminance();
+        z.color(&view.world.scene).luminance() * Self::geometry(view, z, j)
+    }
+
+    /// The scalar factor of [`Caustic::phi`]: Φ = lum(colour) · geometry.
+    /// With the colour's albedo π·f_s at y₁ (path.rs `vertex_color`), the
+    /// path tracer's integrand in this measure is colour · geometry / π —
+    /// what a light-traced seed divides by its density
+    /// (pmcer/light_caustics.rs).
+    pub fn geometry(view: &WindowView<'_>, z: &Path, j: usize) -> f32 {
         let xj = &z.v[j];
         let w = (z.v[j - 1].p - xj.p).normalize_or_zero();
         let cos_j = xj.ng.dot(w).abs();
@@ -72,7 +80,7 @@ impl Caustic {
         }
         let shading = y1.ns.dot(w12).abs() / ng12;
         let Some(pr) = view.world.camera.project(y1.p, z.time) else { return 0.0 };
-        lum * cos_j * shading * specular_jacobian(z, j) * view.world.camera.importance_area(&pr, y1.ng)
+        cos_j * shading * specular_jacobian(z, j) * view.world.camera.importance_area(&pr, y1.ng)
     }
 
     /// The deterministic part: re-trace from X along `dir`.

@@ -36,6 +36,7 @@
 pub mod alpha;
 mod blocks;
 pub mod direct;
+pub mod light_caustics;
 pub mod population;
 pub mod preprocess;
 pub mod preprocess_frame;
@@ -76,6 +77,10 @@ const TAG_VAR: u64 = 0x5641_5249;
 const TAG_CAUS: u64 = 0x4341_5553;
 /// Streams of the direct-only positions (`pmcer.direct_samples`).
 pub(crate) const TAG_DIRECT: u64 = 0x4449_5245;
+/// Streams of the light-traced caustic paths (light_caustics.rs).
+const TAG_LIGHT: u64 = 0x4c49_4754;
+/// Pool entries with this pixel are light paths, not image positions.
+const LIGHT_PATH: u32 = u32::MAX;
 /// Fills for the coordinates a seed's path did not read (pss/replay.rs).
 const TAG_FILL: u64 = 0x4649_4c4c;
 /// Row blocks per task: fixed, so results never depend on the thread count.
@@ -442,6 +447,45 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
     (TaskResult { key, buffer, stats, counters: Default::default(), others, records }, cstats)
 }
 
+/// Light paths per task for the frame: round(λ · N_uniform · W · H), 0
+/// when off, when the scene has nothing they could find, or with
+/// primary-sample-space chains (whose states are the path tracer's numbers).
+pub(crate) fn light_path_count(world: &World) -> u64 {
+    let s = &world.settings;
+    let p = &s.pmcer;
+    if !(p.light_caustics > 0.0) || p.kernels == KernelSpace::Pss || !light_caustics::applies(world) {
+        return 0;
+    }
+    (p.light_caustics as f64 * p.n_uniform as f64 * (s.width * s.height) as f64).round() as u64
+}
+
+/// A population member for a chain seed: the kernels that apply to its
+/// class and, with a chain cap, its bounded budget (§15.3): E > C·Ẽ runs
+/// exactly C chains (remain = C·Ẽ), each depositing E/(C·N_equal) per
+/// step. The population spends C·Ẽ as it spends any energy (in
+/// expectation remain/Ẽ chains), so the seed's expected total is
+/// C·Ẽ·E/(C·Ẽ) = E, and every chain still starts at the seed: the
+/// estimator of §3.2 is unchanged.
+fn new_member(ctx: &Ctx<'_>, path: Path, contrib: Rgb, r: f64, key: u64, pss: Option<PssSeed>, st: &mut ChainStats) -> Member<ChainSeed> {
+    let p = &ctx.sv.world.settings.pmcer;
+    let e = contrib.luminance() as f64;
+    st.seeds += 1;
+    st.seed_energy += r * e;
+    let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&path)).collect();
+    let cap = p.max_chains as f64 * ctx.e_tilde;
+    let (remain, scale) = if p.max_chains > 0 && e > cap {
+        st.capped_seeds += 1;
+        (cap, e / cap)
+    } else {
+        (e, 1.0)
+    };
+    Member {
+        seed: ChainSeed { color: contrib / contrib.luminance(), path, r, kernels, scale, runs: Default::default(), pss },
+        remain,
+        key,
+    }
+}
+
 fn run_block(
     ctx: &Ctx<'_>,
     world: &World,
@@ -463,7 +507,14 @@ fn run_block(
     // Caustic regeneration pool (algorithm.md §8.3, generator (a) "PT with
     // rejection"): only where the scene calls for it (specular surfaces,
     // effect analysis) and the preprocess saw caustic paths in this frame.
-    let caustic_pool = p.s_caustics > 0.0
+    // Light-traced caustics (light_caustics.rs): N_L light paths per task
+    // for the frame, this block's share by rows; they replace the path
+    // tracer's seeds of their class, and the pool below (which only
+    // regenerates what they replace).
+    let n_light = light_path_count(world);
+    let light = n_light > 0;
+    let caustic_pool = !light
+        && p.s_caustics > 0.0
         && world.effects.specular.enabled
         && pre.frame(key.frame).is_some_and(|f| f.r_c2g > 0.0);
     // The pool: (pixel, position index, n_kj, s_kj). Indices below n_kj are
@@ -482,6 +533,10 @@ fn run_block(
                 pool.push((pi, i, n, sc));
             }
         }
+    }
+    let light_range = (n_light * rows.start as u64 / s.height as u64)..(n_light * rows.end as u64 / s.height as u64);
+    for li in light_range {
+        pool.push((LIGHT_PATH, li as u32, 0, 0));
     }
     let mut prng = Stream::from_keys(&[s.seed, TAG_POOL, s.task_stream_frame(key.frame), key.iteration as u64, rows.start as u64]);
     for i in (1..pool.len()).rev() {
@@ -511,6 +566,37 @@ fn run_block(
             }
             let (pi, i, n, sc) = pool[next];
             next += 1;
+            if pi == LIGHT_PATH {
+                // One light path (light_caustics.rs), keyed like a position
+                // (frame-coherent blocks shift with its index), and at most
+                // one seed: E = lum(C)/(W·H), R = W·H/N_L.
+                let sf = s.stream_frame(key.frame, key.iteration as u64 + i as u64);
+                let keys = [s.seed, TAG_LIGHT, sf, key.iteration as u64, i as u64];
+                let mut rng = Stream::from_keys(&keys);
+                let time = timeline.sample_time(key.frame, || rng.next_f32());
+                let mut pc = PathCounters::default();
+                let traced = light_caustics::trace(view, time, timeline.frame_of(time), &mut rng, &mut pc);
+                ts.rays += pc.rays;
+                seed_stats.light_paths += 1;
+                let Some((path, c)) = traced else { continue };
+                let npx = (s.width * s.height) as f64;
+                let contrib = c * (1.0 / npx) as f32;
+                let e = contrib.luminance() as f64;
+                if !(e > 0.0 && e.is_finite()) {
+                    continue;
+                }
+                seed_stats.light_seeds += 1;
+                let mut ck = keys.to_vec();
+                ck.push(TAG_CHAIN);
+                let m = new_member(ctx, path, contrib, npx / n_light as f64, sweep_sampling::rng::hash_keys(&ck), None, &mut seed_stats);
+                // Most light seeds carry E ≪ Ẽ and run no chain (the
+                // member's own coin, drawn as the population would draw
+                // it): they need not join it.
+                if m.chains(ctx.e_tilde) > 0 {
+                    pending.push(m);
+                }
+                continue;
+            }
             let (x, y) = (pi % s.width, pi / s.width);
             let extra = i >= n;
             // Keyed by the frame, or by the block of frames sharing this
@@ -588,6 +674,11 @@ fn run_block(
                 }
             }
             for (si, sd) in rec.seeds.drain(..).enumerate() {
+                if light && light_caustics::in_class(world, &sd.path) {
+                    // The light paths estimate this class (light_caustics.rs).
+                    seed_stats.light_replaced += 1;
+                    continue;
+                }
                 let caustic = sd.path.is_caustic();
                 if extra && !caustic {
                     // Rejection: the extras only regenerate caustics (no
@@ -606,13 +697,13 @@ fn run_block(
                 } else {
                     1.0 / n as f64
                 };
-                seed_stats.seeds += 1;
                 if extra {
                     seed_stats.caustic_pool_seeds += 1;
                 }
-                seed_stats.seed_energy += r * e;
                 if direct::deposits_directly(ctx.direct, &sd.path) {
                     // I_direct: the path tracer's estimate, no chains (§15.2).
+                    seed_stats.seeds += 1;
+                    seed_stats.seed_energy += r * e;
                     if let Some(pi) = sd.path.pixel_index(s.width, s.height) {
                         seed_stats.direct_seeds += 1;
                         seed_stats.direct_energy += r * e;
@@ -620,20 +711,6 @@ fn run_block(
                     }
                     continue;
                 }
-                let kernels = (0..ctx.kernels.len()).filter(|&k| ctx.kernels[k].applies(&sd.path)).collect();
-                // Bounded energy (§15.3): E > C·Ẽ runs exactly C chains
-                // (remain = C·Ẽ) each depositing E/(C·N_equal) per step.
-                // The population spends C·Ẽ as it spends any energy (in
-                // expectation remain/Ẽ chains), so the seed's expected
-                // total is C·Ẽ·E/(C·Ẽ) = E, and every chain still starts
-                // at the seed: the estimator of §3.2 is unchanged.
-                let cap = p.max_chains as f64 * ctx.e_tilde;
-                let (remain, scale) = if p.max_chains > 0 && e > cap {
-                    seed_stats.capped_seeds += 1;
-                    (cap, e / cap)
-                } else {
-                    (e, 1.0)
-                };
                 let mut ck = keys.to_vec();
                 ck.push(TAG_CHAIN);
                 ck.push(si as u64);
@@ -642,11 +719,7 @@ fn run_block(
                     technique: sd.technique,
                     f: sd.contrib.luminance(),
                 });
-                pending.push(Member {
-                    seed: ChainSeed { color: sd.contrib / sd.contrib.luminance(), path: sd.path, r, kernels, scale, runs: Default::default(), pss },
-                    remain,
-                    key: sweep_sampling::rng::hash_keys(&ck),
-                });
+                pending.push(new_member(ctx, sd.path, sd.contrib, r, sweep_sampling::rng::hash_keys(&ck), pss, &mut seed_stats));
             }
             pending.reverse();
         }

@@ -32,7 +32,7 @@ impl<S> Member<S> {
     }
     /// How many chains the member runs: ⌊E/Ẽ⌋ and one more with
     /// probability frac(E/Ẽ), so Ẽ × (expected chains) = E.
-    fn chains(&self, e_tilde: f64) -> u64 {
+    pub(crate) fn chains(&self, e_tilde: f64) -> u64 {
         if !(self.remain > 0.0) {
             return 0;
         }

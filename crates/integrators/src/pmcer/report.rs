@@ -36,6 +36,13 @@ impl ChainStats {
         c.insert("capped_seeds".into(), self.capped_seeds as f64);
         c.insert("chains_over_cap".into(), self.chains_over_cap as f64);
         c.insert("direct_positions".into(), self.direct_positions as f64);
+        if self.light_paths > 0 {
+            // Only when light-traced caustics ran: results of every other
+            // render keep their counters as before.
+            c.insert("light_paths".into(), self.light_paths as f64);
+            c.insert("light_seeds".into(), self.light_seeds as f64);
+            c.insert("light_replaced".into(), self.light_replaced as f64);
+        }
         for (k, v) in &self.proposed {
             c.insert(format!("{PROPOSED}{k}"), *v as f64);
         }
@@ -69,6 +76,9 @@ impl ChainStats {
         s.capped_seeds = get("capped_seeds") as u64;
         s.chains_over_cap = get("chains_over_cap") as u64;
         s.direct_positions = get("direct_positions") as u64;
+        s.light_paths = get("light_paths") as u64;
+        s.light_seeds = get("light_seeds") as u64;
+        s.light_replaced = get("light_replaced") as u64;
         for (k, v) in c {
             if let Some(n) = k.strip_prefix(PROPOSED) {
                 s.proposed.insert(n.to_owned(), *v as u64);
@@ -125,7 +135,22 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         AlphaMode::Uniform => "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
     };
     let frames_with_caustics = pre.frames.iter().filter(|f| f.r_c2g > 0.0).count();
-    let caustic_pool = if !(p.s_caustics > 0.0) {
+    let light = super::light_path_count(world);
+    let light_caustics = if light > 0 {
+        format!(
+            "used: {light} light paths per task (λ = {} per pixel position); their E D S+ L connections to the eye, through mirrors and smooth glass, are the seeds of that class in place of the path tracer's (algorithm.md §8.3 (b), docs/method.md)",
+            p.light_caustics
+        )
+    } else if !(p.light_caustics > 0.0) {
+        "not used: --light-caustics is 0".to_string()
+    } else if p.kernels == sweep_core::KernelSpace::Pss {
+        "not used: primary-sample-space chains start from the path tracer's numbers".to_string()
+    } else {
+        "not used: the scene has no mirror or smooth glass, or no area light".to_string()
+    };
+    let caustic_pool = if light > 0 && p.s_caustics > 0.0 {
+        "not used: the light-traced caustics replace the path-traced caustic seeds it would add to".to_string()
+    } else if !(p.s_caustics > 0.0) {
         "not used: --s-caustics is 0".to_string()
     } else if !world.effects.specular.enabled {
         format!("not used: {}", world.effects.specular.reason)
@@ -191,6 +216,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         "direct": direct,
         "max_chains": max_chains,
         "caustic_pool": caustic_pool,
+        "light_caustics": light_caustics,
         "time_perturbation": time_branch,
         "window_frames_each_side": world.settings.pmcer.window,
         "preprocess_in_image": if pre.worth > 0.0 {
@@ -247,6 +273,9 @@ mod tests {
             capped_seeds: 2,
             chains_over_cap: 0,
             direct_positions: 6,
+            light_paths: 40,
+            light_seeds: 3,
+            light_replaced: 2,
         };
         assert_eq!(ChainStats::from_counters(&s.to_counters()), s);
         let mut twice = s.to_counters();

@@ -61,6 +61,17 @@ pub struct ChainStats {
     /// Image positions traced for the direct class alone
     /// (`pmcer.direct = separate`).
     pub direct_positions: u64,
+    /// Light paths traced for the caustic class (`pmcer.light_caustics`,
+    /// light_caustics.rs).
+    #[serde(default)]
+    pub light_paths: u64,
+    /// Seeds they gave (also counted in `seeds`).
+    #[serde(default)]
+    pub light_seeds: u64,
+    /// Path-traced seeds of that class, discarded because the light paths
+    /// estimate it.
+    #[serde(default)]
+    pub light_replaced: u64,
 }
 
 impl ChainStats {
@@ -91,5 +102,8 @@ impl ChainStats {
         self.capped_seeds += o.capped_seeds;
         self.chains_over_cap += o.chains_over_cap;
         self.direct_positions += o.direct_positions;
+        self.light_paths += o.light_paths;
+        self.light_seeds += o.light_seeds;
+        self.light_replaced += o.light_replaced;
     }
 }
