@@ -93,6 +93,20 @@ impl Vertex {
             b2: sp.b2,
         }
     }
+    /// The vertex of an area light at the point `ls` sampled on it.
+    pub fn area_light(ls: &sweep_shading::lights::LightSample) -> Self {
+        Vertex {
+            kind: VertexKind::Light,
+            p: ls.p,
+            p_err: ls.p_err,
+            ng: ls.n,
+            ns: ls.n,
+            instance: ls.instance,
+            prim: ls.prim,
+            b1: ls.b1,
+            b2: ls.b2,
+        }
+    }
     /// The vertex of delta light `light` at `p`.
     pub fn delta_light(light: u32, p: Vec3A) -> Self {
         Vertex {

@@ -154,17 +154,7 @@ pub fn trace<R: Recorder, S: PathSampler>(view: &WindowView<'_>, ray: Ray, rng: 
                             let w = power_heuristic(pdf_dir, bsdf.pdf(wo, wi));
                             let contrib = beta * f * le * (w / pdf_dir);
                             l += contrib;
-                            let lv = Vertex {
-                                kind: VertexKind::Light,
-                                p: ls.p,
-                                p_err: ls.p_err,
-                                ng: ls.n,
-                                ns: ls.n,
-                                instance: ls.instance,
-                                prim: ls.prim,
-                                b1: ls.b1,
-                                b2: ls.b2,
-                            };
+                            let lv = Vertex::area_light(&ls);
                             rec.nee(&Vertex::on_surface(VertexKind::Diffuse, &sp), &lv, contrib);
                         }
                     }

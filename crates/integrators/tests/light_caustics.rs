@@ -9,38 +9,21 @@
 
 mod common;
 
-use common::agree::{assert_agree, mean_se, settings};
+use common::agree::{assert_agree, glass_ball_over_floor, mean_se, settings};
 use std::sync::Arc;
 use sweep_core::task::PathCounters;
 use sweep_core::{IntegratorKind as Integrator, World};
 use sweep_integrators::pmcer::light_caustics;
 use sweep_integrators::pmcer::seeds::SeedRecorder;
 use sweep_integrators::pt;
-use sweep_math::{Rgb, Vec3};
+use sweep_math::Vec3;
 use sweep_sampling::Stream;
-use sweep_scene::{Material, Scene, SceneBuilder, shapes};
+use sweep_scene::Scene;
 
 /// The floor under a smooth-shaded glass ball, seen from low enough that
 /// the ball's caustic and its shadow fill the frame.
 fn under_the_ball() -> Scene {
-    let mut b = SceneBuilder::new();
-    let white = b.material(Material::diffuse("floor", Rgb::splat(0.8)));
-    let glass = b.material(Material {
-        name: "glass".into(),
-        kind: sweep_scene::MaterialKind::Glass { ior: 1.5, tint: Rgb::WHITE, thin: false },
-        emission: Rgb::BLACK,
-        double_sided: false,
-    });
-    let light = b.material(Material::emitter("light", Rgb::splat(40.0)));
-    let id = sweep_math::AnimatedTransform::identity;
-    let floor = b.mesh(shapes::quad("floor", Vec3::new(-1.5, 0.0, 1.5), Vec3::new(3.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -3.0), white));
-    b.instance("floor", floor, id());
-    let ball = b.mesh(shapes::uv_sphere("ball", Vec3::new(0.0, 0.75, 0.0), 0.5, 32, 16, glass));
-    b.instance("ball", ball, id());
-    let l = b.mesh(shapes::quad("light", Vec3::new(-0.3, 3.0, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light));
-    b.instance("light", l, id());
-    b.camera_look_at(Vec3::new(0.0, 0.3, 1.8), Vec3::new(0.0, 0.0, 0.0), Vec3::Y, 0.45);
-    b.build()
+    glass_ball_over_floor(32, 16, Vec3::new(0.0, 0.3, 1.8), Vec3::new(0.0, 0.0, 0.0), 0.45)
 }
 
 /// Luminance block means (b × b pixels) of an image, and the whole image last.

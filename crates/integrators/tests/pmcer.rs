@@ -40,24 +40,7 @@ fn pmcer_is_unbiased_with_glass_and_caustics() {
 /// ball: a caustic spot inside the ball's shadow (the focus of a ball of
 /// radius R and index 1.5 is 1.5R from its centre, near the floor).
 fn caustic_spot() -> Scene {
-    let mut b = SceneBuilder::new();
-    let white = b.material(Material::diffuse("floor", Rgb::splat(0.8)));
-    let glass = b.material(Material {
-        name: "glass".into(),
-        kind: sweep_scene::MaterialKind::Glass { ior: 1.5, tint: Rgb::WHITE, thin: false },
-        emission: Rgb::BLACK,
-        double_sided: false,
-    });
-    let light = b.material(Material::emitter("light", Rgb::splat(40.0)));
-    let id = sweep_math::AnimatedTransform::identity;
-    let floor = b.mesh(shapes::quad("floor", Vec3::new(-1.5, 0.0, 1.5), Vec3::new(3.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -3.0), white));
-    b.instance("floor", floor, id());
-    let ball = b.mesh(shapes::uv_sphere("ball", Vec3::new(0.0, 0.75, 0.0), 0.5, 48, 24, glass));
-    b.instance("ball", ball, id());
-    let l = b.mesh(shapes::quad("light", Vec3::new(-0.3, 3.0, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light));
-    b.instance("light", l, id());
-    b.camera_look_at(Vec3::new(0.0, 1.2, 2.2), Vec3::new(0.0, 0.0, 0.3), Vec3::Y, 0.5);
-    b.build()
+    glass_ball_over_floor(48, 24, Vec3::new(0.0, 1.2, 2.2), Vec3::new(0.0, 0.0, 0.3), 0.5)
 }
 
 #[test]

@@ -132,17 +132,7 @@ pub fn trace(view: &WindowView<'_>, time: f32, frame: Option<u32>, rng: &mut Str
         return None;
     }
     let w = Frame::from_z(side).to_world(local).normalize();
-    let light = Vertex {
-        kind: VertexKind::Light,
-        p: ls.p,
-        p_err: ls.p_err,
-        ng: ls.n,
-        ns: ls.n,
-        instance: ls.instance,
-        prim: ls.prim,
-        b1: ls.b1,
-        b2: ls.b2,
-    };
+    let light = Vertex::area_light(&ls);
     let mut pdf = ls.pdf_area * pdf_w;
     // Specular vertices, light side first.
     let mut spec: Vec<Vertex> = Vec::new();

@@ -198,3 +198,28 @@ pub fn assert_deposits_match_seed_energy(world: &World, st: &pmcer::ChainStats) 
         st.seed_energy
     );
 }
+
+/// A floor under a smooth-shaded glass ball (radius 0.5, index 1.5, its
+/// centre 0.75 up: the focus lands near the floor) and a small bright
+/// square light 3 up; `segments` × `rings` facets, seen from `eye`
+/// toward `at` with vertical field of view `yfov`.
+pub fn glass_ball_over_floor(segments: u32, rings: u32, eye: Vec3, at: Vec3, yfov: f32) -> Scene {
+    let mut b = SceneBuilder::new();
+    let white = b.material(Material::diffuse("floor", Rgb::splat(0.8)));
+    let glass = b.material(Material {
+        name: "glass".into(),
+        kind: sweep_scene::MaterialKind::Glass { ior: 1.5, tint: Rgb::WHITE, thin: false },
+        emission: Rgb::BLACK,
+        double_sided: false,
+    });
+    let light = b.material(Material::emitter("light", Rgb::splat(40.0)));
+    let id = sweep_math::AnimatedTransform::identity;
+    let floor = b.mesh(shapes::quad("floor", Vec3::new(-1.5, 0.0, 1.5), Vec3::new(3.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -3.0), white));
+    b.instance("floor", floor, id());
+    let ball = b.mesh(shapes::uv_sphere("ball", Vec3::new(0.0, 0.75, 0.0), 0.5, segments, rings, glass));
+    b.instance("ball", ball, id());
+    let l = b.mesh(shapes::quad("light", Vec3::new(-0.3, 3.0, -0.3), Vec3::new(0.6, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.6), light));
+    b.instance("light", l, id());
+    b.camera_look_at(eye, at, Vec3::Y, yfov);
+    b.build()
+}
