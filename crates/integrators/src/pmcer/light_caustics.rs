@@ -56,9 +56,16 @@
 //! Ẽ and the chain counts mean what they mean for pt seeds — and the
 //! deposit ratio R = W·H/N, so that R·E = lum(C)/N.
 //!
-//! Tested against the path tracer's own estimate of the class
-//! (tests/pmcer.rs, `light_traced_caustics_*`) on smooth-shaded glass,
-//! where a wrong η², cosine or π would show.
+//! Why Π η² = 1: `Caustic::geometry` leaves out the η² factors of the
+//! specular Jacobians, which cancel in a perturbation's ratio (same lobes
+//! through the same instances) but not in an absolute weight; they
+//! telescope to η(y₁)²/η(light)², so they are 1 exactly on the class.
+//!
+//! Tested against the path tracer's own estimate of the class, block by
+//! block (tests/light_caustics.rs: smooth-shaded glass; a mirror ball and
+//! a glass ball), and through the whole estimator (tests/pmcer.rs,
+//! tests/time.rs, `light_traced_caustics_*`). Off by default: measured,
+//! it does not pay on the scenes we have (docs/benchmarks.md §15).
 
 use sweep_core::path::{Path, Vertex, VertexKind};
 use sweep_core::task::PathCounters;
