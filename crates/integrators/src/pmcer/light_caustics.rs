@@ -77,6 +77,60 @@ use sweep_shading::lights::Sampled;
 use sweep_shading::{Bsdf, Lobe, bsdf::Mode};
 
 use crate::perturb::{caustic::Caustic, chain};
+use sweep_core::{KernelSpace, TaskKey};
+
+/// Streams of the light paths.
+const TAG_LIGHT: u64 = 0x4c49_4754;
+
+/// Light paths per task for the frame: round(λ · N_uniform · W · H), 0
+/// when off, when the scene has nothing they could find ([`applies`]), or
+/// with primary-sample-space chains (whose states are the path tracer's
+/// numbers).
+pub fn path_count(world: &World) -> u64 {
+    let s = &world.settings;
+    let p = &s.pmcer;
+    if !(p.light_caustics > 0.0) || p.kernels == KernelSpace::Pss || !applies(world) {
+        return 0;
+    }
+    (p.light_caustics as f64 * p.n_uniform as f64 * (s.width * s.height) as f64).round() as u64
+}
+
+/// A light path's seed for the population: its path, its colour
+/// contribution E·c = C/(W·H), its deposit ratio R = W·H/N_L and the key
+/// of its chains.
+pub(crate) struct LightSeed {
+    /// The seed path, eye first.
+    pub path: Path,
+    /// C/(W·H): its energy E = lum of this, its colour this / E.
+    pub contrib: Rgb,
+    /// Deposit ratio R = W·H/N_L.
+    pub r: f64,
+    /// Key of the member's streams (chains and coin).
+    pub key: u64,
+}
+
+/// Light path `index` of `n` for task `key` (module docs): traced at the
+/// frame's time, keyed like an image position (with frame-coherent seeds
+/// the block of frames sharing its numbers shifts with its index), and
+/// at most one seed.
+pub(crate) fn seed(world: &World, view: &WindowView<'_>, key: TaskKey, index: u32, n: u64, rc: &mut PathCounters) -> Option<LightSeed> {
+    let s = &world.settings;
+    let timeline = s.timeline();
+    let sf = s.stream_frame(key.frame, key.iteration as u64 + index as u64);
+    let keys = [s.seed, TAG_LIGHT, sf, key.iteration as u64, index as u64];
+    let mut rng = Stream::from_keys(&keys);
+    let time = timeline.sample_time(key.frame, || rng.next_f32());
+    let (path, c) = trace(view, time, timeline.frame_of(time), &mut rng, rc)?;
+    let npx = (s.width * s.height) as f64;
+    let contrib = c * (1.0 / npx) as f32;
+    let e = contrib.luminance() as f64;
+    if !(e > 0.0 && e.is_finite()) {
+        return None;
+    }
+    let mut ck = keys.to_vec();
+    ck.push(super::TAG_CHAIN);
+    Some(LightSeed { path, contrib, r: npx / n as f64, key: sweep_sampling::rng::hash_keys(&ck) })
+}
 
 /// Whether the path tracer's path `x` belongs to the class the light
 /// tracer estimates (module docs): E D S+ L on a sampled area light, every

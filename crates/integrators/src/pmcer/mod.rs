@@ -46,7 +46,6 @@ pub mod seeds;
 mod stats;
 pub mod step;
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use sweep_film::FrameBuffer;
@@ -68,17 +67,16 @@ use step::Step;
 pub use integrator::Pmcer;
 pub use preprocess::Preprocess;
 pub use stats::ChainStats;
+use stats::StepCounters;
 
 const TAG_POOL: u64 = 0x504f_4f4c;
 const TAG_POS: u64 = 0x504f_5349;
-const TAG_CHAIN: u64 = 0x4348_4149;
+pub(crate) const TAG_CHAIN: u64 = 0x4348_4149;
 const TAG_VAR: u64 = 0x5641_5249;
 /// Streams of the caustic regeneration pool's extra positions.
 const TAG_CAUS: u64 = 0x4341_5553;
 /// Streams of the direct-only positions (`pmcer.direct_samples`).
 pub(crate) const TAG_DIRECT: u64 = 0x4449_5245;
-/// Streams of the light-traced caustic paths (light_caustics.rs).
-const TAG_LIGHT: u64 = 0x4c49_4754;
 /// Pool entries with this pixel are light paths, not image positions.
 const LIGHT_PATH: u32 = u32::MAX;
 /// Fills for the coordinates a seed's path did not read (pss/replay.rs).
@@ -186,49 +184,6 @@ struct PssSeed {
     technique: pss::target::Technique,
     /// f(state) = E of the seed (> 0).
     f: f32,
-}
-
-/// Hot-loop counters by kernel index and rejection cause, folded into the
-/// named [`ChainStats`] once per block (no string keys per step).
-#[derive(Default)]
-struct StepCounters {
-    proposed: Vec<u64>,
-    acceptance_sum: Vec<f64>,
-    accepted: Vec<u64>,
-    rejected: BTreeMap<Reject, u64>,
-    chains: u64,
-    steps: u64,
-    frozen_steps: u64,
-    deposited: f64,
-    chains_over_cap: u64,
-    /// Rays the perturbations traced.
-    rays: PathCounters,
-}
-
-impl StepCounters {
-    fn new(n: usize) -> Self {
-        StepCounters { proposed: vec![0; n], acceptance_sum: vec![0.0; n], accepted: vec![0; n], ..Default::default() }
-    }
-    fn reject(&mut self, r: Reject) {
-        *self.rejected.entry(r).or_default() += 1;
-    }
-    fn into_stats(self, names: &[String], st: &mut ChainStats) {
-        for (i, n) in names.iter().enumerate() {
-            if self.proposed[i] > 0 {
-                *st.proposed.entry(n.clone()).or_default() += self.proposed[i];
-                *st.acceptance_sum.entry(n.clone()).or_default() += self.acceptance_sum[i];
-                *st.accepted.entry(n.clone()).or_default() += self.accepted[i];
-            }
-        }
-        for (k, v) in self.rejected {
-            *st.rejected.entry(k).or_default() += v;
-        }
-        st.chains += self.chains;
-        st.steps += self.steps;
-        st.frozen_steps += self.frozen_steps;
-        st.deposited += self.deposited;
-        st.chains_over_cap += self.chains_over_cap;
-    }
 }
 
 struct Ctx<'a> {
@@ -447,18 +402,6 @@ pub fn run_task_with_stats(world: &World, pre: &Preprocess, key: TaskKey) -> (Ta
     (TaskResult { key, buffer, stats, counters: Default::default(), others, records }, cstats)
 }
 
-/// Light paths per task for the frame: round(λ · N_uniform · W · H), 0
-/// when off, when the scene has nothing they could find, or with
-/// primary-sample-space chains (whose states are the path tracer's numbers).
-pub(crate) fn light_path_count(world: &World) -> u64 {
-    let s = &world.settings;
-    let p = &s.pmcer;
-    if !(p.light_caustics > 0.0) || p.kernels == KernelSpace::Pss || !light_caustics::applies(world) {
-        return 0;
-    }
-    (p.light_caustics as f64 * p.n_uniform as f64 * (s.width * s.height) as f64).round() as u64
-}
-
 /// A population member for a chain seed: the kernels that apply to its
 /// class and, with a chain cap, its bounded budget (§15.3): E > C·Ẽ runs
 /// exactly C chains (remain = C·Ẽ), each depositing E/(C·N_equal) per
@@ -511,7 +454,7 @@ fn run_block(
     // for the frame, this block's share by rows; they replace the path
     // tracer's seeds of their class, and the pool below (which only
     // regenerates what they replace).
-    let n_light = light_path_count(world);
+    let n_light = light_caustics::path_count(world);
     let light = n_light > 0;
     let caustic_pool = !light
         && p.s_caustics > 0.0
@@ -567,28 +510,13 @@ fn run_block(
             let (pi, i, n, sc) = pool[next];
             next += 1;
             if pi == LIGHT_PATH {
-                // One light path (light_caustics.rs), keyed like a position
-                // (frame-coherent blocks shift with its index), and at most
-                // one seed: E = lum(C)/(W·H), R = W·H/N_L.
-                let sf = s.stream_frame(key.frame, key.iteration as u64 + i as u64);
-                let keys = [s.seed, TAG_LIGHT, sf, key.iteration as u64, i as u64];
-                let mut rng = Stream::from_keys(&keys);
-                let time = timeline.sample_time(key.frame, || rng.next_f32());
                 let mut pc = PathCounters::default();
-                let traced = light_caustics::trace(view, time, timeline.frame_of(time), &mut rng, &mut pc);
+                let seed = light_caustics::seed(world, view, key, i, n_light, &mut pc);
                 ts.rays += pc.rays;
                 seed_stats.light_paths += 1;
-                let Some((path, c)) = traced else { continue };
-                let npx = (s.width * s.height) as f64;
-                let contrib = c * (1.0 / npx) as f32;
-                let e = contrib.luminance() as f64;
-                if !(e > 0.0 && e.is_finite()) {
-                    continue;
-                }
+                let Some(ls) = seed else { continue };
                 seed_stats.light_seeds += 1;
-                let mut ck = keys.to_vec();
-                ck.push(TAG_CHAIN);
-                let m = new_member(ctx, path, contrib, npx / n_light as f64, sweep_sampling::rng::hash_keys(&ck), None, &mut seed_stats);
+                let m = new_member(ctx, ls.path, ls.contrib, ls.r, ls.key, None, &mut seed_stats);
                 // Most light seeds carry E ≪ Ẽ and run no chain (the
                 // member's own coin, drawn as the population would draw
                 // it): they need not join it.

@@ -135,7 +135,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         AlphaMode::Uniform => "uniform over the perturbations that apply to the path's class (state-independent within a class, which every perturbation preserves)",
     };
     let frames_with_caustics = pre.frames.iter().filter(|f| f.r_c2g > 0.0).count();
-    let light = super::light_path_count(world);
+    let light = super::light_caustics::path_count(world);
     let light_caustics = if light > 0 {
         format!(
             "used: {light} light paths per task (λ = {} per pixel position); their E D S+ L connections to the eye, through mirrors and smooth glass, are the seeds of that class in place of the path tracer's (algorithm.md §8.3 (b), docs/method.md)",

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::perturb::Reject;
+use crate::pt::PathCounters;
 
 /// Per-kernel and per-cause counters, summed over tasks into `render.json`.
 #[derive(Clone, Debug, Default, Serialize, serde::Deserialize, PartialEq)]
@@ -105,5 +106,48 @@ impl ChainStats {
         self.light_paths += o.light_paths;
         self.light_seeds += o.light_seeds;
         self.light_replaced += o.light_replaced;
+    }
+}
+
+/// Hot-loop counters by kernel index and rejection cause, folded into the
+/// named [`ChainStats`] once per block (no string keys per step).
+#[derive(Default)]
+pub(crate) struct StepCounters {
+    pub(crate) proposed: Vec<u64>,
+    pub(crate) acceptance_sum: Vec<f64>,
+    pub(crate) accepted: Vec<u64>,
+    pub(crate) rejected: BTreeMap<Reject, u64>,
+    pub(crate) chains: u64,
+    pub(crate) steps: u64,
+    pub(crate) frozen_steps: u64,
+    pub(crate) deposited: f64,
+    pub(crate) chains_over_cap: u64,
+    /// Rays the perturbations traced.
+    pub(crate) rays: PathCounters,
+}
+
+impl StepCounters {
+    pub(crate) fn new(n: usize) -> Self {
+        StepCounters { proposed: vec![0; n], acceptance_sum: vec![0.0; n], accepted: vec![0; n], ..Default::default() }
+    }
+    pub(crate) fn reject(&mut self, r: Reject) {
+        *self.rejected.entry(r).or_default() += 1;
+    }
+    pub(crate) fn into_stats(self, names: &[String], st: &mut ChainStats) {
+        for (i, n) in names.iter().enumerate() {
+            if self.proposed[i] > 0 {
+                *st.proposed.entry(n.clone()).or_default() += self.proposed[i];
+                *st.acceptance_sum.entry(n.clone()).or_default() += self.acceptance_sum[i];
+                *st.accepted.entry(n.clone()).or_default() += self.accepted[i];
+            }
+        }
+        for (k, v) in self.rejected {
+            *st.rejected.entry(k).or_default() += v;
+        }
+        st.chains += self.chains;
+        st.steps += self.steps;
+        st.frozen_steps += self.frozen_steps;
+        st.deposited += self.deposited;
+        st.chains_over_cap += self.chains_over_cap;
     }
 }
