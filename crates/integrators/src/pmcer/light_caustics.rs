@@ -132,6 +132,12 @@ pub(crate) fn seed(world: &World, view: &WindowView<'_>, key: TaskKey, index: u3
     Some(LightSeed { path, contrib, r: npx / n as f64, key: sweep_sampling::rng::hash_keys(&ck) })
 }
 
+/// The specular surfaces a light path follows (and the class's S
+/// vertices may lie on): a mirror, or a smooth solid or thin glass.
+fn followed(kind: &MaterialKind) -> bool {
+    matches!(kind, MaterialKind::Mirror { .. } | MaterialKind::Glass { .. })
+}
+
 /// Whether the path tracer's path `x` belongs to the class the light
 /// tracer estimates (module docs): E D S+ L on a sampled area light, every
 /// S on a mirror or a smooth glass, as many refractions in as out.
@@ -168,7 +174,7 @@ pub fn in_class(world: &World, x: &Path) -> bool {
 /// paths would be wasted).
 pub fn applies(world: &World) -> bool {
     let scene = &*world.scene;
-    let specular = scene.materials.iter().any(|m| matches!(m.kind, MaterialKind::Mirror { .. } | MaterialKind::Glass { .. }));
+    let specular = scene.materials.iter().any(|m| followed(&m.kind));
     specular && world.lights.len() > 0
 }
 
@@ -202,7 +208,7 @@ pub fn trace(view: &WindowView<'_>, time: f32, frame: Option<u32>, rng: &mut Str
         rc.rays += 1;
         let (_, sp) = view.intersect(&ray)?;
         let kind = scene.material_at(sp.instance, sp.prim, sp.b1, sp.b2);
-        if !matches!(&*kind, MaterialKind::Mirror { .. } | MaterialKind::Glass { .. }) {
+        if !followed(&kind) {
             if spec.is_empty() || Bsdf::new(&kind, sp.ns, sp.ng).is_delta() {
                 return None;
             }
