@@ -22,6 +22,9 @@ use sweep_tests::*;
 fn pmcer_settings(seed: u64, in_image: bool) -> RenderSettings {
     let mut s = RenderSettings { integrator: IntegratorKind::PmcerTime, end_frame: 2, ..settings(16, 16, 1, seed) };
     s.pmcer.n_uniform = 1;
+    // The paper's 16 (the default is 4): c ≈ 15 makes the variance cut
+    // large and its expected size, 1/(1 + c), plain.
+    s.pmcer.preprocess_spp = 16;
     s.pmcer.preprocess_in_image = in_image;
     s
 }

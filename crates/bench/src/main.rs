@@ -127,7 +127,7 @@ struct AccuracyArgs {
     /// so both pay the same per-iteration cost per sample; the paper's 4 makes iterations coarser).
     #[arg(long, default_value_t = 2)]
     pmcer_uniform: u32,
-    /// PMC-ER preprocess samples per pixel (default: the paper's 16).
+    /// PMC-ER preprocess samples per pixel (default: the settings' 4; the paper's 16).
     #[arg(long)]
     pmcer_preprocess_spp: Option<u32>,
     /// PMC-ER caustic regeneration pool S_caustics (default: the scene's hint, else 0).

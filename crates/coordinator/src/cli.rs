@@ -182,7 +182,7 @@ pub struct RenderFlags {
     /// (docs/distributed.md, "Accumulators on disk").
     #[arg(long, env = "SWEEP_ACCUMULATOR_MEMORY")]
     pub accumulator_memory: Option<String>,
-    /// Where PMC-ER's 16-spp preprocess runs: workers (the default: the
+    /// Where PMC-ER's path-traced preprocess runs: workers (the default: the
     /// coordinator leases it to the workers one frame at a time and
     /// assembles the parts) or coordinator (on the coordinator's own cores
     /// while the workers wait). Both give the same bytes (docs/distributed.md,
@@ -209,6 +209,11 @@ pub struct RenderFlags {
     /// costs more per seed than it gains, docs/benchmarks.md §12).
     #[arg(long)]
     pub n_equal: Option<u32>,
+    /// PMC-ER preprocess samples per pixel (2 to 1024; default 4, the
+    /// paper's 16 buys nothing the defaults use, docs/benchmarks.md §16;
+    /// more only sharpens γ for N_variance).
+    #[arg(long)]
+    pub preprocess_spp: Option<u32>,
     /// PMC-ER lens/caustic radii: pixels (5, 10, 50 px at any resolution)
     /// or diagonal (0.625%, 1.25%, 6.25% of the image diagonal; algorithm.md §15.4).
     #[arg(long)]

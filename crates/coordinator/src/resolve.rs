@@ -201,6 +201,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         }
         pmcer.n_equal = n;
     }
+    if let Some(n) = f.preprocess_spp {
+        if !(2..=1024).contains(&n) {
+            return Err(ResolveError::Value { flag: "--preprocess-spp", value: n.to_string(), why: "must be in [2, 1024] (a variance needs two samples)" });
+        }
+        pmcer.preprocess_spp = n;
+    }
     pmcer.radii_unit = match f.radii.as_deref() {
         None => pmcer.radii_unit,
         Some("pixels") => sweep_core::RadiiUnit::Pixels,
@@ -486,6 +492,17 @@ mod tests {
         assert_eq!(get(Some(20)).unwrap().pmcer.n_equal, 20);
         assert!(get(Some(0)).unwrap_err().to_string().contains("--n-equal"));
         assert!(get(Some(10_001)).unwrap_err().to_string().contains("--n-equal"));
+    }
+
+    #[test]
+    fn preprocess_spp_flag() {
+        let sc = scene();
+        let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { preprocess_spp: v, ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.preprocess_spp, sweep_core::PmcerSettings::default().preprocess_spp);
+        assert_eq!(get(Some(2)).unwrap().pmcer.preprocess_spp, 2);
+        assert_eq!(get(Some(16)).unwrap().pmcer.preprocess_spp, 16);
+        assert!(get(Some(1)).unwrap_err().to_string().contains("--preprocess-spp"));
+        assert!(get(Some(1025)).unwrap_err().to_string().contains("--preprocess-spp"));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //!
 //! An integrator is created per job from the settings (`sweep-integrators`'
 //! `for_settings`). It may need job-wide state computed once before any task
-//! (PMC-ER's 16-spp preprocess); that state is a pure function of (scene,
+//! (PMC-ER's path-traced preprocess); that state is a pure function of (scene,
 //! settings, seed), has a wire form, and is computed by the coordinator and
 //! served to workers by digest, so every worker renders with the same bytes.
 //! Tasks are synchronous and deterministic: a result is a pure function of

@@ -191,7 +191,15 @@ pub struct PmcerSettings {
     pub n_variance: u64,
     /// Image-plane radii of the lens and caustic perturbations, pixels.
     pub radii_px: Vec<f32>,
-    /// Samples per pixel of the path-traced preprocess.
+    /// Samples per pixel of the path-traced preprocess. 4 by default, not
+    /// the paper's 16: everything the preprocess estimates by default is a
+    /// sum over a frame's pixels or over the whole job (Ẽ, R_C2G, the α
+    /// pilot's cells of 32 × 32 pixels, the worth c, the indirect share
+    /// `direct = auto` reads), which 4 samples per pixel already pin down,
+    /// while the 12 more cost a fifth of a one-minute render at 128² and a
+    /// third at 256² (docs/benchmarks.md §16). γ_k, a per-pixel variance,
+    /// is the one estimate that wants more, and only N_variance > 0 uses
+    /// it. Any value is unbiased (the constants are fixed before a task).
     pub preprocess_spp: u32,
     /// Use the lens perturbation.
     pub lens: bool,
@@ -428,7 +436,7 @@ impl Default for PmcerSettings {
             n_uniform: 4,
             n_variance: 0,
             radii_px: vec![5.0, 10.0, 50.0],
-            preprocess_spp: 16,
+            preprocess_spp: 4,
             preprocess_in_image: true,
             lens: true,
             caustic: true,

@@ -5,7 +5,7 @@
 //!
 //! * [`pt`]: unidirectional path tracing (also PMC-ER's seed sampler);
 //! * [`pmcer`]: PMC-ER-E frame by frame and over the image sweep, with its
-//!   own prepared state (the 16-spp preprocess and its wire form);
+//!   own prepared state (the path-traced preprocess and its wire form);
 //! * [`perturb`]: the path-space Markov-chain perturbations, one per file;
 //! * [`pss`]: the primary-sample-space kernels (`pmcer.kernels = pss`).
 //!

@@ -233,7 +233,7 @@ impl Job {
         lease.epoch <= self.epoch && self.lease_key.verify(&self.job_digest, key, lease, tag)
     }
 
-    /// The integrator's job-wide preparation (PMC-ER: its 16-spp preprocess
+    /// The integrator's job-wide preparation (PMC-ER: its path-traced preprocess
     /// of Ẽ, γ_k, R_C2G^k, α), once for the whole job, on the calling thread
     /// (it uses every core through rayon). The service listens meanwhile:
     /// `status` shows "preprocessing" and Register holds workers back until

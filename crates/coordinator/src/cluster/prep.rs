@@ -1,5 +1,5 @@
 //! The farmed preprocess (issue 14 item 3): the coordinator still owns the
-//! job's preparation (PMC-ER's 16-spp preprocess), but its parts — one per
+//! job's preparation (PMC-ER's path-traced preprocess), but its parts — one per
 //! frame — are leased to workers like render tasks, and the coordinator
 //! assembles them and serves the result by digest as before.
 //!

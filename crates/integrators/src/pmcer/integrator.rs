@@ -107,7 +107,7 @@ impl Integrator for Pmcer {
     fn prepared_summary(&self) -> Option<PreparedSummary> {
         self.known().map(|p| PreparedSummary {
             seconds: p.seconds,
-            detail: format!("16-spp preprocess: E~ = {:.6}, {} samples", p.e_tilde, p.samples),
+            detail: format!("preprocess: E~ = {:.6}, {} samples", p.e_tilde, p.samples),
         })
     }
 }

@@ -1,5 +1,5 @@
-//! The 16-spp path-traced preprocess (seed Table 1 caption; algorithm.md
-//! §8.1): Ẽ, and per frame the variance-regeneration distribution γ_k and
+//! The path-traced preprocess (seed Table 1 caption: 16 spp; here 4 by
+//! default, `PmcerSettings::preprocess_spp` says why; algorithm.md §8.1): Ẽ, and per frame the variance-regeneration distribution γ_k and
 //! the caustic ratio R_C2G^k; with `alpha = adaptive`, also the frozen α
 //! table of the mixture (alpha.rs; algorithm.md §6 "strict"), learned from
 //! one pilot proposal per preprocess sample.
@@ -39,7 +39,7 @@ pub struct FramePre {
     pub image: Vec<[f32; 3]>,
 }
 
-/// PMC-ER's prepared state: the job-wide measurements of the 16-spp
+/// PMC-ER's prepared state: the job-wide measurements of the path-traced
 /// preprocess and the frozen α table.
 #[derive(Clone, Debug, Serialize)]
 pub struct Preprocess {
