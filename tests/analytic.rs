@@ -232,38 +232,6 @@ fn padded_sobol_lowers_the_variance_of_direct_light_without_bias() {
     assert!(v_sobol < 0.5 * v_lhs, "padded Sobol {v_sobol:e} against Latin hypercube {v_lhs:e}");
 }
 
-/// PMC-ER's N_uniform positions of a pixel are drawn as `pt` draws its
-/// samples (padded Sobol over the camera and the first bounces;
-/// pmcer/mod.rs): under the rectangle light, where every seed is direct
-/// light and is deposited without a chain, the estimate matches the closed
-/// form with either sampler, and the nets cut the per-pixel variance as they
-/// do for `pt` (above). 16 positions per pixel, 16 iterations each; the
-/// variance ratio of 1 024 pixel variances of 15 degrees of freedom each
-/// has a relative noise of a few percent, far inside the margin.
-#[test]
-fn pmcer_positions_are_stratified_as_pt_samples_without_bias() {
-    let l = RectLight { rho: 0.8, le: 2.0, rect: [-2.0, 2.0, -2.0, 2.0], h: 0.25 };
-    let base = l.world(Vec3::new(2.0, 0.1, 0.3), Vec3::new(2.0, 0.0, 0.3), 0.8, 1, 8, 1);
-    let mut s = base.settings.clone();
-    s.integrator = sweep_core::IntegratorKind::Pmcer;
-    s.pmcer.n_uniform = 16;
-    let sobol = World::new(base.scene.clone(), s.clone());
-    assert_eq!(sobol.settings.sampler, sweep_core::SamplerKind::Sobol, "the default");
-    s.sampler = sweep_core::SamplerKind::Lhs;
-    let lhs = World::new(base.scene.clone(), s);
-    let k = 16;
-    let mean_var = |w: &World, what: &str| {
-        l.check(what, w, k);
-        let runs = render_runs(w, 0, k);
-        assert_eq!(runs.stats.samples, 16 * 32 * 32 * k as u64, "{what}: one sample per position");
-        let pv = runs.pixel_mean_var(|p| p[1]);
-        pv.iter().map(|(_, v)| v).sum::<f64>() / pv.len() as f64
-    };
-    let (v_sobol, v_lhs) = (mean_var(&sobol, "pmcer, padded Sobol"), mean_var(&lhs, "pmcer, Latin strata in x"));
-    eprintln!("pmcer per-pixel variance of the mean: padded Sobol {v_sobol:e}, stream {v_lhs:e}, ratio {:.3}", v_sobol / v_lhs);
-    assert!(v_sobol < 0.5 * v_lhs, "padded Sobol {v_sobol:e} against the stream {v_lhs:e}");
-}
-
 // ------------------------------------------------- punctual (delta) lights
 
 /// A diffuse floor (albedo ρ, y = 0, 100 m) lit only by one punctual light:

@@ -120,14 +120,7 @@ fn consecutive_frames_share_their_error() {
     let cases = [
         ("pt --sampler lhs", with(scene_world(IntegratorKind::Pt, B, 21), SamplerKind::Lhs), with(scene_world(IntegratorKind::Pt, 1, 22), SamplerKind::Lhs), true),
         ("pt", scene_world(IntegratorKind::Pt, B, 21), scene_world(IntegratorKind::Pt, 1, 22), false),
-        (
-            "pmcer-time --sampler lhs",
-            with(scene_world(IntegratorKind::PmcerTime, B, 21), SamplerKind::Lhs),
-            with(scene_world(IntegratorKind::PmcerTime, 1, 22), SamplerKind::Lhs),
-            true,
-        ),
-        // Its positions take pt's nets (docs/method.md): shared cells, as pt's.
-        ("pmcer-time", scene_world(IntegratorKind::PmcerTime, B, 21), scene_world(IntegratorKind::PmcerTime, 1, 22), false),
+        ("pmcer-time", scene_world(IntegratorKind::PmcerTime, B, 21), scene_world(IntegratorKind::PmcerTime, 1, 22), true),
     ];
     for (name, coherent, independent, exact) in cases {
         let (dc, rc) = frame_difference(&coherent, 2, K);

@@ -137,40 +137,31 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// decided when the member joins, so the population schedule no longer
 /// changes the numbers); the `pt-sobol` cases added by the commit "pt: padded
 /// Sobol sampling" (issue 11: a new default sampler; `pt` and `pt-shutter`
-/// now pin `--sampler lhs`, whose bytes that commit left unchanged); the
-/// `pmcer-sobol` cases added by the commit "pmcer: pt's padded Sobol nets
-/// for the pixel positions and the preprocess" (session 12; the older
-/// PMC-ER cases now pin `--sampler lhs`, whose bytes it left unchanged): a
+/// now pin `--sampler lhs`, whose bytes that commit left unchanged): a
 /// change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
 #[test]
 fn every_integrator_renders_the_recorded_bytes() {
     use sha2::{Digest, Sha256};
-    let lhs = |s: RenderSettings| RenderSettings { sampler: SamplerKind::Lhs, ..s };
     let cases: Vec<(&str, RenderSettings)> = vec![
         ("pt", RenderSettings { sampler: SamplerKind::Lhs, ..settings(3) }),
         ("pt-shutter", RenderSettings { shutter: 0.01, sampler: SamplerKind::Lhs, ..settings(3) }),
         ("pt-sobol", RenderSettings { sampler: SamplerKind::Sobol, ..settings(3) }),
         ("pt-sobol-shutter", RenderSettings { shutter: 0.01, sampler: SamplerKind::Sobol, ..settings(3) }),
-        // The PMC-ER cases pin `--sampler lhs`, whose draws session 12's
-        // padded Sobol positions left unchanged; the `-sobol` cases are the
-        // default sampler.
-        ("pmcer", lhs(RenderSettings { integrator: IntegratorKind::Pmcer, ..pmcer_time(4) })),
+        ("pmcer", RenderSettings { integrator: IntegratorKind::Pmcer, ..pmcer_time(4) }),
         (
             "pmcer-uniform-caustics",
-            lhs(RenderSettings {
+            RenderSettings {
                 integrator: IntegratorKind::Pmcer,
                 pmcer: PmcerSettings { s_caustics: 1.0, alpha: sweep_core::AlphaMode::Uniform, ..pmcer_time(4).pmcer },
                 ..pmcer_time(4)
-            }),
+            },
         ),
-        ("pmcer-time", lhs(pmcer_time(5))),
-        ("pmcer-time-shutter", lhs(RenderSettings { shutter: 0.01, ..pmcer_time(5) })),
-        ("pmcer-time-separate", lhs(RenderSettings { pmcer: PmcerSettings { direct: DirectMode::Separate, direct_samples: 1, ..pmcer_time(5).pmcer }, ..pmcer_time(5) })),
-        ("pmcer-time-pss", lhs(RenderSettings { pmcer: PmcerSettings { kernels: sweep_core::KernelSpace::Pss, ..pmcer_time(5).pmcer }, ..pmcer_time(5) })),
-        ("pmcer-sobol", RenderSettings { integrator: IntegratorKind::Pmcer, sampler: SamplerKind::Sobol, ..pmcer_time(4) }),
-        ("pmcer-time-sobol", RenderSettings { sampler: SamplerKind::Sobol, ..pmcer_time(5) }),
+        ("pmcer-time", pmcer_time(5)),
+        ("pmcer-time-shutter", RenderSettings { shutter: 0.01, ..pmcer_time(5) }),
+        ("pmcer-time-separate", RenderSettings { pmcer: PmcerSettings { direct: DirectMode::Separate, direct_samples: 1, ..pmcer_time(5).pmcer }, ..pmcer_time(5) }),
+        ("pmcer-time-pss", RenderSettings { pmcer: PmcerSettings { kernels: sweep_core::KernelSpace::Pss, ..pmcer_time(5).pmcer }, ..pmcer_time(5) }),
     ];
     let dir = tempfile::tempdir().unwrap();
     let mut got = Vec::new();
@@ -195,8 +186,6 @@ fn every_integrator_renders_the_recorded_bytes() {
         ("pmcer-time-shutter", "776ae2b907e5587575b2c8782db234545a6e5456c96c55fd1548b88c902335d1"),
         ("pmcer-time-separate", "de1bc2a36912373456ebc714fd8b7a6130a10aa2129c6d187d558ea3cb93dbcd"),
         ("pmcer-time-pss", "42eb8fa1a2938649f52736222d14a1ec8f1705aac442b065e3e28b0c8eb454b9"),
-        ("pmcer-sobol", "254cf2ae4f5be11028973782d8b0c8a86fa95d21cb61e38ea5bd5e7e56d3cf4f"),
-        ("pmcer-time-sobol", "d840a01cfe292ab66c6eab023e19e68064cae802c2d84851c1bd128b17858ee0"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

@@ -50,14 +50,14 @@ use std::time::Instant;
 
 use sweep_film::FrameBuffer;
 use sweep_math::{Rgb, Vec3A};
-use sweep_sampling::{PixelNets, Stream};
+use sweep_sampling::Stream;
 
 use sweep_core::path::Path;
 use crate::perturb::{Perturbation, Reject, caustic::Caustic, lens::Lens, time::TimeShift};
 use crate::pt::{self, PathCounters};
 use sweep_core::task::{OffCenterRecord, TaskKey, TaskResult, TaskStats};
 use sweep_core::world::{FrameViews, World};
-use sweep_core::{IntegratorKind, KernelSpace, SamplerKind};
+use sweep_core::{IntegratorKind, KernelSpace};
 use crate::pss::{self, replay::Recording};
 use sweep_sampling::PathSampler;
 use population::Member;
@@ -81,8 +81,6 @@ pub(crate) const TAG_DIRECT: u64 = 0x4449_5245;
 const LIGHT_PATH: u32 = u32::MAX;
 /// Fills for the coordinates a seed's path did not read (pss/replay.rs).
 const TAG_FILL: u64 = 0x4649_4c4c;
-/// The nets of a pixel's N_uniform positions (padded Sobol, as pt's).
-const TAG_NETS: u64 = 0x4e45_5453;
 /// Row blocks per task: fixed, so results never depend on the thread count.
 pub const BLOCKS: u32 = 16;
 
@@ -494,9 +492,6 @@ fn run_block(
     let mut seed_stats = ChainStats::default();
     let separate = ctx.direct != sweep_core::DirectMode::Chains;
     let pss_mode = p.kernels == KernelSpace::Pss;
-    // pt's sampler for the pixel positions (`--sampler`; pss chains keep
-    // the plain stream, whose numbers are their state).
-    let nets = s.sampler == SamplerKind::Sobol && !pss_mode;
     // d_kj direct-only positions per pixel (algorithm.md §15.2, as Mitsuba
     // 0.6 ERPT's directSamples): with `direct = separate` or `non-specular`.
     let dk = if separate { p.direct_samples } else { 0 };
@@ -554,8 +549,7 @@ fn run_block(
             } else {
                 rng.next_f32()
             };
-            let fy = rng.next_f32();
-            let u = [x as f32 + fx, y as f32 + fy];
+            let u = [x as f32 + fx, y as f32 + rng.next_f32()];
             let mut pc = PathCounters::default();
             let rec = &mut recorder;
             let (l, coords) = if pss_mode {
@@ -572,23 +566,6 @@ fn run_block(
                 rec.reset(ray.o, u, time, timeline.frame_of(time));
                 let l = pt::trace(view, ray, &mut rs, &mut pc, &mut *rec);
                 (l, rs.coords)
-            } else if nets && !extra && i < p.n_uniform {
-                // The pixel's N_uniform positions as `pt` draws its samples
-                // (padded Sobol nets over the pixel, the shutter and the
-                // first bounces, keyed like pt's strata, the jitter from the
-                // position's own stream): the same marginal law per
-                // position, so every estimate is unchanged in mean; only
-                // the positions of one pixel are stratified jointly.
-                let nk = [s.seed, TAG_NETS, s.task_stream_frame(key.frame), key.iteration as u64, pi as u64];
-                let mut ns = PixelNets::new(&nk, p.n_uniform, pt::layout(s.rr_depth, timeline.has_shutter())).sampler(i, rng);
-                let [fx, fy] = ns.next_2d();
-                let u = [x as f32 + fx, y as f32 + fy];
-                let tu = ns.next_f32();
-                let time = timeline.sample_time(key.frame, || tu);
-                let ray = world.camera.ray(u[0], u[1], time);
-                rec.reset(ray.o, u, time, timeline.frame_of(time));
-                let l = pt::trace(view, ray, &mut ns, &mut pc, &mut *rec);
-                (l, Vec::new())
             } else {
                 let time = timeline.sample_time(key.frame, || rng.next_f32());
                 let ray = world.camera.ray(u[0], u[1], time);

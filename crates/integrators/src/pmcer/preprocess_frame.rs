@@ -18,8 +18,7 @@ use serde::{Deserialize, Serialize};
 use sweep_core::PrepareError;
 use sweep_core::world::{FrameViews, World};
 use sweep_math::Rgb;
-use sweep_core::SamplerKind;
-use sweep_sampling::{PathSampler, PixelNets, Stream};
+use sweep_sampling::Stream;
 
 use super::alpha::{self, Pilot};
 use super::seeds::SeedRecorder;
@@ -28,8 +27,6 @@ use crate::pt::{self, PathCounters};
 const TAG_PRE: u64 = 0x5052_4550;
 /// Streams of the α pilot proposals (never used by a task).
 const TAG_ALPHA: u64 = 0x414c_5048;
-/// The nets of a pixel's preprocess samples (padded Sobol, as pt's).
-const TAG_PRE_NETS: u64 = 0x5052_4e54;
 
 /// What the first preprocess sample of each pixel cost, summed (for c).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -112,27 +109,6 @@ struct PixelPre {
     cost: Cost,
 }
 
-/// One preprocess sample at pixel (x, y) of frame `k`: the pixel position
-/// and the time from `rng`, then the path tracer with its seeds recorded.
-/// `nets`: the time's number is drawn at a zero shutter too, as `pt` draws
-/// it, so the bounces read the dimensions their nets are laid out for.
-#[allow(clippy::too_many_arguments)]
-fn trace_sample(world: &World, view: &sweep_core::world::WindowView<'_>, k: u32, x: f32, y: f32, rng: &mut impl PathSampler, nets: bool, pc: &mut PathCounters) -> (Rgb, SeedRecorder) {
-    let timeline = world.settings.timeline();
-    let [fx, fy] = rng.next_2d();
-    let u = [x + fx, y + fy];
-    let time = if nets {
-        let tu = rng.next_f32();
-        timeline.sample_time(k, || tu)
-    } else {
-        timeline.sample_time(k, || rng.next_f32())
-    };
-    let ray = world.camera.ray(u[0], u[1], time);
-    let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
-    let l = pt::trace(view, ray, rng, pc, &mut rec);
-    (l, rec)
-}
-
 /// The job's preprocess samples per pixel (at least 2: a variance needs two).
 pub(crate) fn spp(world: &World) -> u32 {
     world.settings.pmcer.preprocess_spp.max(2)
@@ -175,23 +151,19 @@ pub fn run_frame(world: &World, k: u32) -> FramePart {
         .into_par_iter()
         .map(|pi| {
             let (x, y) = ((pi as u32 % s.width) as f32, (pi as u32 / s.width) as f32);
-            let nets = (s.sampler == SamplerKind::Sobol)
-                .then(|| PixelNets::new(&[s.seed, TAG_PRE_NETS, s.task_stream_frame(k), pi as u64], spp, pt::layout(s.rr_depth, timeline.has_shutter())));
             let mut acc = PixelPre { pilot_n: vec![0u64; if pilot { nk } else { 0 }], pilot_a: vec![0f64; if pilot { nk } else { 0 }], ..PixelPre::default() };
             for i in 0..spp {
                 // Keyed by the block of frames sharing sample i's numbers
                 // (frame-coherent seeds), so the image's noise is shared
                 // as the iterations' is.
                 let sf = s.stream_frame(k, i as u64);
-                let rng = Stream::from_keys(&[s.seed, TAG_PRE, sf, pi as u64, i as u64]);
+                let mut rng = Stream::from_keys(&[s.seed, TAG_PRE, sf, pi as u64, i as u64]);
+                let u = [x + rng.next_f32(), y + rng.next_f32()];
+                let time = timeline.sample_time(k, || rng.next_f32());
+                let ray = world.camera.ray(u[0], u[1], time);
+                let mut rec = SeedRecorder::new(ray.o, u, time, timeline.frame_of(time));
                 let mut pc = PathCounters::default();
-                let (l, rec): (Rgb, SeedRecorder) = match &nets {
-                    // pt's sampler (padded Sobol over the camera and the
-                    // first bounces): the image of "the preprocess in the
-                    // image" gets pt's error per sample.
-                    Some(nets) => trace_sample(world, view, k, x, y, &mut nets.sampler(i, rng), true, &mut pc),
-                    None => trace_sample(world, view, k, x, y, &mut { rng }, false, &mut pc),
-                };
+                let l: Rgb = pt::trace(view, ray, &mut rng, &mut pc, &mut rec);
                 let valid = l.is_valid_radiance();
                 let e = if valid { l.luminance() as f64 } else { 0.0 };
                 acc.sum += e;
