@@ -196,8 +196,8 @@ pub struct PmcerSettings {
     /// sum over a frame's pixels or over the whole job (Ẽ, R_C2G, the α
     /// pilot's cells of 32 × 32 pixels, the worth c, the indirect share
     /// `direct = auto` reads), which 4 samples per pixel already pin down,
-    /// while the 12 more cost a fifth of a one-minute render at 128² and a
-    /// third at 256² (docs/benchmarks.md §16). γ_k, a per-pixel variance,
+    /// while the 12 more cost a quarter of a one-minute render at 128² × 30
+    /// frames and over a third at 256² × 12 (docs/benchmarks.md §16). γ_k, a per-pixel variance,
     /// is the one estimate that wants more, and only N_variance > 0 uses
     /// it. Any value is unbiased (the constants are fixed before a task).
     pub preprocess_spp: u32,

@@ -1,6 +1,7 @@
 //! The path-traced preprocess (seed Table 1 caption: 16 spp; here 4 by
-//! default, `PmcerSettings::preprocess_spp` says why; algorithm.md §8.1): Ẽ, and per frame the variance-regeneration distribution γ_k and
-//! the caustic ratio R_C2G^k; with `alpha = adaptive`, also the frozen α
+//! default, `PmcerSettings::preprocess_spp` says why; algorithm.md §8.1):
+//! Ẽ, and per frame the variance-regeneration distribution γ_k and the
+//! caustic ratio R_C2G^k; with `alpha = adaptive`, also the frozen α
 //! table of the mixture (alpha.rs; algorithm.md §6 "strict"), learned from
 //! one pilot proposal per preprocess sample.
 
