@@ -110,6 +110,8 @@ pub struct Row {
     pub relmse_floor: f64,
     /// relMSE inside `--region` (mean over frames), if one was given.
     pub relmse_region: Option<f64>,
+    /// The reference-noise floor of `relmse_region`.
+    pub relmse_region_floor: Option<f64>,
     pub tvi_err: f64,
     pub tvi_floor: f64,
     pub tfe: f64,
@@ -276,6 +278,9 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
                 let (t, m) = (crop(&test, r), crop(&reference.mean, r));
                 row.relmse_region =
                     Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
+                let se = crop(&reference.stderr, r);
+                row.relmse_region_floor =
+                    Some(m.iter().zip(&se).map(|(a, e)| sweep_metrics::relmse_floor(a, e)).sum::<f64>() / m.len().max(1) as f64);
             }
             eprintln!(
                 "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
@@ -300,6 +305,9 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
     write_csv(&o.out.join("accuracy.csv"), &rows)?;
     crate::plot::plots(&o.out, &name, &rows)?;
     write_markdown(&o.out.join("accuracy.md"), o, &base, &reference, &machine, &rows, &skipped)?;
+    let mut ratios = String::new();
+    write_ratios(&mut ratios, &rows)?;
+    eprint!("{ratios}");
     sweep_film::write_json(
         &o.out.join("accuracy.json"),
         &serde_json::json!({ "machine": machine, "command": o.command_line, "reference": reference.dir.display().to_string(), "rows": rows, "skipped": skipped }),
@@ -336,6 +344,7 @@ fn make_row(
         relmse_trimmed: a.relmse_trimmed,
         relmse_floor: a.relmse_floor.unwrap_or(0.0),
         relmse_region: None,
+        relmse_region_floor: None,
         tvi_err: a.tvi,
         tvi_floor: a.tvi_floor.unwrap_or(0.0),
         tfe: a.temporal.tfe,
@@ -457,6 +466,7 @@ fn write_markdown(
             r.flip.map_or("–".to_string(), |f| format!("{f:.4}"))
         )?;
     }
+    write_ratios(&mut s, rows)?;
     writeln!(s, "\n## Equal time\n")?;
     writeln!(s, "| budget s | measured s per integrator | spread |")?;
     writeln!(s, "|---|---|---|")?;
@@ -482,5 +492,50 @@ fn write_markdown(
     )?;
     writeln!(s, "\nPlots: `relmse.svg`/`.png` (relMSE and TVI error against measured seconds), `flicker.svg`/`.png` (TFE and F).")?;
     sweep_film::io::write_bytes(path, s.as_bytes())?;
+    Ok(())
+}
+
+/// Each integrator's relMSE, region relMSE and TFE over the first
+/// integrator's at the same budget, raw and above the reference's floor.
+/// The floor (Var R, what the reference's own noise adds to every measured
+/// figure: E[(I − R)²] = Var I + Var R + bias²) is the same for all rows,
+/// so raw ratios are pulled toward 1; the above-floor ratio
+/// (m − floor)/(m_first − floor) is the ratio of the integrators' own
+/// errors, as far as the floor's plug-in estimate (from the reference's
+/// per-pixel standard error) is right. It is an estimate: trust it only
+/// where both errors are well above the floor.
+fn write_ratios(s: &mut String, rows: &[Row]) -> std::fmt::Result {
+    let Some(first) = rows.first() else { return Ok(()) };
+    let base = &first.integrator;
+    if rows.iter().all(|r| &r.integrator == base) {
+        return Ok(());
+    }
+    writeln!(s, "\n## Ratios to `{base}` at the same budget\n")?;
+    writeln!(s, "| integrator | budget s | relMSE | relMSE above floor | relMSE region | region above floor | TFE | TFE above floor |")?;
+    writeln!(s, "|---|---|---|---|---|---|---|---|")?;
+    for r in rows.iter().filter(|r| &r.integrator != base) {
+        let Some(b) = rows.iter().find(|q| &q.integrator == base && q.budget_s == r.budget_s) else { continue };
+        let above = |m: f64, mb: f64, f: f64| if mb > f && m > f { format!("{:.3}", (m - f) / (mb - f)) } else { "–".to_string() };
+        let region = match (r.relmse_region, b.relmse_region) {
+            (Some(x), Some(y)) if y > 0.0 => format!("{:.3}", x / y),
+            _ => "–".to_string(),
+        };
+        let region_above = match (r.relmse_region, b.relmse_region, r.relmse_region_floor) {
+            (Some(x), Some(y), Some(f)) => above(x, y, f),
+            _ => "–".to_string(),
+        };
+        writeln!(
+            s,
+            "| {} | {} | {:.3} | {} | {} | {} | {:.3} | {} |",
+            r.integrator,
+            r.budget_s,
+            r.relmse / b.relmse.max(1e-300),
+            above(r.relmse, b.relmse, r.relmse_floor),
+            region,
+            region_above,
+            r.tfe / b.tfe.max(1e-300),
+            above(r.tfe, b.tfe, r.tfe_floor)
+        )?;
+    }
     Ok(())
 }

@@ -102,4 +102,36 @@ fn accuracy_quick_is_well_formed_monotone_and_equal_time() {
         let (lo, hi) = ts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &t| (a.min(t), b.max(t)));
         assert!((hi - lo) / hi <= 0.1, "budget {}: times {ts:?} differ by more than 10%", by.values().next().unwrap()[k].0);
     }
+    // The ratio table holds pmcer's relMSE and TFE over pt's, budget by
+    // budget, and the above-floor ratio (m − floor)/(m_pt − floor) with the
+    // floor the CSV reports.
+    let md = std::fs::read_to_string(out.join("accuracy.md")).unwrap();
+    let table = md.split("## Ratios to `pt` at the same budget").nth(1).expect("ratio table missing");
+    let mut rdr = csv::Reader::from_path(out.join("accuracy.csv")).unwrap();
+    let recs: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    let get = |integrator: &str, budget: &str, c: &str| -> f64 {
+        let r = recs
+            .iter()
+            .find(|r| &r[col("integrator")] == integrator && r[col("budget_s")].parse::<f64>().ok() == budget.parse::<f64>().ok())
+            .unwrap();
+        r[col(c)].parse().unwrap()
+    };
+    for budget in ["1", "2"] {
+        let line = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| pmcer | {budget} |")))
+            .unwrap_or_else(|| panic!("no ratio row for budget {budget} in {table}"));
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let (m, b, f) = (get("pmcer", budget, "relmse"), get("pt", budget, "relmse"), get("pmcer", budget, "relmse_floor"));
+        let ratio: f64 = cells[3].parse().unwrap();
+        assert!((ratio - m / b).abs() <= 5e-4 + 1e-3 * m / b, "relMSE ratio {ratio} against {}", m / b);
+        if m > f && b > f {
+            let above: f64 = cells[4].parse().unwrap();
+            let want = (m - f) / (b - f);
+            assert!((above - want).abs() <= 5e-4 + 1e-3 * want, "above-floor ratio {above} against {want}");
+        }
+        let (t, tb) = (get("pmcer", budget, "tfe"), get("pt", budget, "tfe"));
+        let tr: f64 = cells[7].parse().unwrap();
+        assert!((tr - t / tb).abs() <= 5e-4 + 1e-3 * t / tb, "TFE ratio {tr} against {}", t / tb);
+    }
 }
