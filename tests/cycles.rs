@@ -190,7 +190,9 @@ fn pt_matches_cycles() {
 
 #[test]
 fn pmcer_time_matches_cycles() {
-    compare("lamps", "pmcer-time", &runs("lamps", IntegratorKind::PmcerTime, 32, |s| s.pmcer.preprocess_spp = 4));
+    // 48 runs: at the default chain energy (κ = 2, half the chains) 32 runs
+    // left the global error bar at 0.25 %, too wide to resolve the 1 %.
+    compare("lamps", "pmcer-time", &runs("lamps", IntegratorKind::PmcerTime, 48, |s| s.pmcer.preprocess_spp = 4));
 }
 
 /// The same room with a checker-textured floor (`checker.glb`: an 8×8
@@ -227,7 +229,8 @@ fn checker_floor_pt_matches_cycles() {
 /// and their deposits all read the texel through `Scene::material_at`.
 #[test]
 fn checker_floor_pmcer_time_matches_cycles() {
-    compare("checker", "pmcer-time", &runs("checker", IntegratorKind::PmcerTime, 32, |s| s.pmcer.preprocess_spp = 4));
+    // 48 runs, as `pmcer_time_matches_cycles`.
+    compare("checker", "pmcer-time", &runs("checker", IntegratorKind::PmcerTime, 48, |s| s.pmcer.preprocess_spp = 4));
 }
 
 /// A box at Principled's defaults (roughness 0.5, IOR 1.5, Specular IOR

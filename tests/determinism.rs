@@ -137,7 +137,10 @@ fn separate_and_pss_same_bytes_for_any_thread_and_worker_count() {
 /// decided when the member joins, so the population schedule no longer
 /// changes the numbers); the `pt-sobol` cases added by the commit "pt: padded
 /// Sobol sampling" (issue 11: a new default sampler; `pt` and `pt-shutter`
-/// now pin `--sampler lhs`, whose bytes that commit left unchanged): a
+/// now pin `--sampler lhs`, whose bytes that commit left unchanged); the
+/// PMC-ER cases re-recorded by the commit "pmcer: chains carry twice the
+/// mean sample energy" (issue 10, session 15: the default `chain_energy` 2
+/// halves the chains; `pt`'s bytes unchanged): a
 /// change of structure must leave every byte of every
 /// frame unchanged. A change that is meant to alter the bytes (a new
 /// estimator rule) records new digests here and names its commit.
@@ -180,12 +183,12 @@ fn every_integrator_renders_the_recorded_bytes() {
         ("pt-shutter", "e50b274b779dd0cf444d8702c50eb73357c3cc25626e81a9ef017e75fb0d838d"),
         ("pt-sobol", "4fb6ea62ffac859d44d7d2c892d7e1cd185bbc4cfde734480d65b67479d2302c"),
         ("pt-sobol-shutter", "f8ce23ef0ea1d219feb45fbc9db7d0c997d983bf51af45b5f0b651d32fba9013"),
-        ("pmcer", "223b0bf92af423e5f4dd003505a8f0fb35f8e0d37bb407bacd2ac8968d99b8fd"),
-        ("pmcer-uniform-caustics", "2d68080f2b84a88e00a64596cad17bf8071ad843d45b727df27e7c41a3b932b3"),
-        ("pmcer-time", "4b5914f490484823a95fbf2aaf3bb850dec8b9bcc35380009d0c7bdf0f67e1ef"),
-        ("pmcer-time-shutter", "776ae2b907e5587575b2c8782db234545a6e5456c96c55fd1548b88c902335d1"),
-        ("pmcer-time-separate", "de1bc2a36912373456ebc714fd8b7a6130a10aa2129c6d187d558ea3cb93dbcd"),
-        ("pmcer-time-pss", "42eb8fa1a2938649f52736222d14a1ec8f1705aac442b065e3e28b0c8eb454b9"),
+        ("pmcer", "d6421720be4e53d077135dcc852ccc72aced2fe6819260266a699f09039f4c86"),
+        ("pmcer-uniform-caustics", "69dbfdf256daf869f622ad2af6e5e96c327f4d0a5d970fa608c6d0f51b9ff88d"),
+        ("pmcer-time", "d61c8df9dcd2ef3d780230e6dce716cda8979ad6ee8040fcb90d89a46bc8a484"),
+        ("pmcer-time-shutter", "eb122da6830841449adea9b790002206c883b4589e1a58c380ddf82a39c17259"),
+        ("pmcer-time-separate", "8b94f3f287277d9d916646786693e69204aa5caefbfe256d891bc8e467fcda03"),
+        ("pmcer-time-pss", "3d2c3dda45b67f48227b2cf5d318a15d4c891efcac693134e8d2e6dcd1d39145"),
     ];
     for ((name, hex), (wname, whex)) in got.iter().zip(want) {
         assert_eq!(name, wname);

@@ -45,6 +45,8 @@ pub struct AccuracyOptions {
     pub pmcer_direct: Option<sweep_core::DirectMode>,
     /// PMC-ER chain cap C (None: the default; 0 = none).
     pub pmcer_max_chains: Option<u32>,
+    /// PMC-ER chain energy κ (None: the default).
+    pub pmcer_chain_energy: Option<f32>,
     /// PMC-ER radii unit (None: the default).
     pub pmcer_radii: Option<sweep_core::RadiiUnit>,
     /// PMC-ER chain state space (None: the default).
@@ -198,6 +200,9 @@ pub fn settings_for(base: &RenderSettings, i: IntegratorKind, o: &AccuracyOption
     }
     if let Some(c) = o.pmcer_max_chains {
         s.pmcer.max_chains = c;
+    }
+    if let Some(k) = o.pmcer_chain_energy {
+        s.pmcer.chain_energy = k;
     }
     if let Some(d) = o.pmcer_direct_samples {
         s.pmcer.direct_samples = d;
@@ -403,7 +408,7 @@ fn write_markdown(
     writeln!(s, "Command: `{}`\n", o.command_line)?;
     writeln!(
         s,
-        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, light-traced caustics λ = {}, direct seeds {}, chain cap {}, radii in {}, time radii {:?} s, N_equal {}, frame-coherent seeds B = {}, seed {}.",
+        "{}x{}, frames {}..{} ({} frames), pt iterations of {} spp, PMC-ER N_uniform {} per iteration, S_caustics {}, light-traced caustics λ = {}, direct seeds {}, chain cap {}, chain energy κ = {}, radii in {}, time radii {:?} s, N_equal {}, frame-coherent seeds B = {}, seed {}.",
         base.width,
         base.height,
         base.first_frame,
@@ -415,6 +420,7 @@ fn write_markdown(
         o.pmcer_light_caustics.unwrap_or(base.pmcer.light_caustics),
         o.pmcer_direct.unwrap_or(base.pmcer.direct).name(),
         o.pmcer_max_chains.unwrap_or(base.pmcer.max_chains),
+        o.pmcer_chain_energy.unwrap_or(base.pmcer.chain_energy),
         o.pmcer_radii.unwrap_or(base.pmcer.radii_unit).name(),
         o.pmcer_time_radii.as_ref().unwrap_or(&base.pmcer.time_radii_s),
         o.pmcer_n_equal.unwrap_or(base.pmcer.n_equal),

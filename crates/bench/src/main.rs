@@ -142,6 +142,9 @@ struct AccuracyArgs {
     /// PMC-ER chain cap C per seed (0 = none; default: the settings' default).
     #[arg(long)]
     pmcer_max_chains: Option<u32>,
+    /// PMC-ER chain energy Ẽ as a multiple κ of the mean sample energy (default: the settings' 2).
+    #[arg(long)]
+    pmcer_chain_energy: Option<f32>,
     /// PMC-ER chain state space: path | pss (default: the settings' default).
     #[arg(long)]
     pmcer_kernels: Option<String>,
@@ -265,6 +268,10 @@ fn run(cli: Cli) -> Result<()> {
                     ),
                 },
                 pmcer_max_chains: a.pmcer_max_chains,
+                pmcer_chain_energy: match a.pmcer_chain_energy {
+                    Some(k) if !(k.is_finite() && k > 0.0) => anyhow::bail!("--pmcer-chain-energy: expected a positive multiple, e.g. 2"),
+                    k => k,
+                },
                 coherent_frames: a.coherent_frames,
                 pmcer_direct_samples: a.pmcer_direct_samples,
                 pmcer_time_radii: match a.pmcer_time_radii {

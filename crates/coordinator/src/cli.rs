@@ -205,6 +205,11 @@ pub struct RenderFlags {
     /// chains with a raised deposit (algorithm.md §15.3).
     #[arg(long)]
     pub max_chains: Option<u32>,
+    /// PMC-ER chain energy Ẽ as a multiple κ of the preprocess's mean
+    /// sample energy (default 2; the paper's 1): fewer chains, each
+    /// depositing more; unbiased for any κ > 0 (docs/benchmarks.md §17).
+    #[arg(long)]
+    pub chain_energy: Option<f32>,
     /// PMC-ER steps per Markov chain, N_equal (default 10; the paper's 20
     /// costs more per seed than it gains, docs/benchmarks.md §12).
     #[arg(long)]

@@ -201,6 +201,12 @@ pub fn resolve_settings(scene: &Scene, f: &RenderFlags) -> Result<RenderSettings
         }
         pmcer.n_equal = n;
     }
+    if let Some(k) = f.chain_energy {
+        if !(k.is_finite() && (0.01..=1000.0).contains(&k)) {
+            return Err(ResolveError::Value { flag: "--chain-energy", value: k.to_string(), why: "must be in [0.01, 1000]" });
+        }
+        pmcer.chain_energy = k;
+    }
     if let Some(n) = f.preprocess_spp {
         if !(2..=1024).contains(&n) {
             return Err(ResolveError::Value { flag: "--preprocess-spp", value: n.to_string(), why: "must be in [2, 1024] (a variance needs two samples)" });

@@ -233,6 +233,18 @@ pub struct PmcerSettings {
     /// C·N_equal steps.
     #[serde(default = "default_max_chains")]
     pub max_chains: u32,
+    /// The energy a chain carries, Ẽ, as a multiple κ of the preprocess's
+    /// mean sample energy (the paper's Ẽ is κ = 1: about one chain per
+    /// sample of average energy). A seed of energy E runs E/Ẽ chains in
+    /// expectation and each step deposits Ẽ/N_equal, so any κ > 0 is
+    /// unbiased (Ẽ is a constant fixed before a task); a larger κ runs
+    /// fewer chains, each depositing more, and buys more iterations in the
+    /// same time. 2 by default: at equal time on cornell-caustics it gave
+    /// lower relMSE and TFE than 1 at 128² and 256² over two seeds
+    /// (docs/benchmarks.md §17). A job folder written before the field
+    /// existed reads 1, the Ẽ it rendered with.
+    #[serde(default = "unit_energy")]
+    pub chain_energy: f32,
     /// Whether the lens and caustic radii are `radii_px` (absolute pixels)
     /// or `radii_diagonal` × the image diagonal (algorithm.md §15.4).
     #[serde(default)]
@@ -332,6 +344,10 @@ impl PmcerSettings {
 
 fn default_max_chains() -> u32 {
     PmcerSettings::default().max_chains
+}
+
+fn unit_energy() -> f32 {
+    1.0
 }
 
 /// Direct-lighting seeds — paths [Eye, Light] and [Eye, Diffuse, Light],
@@ -446,6 +462,7 @@ impl Default for PmcerSettings {
             alpha: AlphaMode::Adaptive,
             direct: DirectMode::Auto,
             max_chains: 0,
+            chain_energy: 2.0,
             radii_unit: RadiiUnit::Pixels,
             radii_diagonal: vec![0.00625, 0.0125, 0.0625],
             kernels: KernelSpace::Path,

@@ -101,6 +101,9 @@ fn direct_separate_keeps_the_energy_bookkeeping() {
         frame: 0,
     };
     let mut s = settings(Integrator::Pmcer, 16, 3);
+    // The paper's Ẽ (κ = 1), so that the task runs enough chains (over a
+    // hundred at 16²) for the bookkeeping to be tested on them.
+    s.pmcer.chain_energy = 1.0;
     s.pmcer.direct = DirectMode::Chains;
     let (_, st_chains) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.direct = DirectMode::Separate;
@@ -267,4 +270,49 @@ fn direct_auto_follows_the_scene_and_its_share_of_indirect_light() {
             assert!(direct > 0.8, "{name}: {direct} of the energy deposited without chains");
         }
     }
+}
+
+/// `chain_energy` κ: Ẽ = κ × the mean sample energy. With κ = 8 (a
+/// quarter of the chains of the default 2, each depositing four times as
+/// much) the estimate still agrees with the path tracer on the glass box
+/// (the same 17 tests and critical value as
+/// `pmcer_is_unbiased_with_glass_and_caustics`); the chains a task runs
+/// scale as 1/κ (E/Ẽ per seed in expectation, same seeds), and the
+/// deposits still add up to the seeds' energy.
+#[test]
+fn chain_energy_is_unbiased_and_scales_the_chains() {
+    let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
+    let pt = replicas(&scene, Integrator::Pt, 16, 20, 4, |s| s.spp = 32);
+    let pm = replicas(&scene, Integrator::Pmcer, 16, 20, 4, |s| {
+        s.pmcer.n_equal = 200;
+        s.pmcer.chain_energy = 8.0;
+    });
+    assert_agree("glass box, chain energy 8", &pm, &pt, 5.0);
+
+    let key = TaskKey { iteration: 0, frame: 0 };
+    let mut s = settings(Integrator::Pmcer, 16, 7);
+    s.pmcer.n_uniform = 16;
+    let stats = |k: f32| {
+        let mut s = s.clone();
+        s.pmcer.chain_energy = k;
+        let world = World::new(scene.clone(), s);
+        let (_, st) = task_with_stats(&world, key);
+        assert_deposits_match_seed_energy(&world, &st);
+        (st, pmcer::preprocess::run(&world).e_tilde)
+    };
+    let (one, e1) = stats(1.0);
+    let (four, e4) = stats(4.0);
+    assert!((e4 / e1 - 4.0).abs() < 1e-9, "Ẽ {e4} at κ = 4 against {e1} at κ = 1");
+    assert_eq!(one.seeds, four.seeds, "the same seeds either way");
+    assert!(one.chains > 400, "too few chains to compare: {}", one.chains);
+    // Chains per seed: ⌊E/Ẽ⌋ plus a coin for the remainder (the same coin
+    // at both κ), so four.chains − one.chains/4 is a sum over the m
+    // chain-running seeds of δ − ε/4, δ and ε the two roundings, each of
+    // mean 0 and variance at most (1/2 + 1/8)²; 5 standard deviations of
+    // that sum bound the test.
+    let m = (one.seeds - one.direct_seeds) as f64;
+    let sd = (m * 0.625f64.powi(2)).sqrt();
+    let want = one.chains as f64 / 4.0;
+    assert!((four.chains as f64 - want).abs() < 5.0 * sd, "κ = 4 ran {} chains, κ = 1 ran {} (sd {sd})", four.chains, one.chains);
+    assert!(four.chains < one.chains / 2, "κ = 4 ran {} chains against {} at κ = 1", four.chains, one.chains);
 }

@@ -71,7 +71,11 @@ fn zero_energy_population_gives_a_black_frame() {
 #[test]
 fn deposited_energy_equals_seed_energy() {
     let scene = Arc::new(sweep_scenegen::demos::cornell_caustics());
-    let world = World::new(scene, settings(Integrator::Pmcer, 16, 3));
+    // The paper's Ẽ (chain energy 1): enough chains at 16² for the
+    // bookkeeping to be tested on them (levers.rs tests the default's).
+    let mut s = settings(Integrator::Pmcer, 16, 3);
+    s.pmcer.chain_energy = 1.0;
+    let world = World::new(scene, s);
     let (_, st) = task_with_stats(&world, TaskKey { iteration: 0, frame: 0 });
     assert!(st.seeds > 100 && st.chains > 100, "{st:?}");
     assert_deposits_match_seed_energy(&world, &st);
@@ -116,6 +120,7 @@ fn caustic_pool_is_skipped_without_specular_surfaces() {
     let scene = Arc::new(diffuse_box());
     let key = TaskKey { iteration: 0, frame: 0 };
     let mut s = settings(Integrator::Pmcer, 16, 4);
+    s.pmcer.chain_energy = 1.0; // enough chains (over 100) to compare
     let (r0, st0) = task_with_stats(&World::new(scene.clone(), s.clone()), key);
     s.pmcer.s_caustics = 1.0;
     let w1 = World::new(scene, s);

@@ -375,7 +375,10 @@ pub fn assemble(world: &World, parts: &mut dyn Iterator<Item = Result<FramePart,
     } else {
         AlphaTable { tile, tiles_x, tiles_y: alpha::tiles(s.height, tile), first_frame: s.first_frame, pilot_n: vec![0; nk], pilot_sum: vec![0.0; nk], names, ..AlphaTable::default() }
     };
-    let e_tilde = if n > 0 { sum_e / n as f64 } else { 0.0 };
+    // Ẽ = κ × the mean sample energy (`pmcer.chain_energy`, κ = 1 the
+    // paper's): set here, once, so the tasks, the wire form, the worth c
+    // and render.json all see the same constant.
+    let e_tilde = if n > 0 { s.pmcer.chain_energy as f64 * sum_e / n as f64 } else { 0.0 };
     let npx_frames = (s.width as f64 * s.height as f64 * frames.len() as f64).max(1.0);
     let worth = worth(world, spp, e_tilde, &cost, npx_frames);
     if worth == 0.0 {

@@ -215,6 +215,7 @@ pub fn section(world: &World, pre: &Preprocess, totals: &Counters) -> serde_json
         "radii": radii,
         "direct": direct,
         "max_chains": max_chains,
+        "chain_energy": format!("Ẽ = {} × the preprocess's mean sample energy (chain_energy; the paper's is 1): a seed runs E/Ẽ chains in expectation, each step deposits Ẽ/N_equal", p.chain_energy),
         "caustic_pool": caustic_pool,
         "light_caustics": light_caustics,
         "time_perturbation": time_branch,
