@@ -490,6 +490,17 @@ mod tests {
     }
 
     #[test]
+    fn chain_energy_flag() {
+        let sc = scene();
+        let get = |v: Option<f32>| resolve_settings(&sc, &RenderFlags { chain_energy: v, ..Default::default() });
+        assert_eq!(get(None).unwrap().pmcer.chain_energy, sweep_core::PmcerSettings::default().chain_energy);
+        assert_eq!(get(Some(1.0)).unwrap().pmcer.chain_energy, 1.0);
+        for bad in [0.0, -1.0, f32::NAN, f32::INFINITY, 1e4] {
+            assert!(get(Some(bad)).unwrap_err().to_string().contains("--chain-energy"), "{bad}");
+        }
+    }
+
+    #[test]
     fn n_equal_flag() {
         let sc = scene();
         let get = |v: Option<u32>| resolve_settings(&sc, &RenderFlags { n_equal: v, ..Default::default() });

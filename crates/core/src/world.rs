@@ -228,6 +228,19 @@ mod tests {
         assert_eq!(serde_json::to_string(&back).unwrap(), old, "re-serialises unchanged");
     }
 
+    /// A job folder written before `chain_energy` existed rendered with the
+    /// paper's Ẽ: its settings read κ = 1, not today's default.
+    #[test]
+    fn settings_without_a_chain_energy_read_as_one() {
+        let now = serde_json::to_value(RenderSettings::default()).unwrap();
+        assert_eq!(now["pmcer"]["chain_energy"], serde_json::json!(2.0));
+        let mut old = now.clone();
+        old["pmcer"].as_object_mut().unwrap().remove("chain_energy");
+        let back: RenderSettings = serde_json::from_value(old).unwrap();
+        assert_eq!(back.pmcer.chain_energy, 1.0);
+        assert_eq!(RenderSettings { pmcer: crate::PmcerSettings { chain_energy: 2.0, ..back.pmcer.clone() }, ..back }, RenderSettings::default());
+    }
+
     /// A moving scene's frame structures are built once per frame and
     /// kept across tasks (frame_cache.rs): a second task's views of the
     /// same frames are the very structures, and they answer rays exactly
