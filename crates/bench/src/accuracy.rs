@@ -9,6 +9,16 @@
 //! iterations (a calibration run, not counted) and its runs are aimed at
 //! b − T_it/2, which centres the expected end on b. The measured times are
 //! what the CSV, the plots and the table report.
+//!
+//! With `concurrent`, the integrators' runs of one budget (and their
+//! calibrations) run at the same time, each with cores / n threads. A
+//! shared machine has slow phases of minutes (docs/benchmarks.md §17: one
+//! `pt` run a fifth slower than the one before, with nothing else running);
+//! one after another, a slow phase lands on one integrator and not the
+//! other, and their ratio moves with it. Side by side, both see the same
+//! machine for the same wall time, so the ratio is the estimators' own.
+//! The figures are of a smaller share of the machine each (one core of
+//! two), so compare them within a run, not with a sequential run's.
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -66,6 +76,9 @@ pub struct AccuracyOptions {
     /// A region of interest (x0, y0, x1, y1 as fractions of the image), for
     /// an extra relMSE column: e.g. where a caustic moves.
     pub region: Option<[f64; 4]>,
+    /// Run the integrators at the same time, each on its share of the
+    /// cores, instead of one after another (below, `run`).
+    pub concurrent: bool,
     pub command_line: String,
 }
 
@@ -166,6 +179,7 @@ fn render_once(
     scene: &Arc<Scene>,
     s: RenderSettings,
     out: &Path,
+    threads: Option<usize>,
 ) -> Result<(sweep_coordinator::RenderReport, f64, Vec<f64>)> {
     let ends = Mutex::new(Vec::new());
     let progress = |p: Progress| {
@@ -173,7 +187,7 @@ fn render_once(
             ends.lock().unwrap().push(elapsed);
         }
     };
-    let opts = Options { workers: 1, threads: None, progress: &progress };
+    let opts = Options { workers: 1, threads, progress: &progress };
     let t = Instant::now();
     let rep = sweep_coordinator::render(scene.clone(), s, out, &opts)?;
     let wall = t.elapsed().as_secs_f64();
@@ -251,60 +265,110 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
     let runs = common::ensure_dir(&o.out.join("runs"))?;
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
+    let mut todo = Vec::new();
     for &i in &o.integrators {
-        if !common::implemented(&scene, i) {
+        if common::implemented(&scene, i) {
+            todo.push(i);
+        } else {
             eprintln!("{}: not implemented in this build, skipped", i.name());
             skipped.push((i.name().to_string(), "not implemented in this build".to_string()));
-            continue;
         }
-        // Calibration: two iterations, not counted.
-        let cal_dir = runs.join(format!("{}-calibration", i.name()));
-        let mut cs = settings_for(&base, i, o);
-        cs.iterations = 2;
-        cs.time_budget = None;
-        let (_, _, ends) = render_once(&scene, cs, &cal_dir)?;
-        let t_it = if ends.len() >= 2 { (ends[1] - ends[0]).max(0.0) } else { ends.first().copied().unwrap_or(0.0) };
-        eprintln!("{}: one iteration over {} frames takes {:.3} s (first, with setup: {:.3} s)", i.name(), base.frames().len(), t_it, ends.first().copied().unwrap_or(0.0));
-        for &b in &o.budgets {
-            let dir = runs.join(format!("{}-{}s", i.name(), b));
+    }
+    // Which runs go together: one at a time (each integrator's calibration,
+    // then its budgets), or with `concurrent` every integrator's
+    // calibration, then every integrator's run of each budget.
+    let threads = o.concurrent.then(|| (std::thread::available_parallelism().map_or(1, |n| n.get()) / todo.len().max(1)).max(1));
+    let mut rounds: Vec<Vec<(IntegratorKind, Option<f64>)>> = Vec::new();
+    if o.concurrent {
+        rounds.push(todo.iter().map(|&i| (i, None)).collect());
+        rounds.extend(o.budgets.iter().map(|&b| todo.iter().map(|&i| (i, Some(b))).collect()));
+    } else {
+        for &i in &todo {
+            rounds.push(vec![(i, None)]);
+            rounds.extend(o.budgets.iter().map(|&b| vec![(i, Some(b))]));
+        }
+    }
+    let mut t_its: Vec<(IntegratorKind, f64)> = Vec::new();
+    let mut done: Vec<(IntegratorKind, f64, f64, sweep_coordinator::RenderReport, f64, PathBuf)> = Vec::new();
+    for round in rounds {
+        // Calibration: two iterations, not counted; a budget's run is aimed
+        // at b − T_it/2 (the module header).
+        let job = |(i, b): (IntegratorKind, Option<f64>)| -> Result<(sweep_coordinator::RenderReport, f64, Vec<f64>, PathBuf)> {
             let mut s = settings_for(&base, i, o);
-            s.iterations = u32::MAX;
-            s.time_budget = Some((b - 0.5 * t_it).max(1e-3));
-            let (rep, wall, _) = render_once(&scene, s.clone(), &dir)?;
-            let test = common::read_frames(&dir, base.frames())?;
-            let a = sweep_metrics::animation(&test, &reference.mean, Some(&reference.stderr));
-            let bb = sweep_metrics::block_bias(&test, &reference.mean, Some(&reference.stderr), o.block);
-            let px = (base.width * base.height) as f64 * base.frames().len() as f64;
-            let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
-            row.flip = flip_mean(&test, &reference.mean);
-            row.rays_per_sample = rep.totals.rays as f64 / rep.totals.samples.max(1) as f64;
-            (row.frozen_share, row.direct_share) = chain_shares(&dir);
-            if let Some(r) = o.region {
-                let (t, m) = (crop(&test, r), crop(&reference.mean, r));
-                row.relmse_region =
-                    Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
-                let se = crop(&reference.stderr, r);
-                row.relmse_region_floor =
-                    Some(m.iter().zip(&se).map(|(a, e)| sweep_metrics::relmse_floor(a, e)).sum::<f64>() / m.len().max(1) as f64);
+            let dir = match b {
+                None => {
+                    s.iterations = 2;
+                    s.time_budget = None;
+                    runs.join(format!("{}-calibration", i.name()))
+                }
+                Some(b) => {
+                    let t_it = t_its.iter().find(|(k, _)| *k == i).map_or(0.0, |x| x.1);
+                    s.iterations = u32::MAX;
+                    s.time_budget = Some((b - 0.5 * t_it).max(1e-3));
+                    runs.join(format!("{}-{}s", i.name(), b))
+                }
+            };
+            let (rep, wall, ends) = render_once(&scene, s, &dir, threads)?;
+            Ok((rep, wall, ends, dir))
+        };
+        let results: Vec<Result<_>> = if round.len() == 1 {
+            vec![job(round[0])]
+        } else {
+            std::thread::scope(|sc| {
+                let hs: Vec<_> = round.iter().map(|&r| sc.spawn(move || job(r))).collect();
+                hs.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a concurrent run panicked")))).collect()
+            })
+        };
+        for (&(i, b), r) in round.iter().zip(results) {
+            let (rep, wall, ends, dir) = r?;
+            match b {
+                None => {
+                    let t_it = if ends.len() >= 2 { (ends[1] - ends[0]).max(0.0) } else { ends.first().copied().unwrap_or(0.0) };
+                    eprintln!("{}: one iteration over {} frames takes {:.3} s (first, with setup: {:.3} s)", i.name(), base.frames().len(), t_it, ends.first().copied().unwrap_or(0.0));
+                    let _ = std::fs::remove_dir_all(&dir);
+                    t_its.push((i, t_it));
+                }
+                Some(b) => {
+                    let t_it = t_its.iter().find(|(k, _)| *k == i).map_or(0.0, |x| x.1);
+                    done.push((i, b, t_it, rep, wall, dir));
+                }
             }
-            eprintln!(
-                "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
-                i.name(),
-                b,
-                wall,
-                rep.iterations_completed,
-                sci(row.relmse),
-                sci(row.relmse_trimmed),
-                sci(row.tvi_err),
-                sci(row.tfe),
-                row.flicker_index,
-                row.rays_per_sample,
-                row.frozen_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x)),
-                row.direct_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x))
-            );
-            rows.push(row);
         }
-        let _ = std::fs::remove_dir_all(&cal_dir);
+    }
+    // Rows in the order of `--integrators`, then of `--budgets`, either way.
+    done.sort_by_key(|d| (todo.iter().position(|&i| i == d.0), o.budgets.iter().position(|&b| b == d.1)));
+    for (i, b, t_it, rep, wall, dir) in done {
+        let test = common::read_frames(&dir, base.frames())?;
+        let a = sweep_metrics::animation(&test, &reference.mean, Some(&reference.stderr));
+        let bb = sweep_metrics::block_bias(&test, &reference.mean, Some(&reference.stderr), o.block);
+        let px = (base.width * base.height) as f64 * base.frames().len() as f64;
+        let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
+        row.flip = flip_mean(&test, &reference.mean);
+        row.rays_per_sample = rep.totals.rays as f64 / rep.totals.samples.max(1) as f64;
+        (row.frozen_share, row.direct_share) = chain_shares(&dir);
+        if let Some(r) = o.region {
+            let (t, m) = (crop(&test, r), crop(&reference.mean, r));
+            row.relmse_region = Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
+            let se = crop(&reference.stderr, r);
+            row.relmse_region_floor =
+                Some(m.iter().zip(&se).map(|(a, e)| sweep_metrics::relmse_floor(a, e)).sum::<f64>() / m.len().max(1) as f64);
+        }
+        eprintln!(
+            "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
+            i.name(),
+            b,
+            wall,
+            rep.iterations_completed,
+            sci(row.relmse),
+            sci(row.relmse_trimmed),
+            sci(row.tvi_err),
+            sci(row.tfe),
+            row.flicker_index,
+            row.rays_per_sample,
+            row.frozen_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x)),
+            row.direct_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x))
+        );
+        rows.push(row);
     }
     machine.load_end = common::load_average();
     write_csv(&o.out.join("accuracy.csv"), &rows)?;

@@ -171,6 +171,11 @@ struct AccuracyArgs {
     /// Also report relMSE inside X0,Y0,X1,Y1 (fractions of the image, e.g. where a caustic moves).
     #[arg(long, value_parser = parse_region)]
     region: Option<[f64; 4]>,
+    /// Run the integrators side by side, each on its share of the cores,
+    /// so that a slow phase of the machine hits them alike (compare its
+    /// figures within the run).
+    #[arg(long)]
+    concurrent: bool,
     #[command(flatten)]
     r: RefFlags,
 }
@@ -297,6 +302,7 @@ fn run(cli: Cli) -> Result<()> {
                 reference: ref_options(&a.r, spp),
                 block: a.block,
                 region: a.region,
+                concurrent: a.concurrent,
                 command_line: command_line(),
             };
             let rep = accuracy::run(&o)?;

@@ -3,7 +3,8 @@
 //! reference rendered into a temporary cache. Checks that the CSV is well
 //! formed, that measured time grows with the budget, that the error at the
 //! largest budget is below the error at the smallest, and that equal
-//! budgets take equal time across integrators (within 10%).
+//! budgets take equal time across integrators (within 10%); once with the
+//! integrators one after another, once side by side (`--concurrent`).
 //!
 //! Why the error check is sound: relMSE ≈ c/N + (reference floor), N the
 //! samples per pixel. Doubling the time roughly doubles N, so the expected
@@ -22,6 +23,17 @@ const COLUMNS: [&str; 9] =
 
 #[test]
 fn accuracy_quick_is_well_formed_monotone_and_equal_time() {
+    check(false);
+}
+
+/// The same checks with `--concurrent`: pt and pmcer side by side, each on
+/// its share of the cores, calibrations and budgets in rounds.
+#[test]
+fn accuracy_quick_side_by_side_is_well_formed_monotone_and_equal_time() {
+    check(true);
+}
+
+fn check(concurrent: bool) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let scene = root.join("scenes/cornell/cornell.gltf");
     let dir = tempfile::tempdir().unwrap();
@@ -40,6 +52,7 @@ fn accuracy_quick_is_well_formed_monotone_and_equal_time() {
         // command line's default B = 4) the frame-averaged relMSE of one
         // run is a noisier statistic, and "2 s beats 1 s" is checked on it.
         .args(["--coherent-frames", "1"])
+        .args(concurrent.then_some("--concurrent"))
         .status()
         .expect("run sweep-bench");
     assert!(status.success(), "sweep-bench accuracy failed: {status}");

@@ -62,13 +62,18 @@ pub fn render(scene: Arc<Scene>, settings: RenderSettings, out: &Path, opts: &Op
     output::prepare_out_dir(out)?;
     let world = Arc::new(World::new(scene.clone(), settings.clone()));
     let integrator: Arc<dyn Integrator> = sweep_integrators::for_settings(&settings);
-    if integrator.needs_preparation() {
-        // Once, on every core, before any task (as `serve` does).
-        integrator.prepare(&world);
-    }
     let frames: Vec<u32> = settings.frames().collect();
     let workers = opts.workers.max(1) as usize;
     let total_threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if integrator.needs_preparation() {
+        // Once, on all of this render's threads, before any task (as
+        // `serve` does): in a pool of `total_threads`, so that a render
+        // given a share of the machine (`sweep-bench accuracy
+        // --concurrent`) keeps to it in its preprocess too. The
+        // preprocess's result does not depend on its thread count.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(total_threads).build().context("cannot start the preprocess threads")?;
+        pool.install(|| integrator.prepare(&world));
+    }
     let per_worker = (total_threads / workers).max(1);
     let pools: Vec<rayon::ThreadPool> = (0..workers)
         .map(|i| {
