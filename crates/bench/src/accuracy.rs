@@ -288,8 +288,41 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
             rounds.extend(o.budgets.iter().map(|&b| vec![(i, Some(b))]));
         }
     }
+    // One budget run's row: its frames against the reference.
+    let measure = |i: IntegratorKind, b: f64, t_it: f64, rep: &sweep_coordinator::RenderReport, wall: f64, dir: &Path| -> Result<Row> {
+        let test = common::read_frames(dir, base.frames())?;
+        let a = sweep_metrics::animation(&test, &reference.mean, Some(&reference.stderr));
+        let bb = sweep_metrics::block_bias(&test, &reference.mean, Some(&reference.stderr), o.block);
+        let px = (base.width * base.height) as f64 * base.frames().len() as f64;
+        let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
+        row.flip = flip_mean(&test, &reference.mean);
+        row.rays_per_sample = rep.totals.rays as f64 / rep.totals.samples.max(1) as f64;
+        (row.frozen_share, row.direct_share) = chain_shares(dir);
+        if let Some(r) = o.region {
+            let (t, m) = (crop(&test, r), crop(&reference.mean, r));
+            row.relmse_region = Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
+            let se = crop(&reference.stderr, r);
+            row.relmse_region_floor =
+                Some(m.iter().zip(&se).map(|(a, e)| sweep_metrics::relmse_floor(a, e)).sum::<f64>() / m.len().max(1) as f64);
+        }
+        eprintln!(
+            "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
+            i.name(),
+            b,
+            wall,
+            rep.iterations_completed,
+            sci(row.relmse),
+            sci(row.relmse_trimmed),
+            sci(row.tvi_err),
+            sci(row.tfe),
+            row.flicker_index,
+            row.rays_per_sample,
+            row.frozen_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x)),
+            row.direct_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x))
+        );
+        Ok(row)
+    };
     let mut t_its: Vec<(IntegratorKind, f64)> = Vec::new();
-    let mut done: Vec<(IntegratorKind, f64, f64, sweep_coordinator::RenderReport, f64, PathBuf)> = Vec::new();
     for round in rounds {
         // Calibration: two iterations, not counted; a budget's run is aimed
         // at b − T_it/2 (the module header).
@@ -329,47 +362,16 @@ pub fn run(o: &AccuracyOptions) -> Result<Report> {
                     t_its.push((i, t_it));
                 }
                 Some(b) => {
+                    // Measured as soon as its round ends, so a long bench
+                    // prints each run's figures as it goes.
                     let t_it = t_its.iter().find(|(k, _)| *k == i).map_or(0.0, |x| x.1);
-                    done.push((i, b, t_it, rep, wall, dir));
+                    rows.push(measure(i, b, t_it, &rep, wall, &dir)?);
                 }
             }
         }
     }
     // Rows in the order of `--integrators`, then of `--budgets`, either way.
-    done.sort_by_key(|d| (todo.iter().position(|&i| i == d.0), o.budgets.iter().position(|&b| b == d.1)));
-    for (i, b, t_it, rep, wall, dir) in done {
-        let test = common::read_frames(&dir, base.frames())?;
-        let a = sweep_metrics::animation(&test, &reference.mean, Some(&reference.stderr));
-        let bb = sweep_metrics::block_bias(&test, &reference.mean, Some(&reference.stderr), o.block);
-        let px = (base.width * base.height) as f64 * base.frames().len() as f64;
-        let mut row = make_row(&name, i, b, wall, rep.iterations_completed, t_it, &base, rep.totals.samples as f64 / px, &a, &bb, rep.totals.non_finite);
-        row.flip = flip_mean(&test, &reference.mean);
-        row.rays_per_sample = rep.totals.rays as f64 / rep.totals.samples.max(1) as f64;
-        (row.frozen_share, row.direct_share) = chain_shares(&dir);
-        if let Some(r) = o.region {
-            let (t, m) = (crop(&test, r), crop(&reference.mean, r));
-            row.relmse_region = Some(t.iter().zip(&m).map(|(a, b)| sweep_metrics::relmse(a, b)).sum::<f64>() / t.len().max(1) as f64);
-            let se = crop(&reference.stderr, r);
-            row.relmse_region_floor =
-                Some(m.iter().zip(&se).map(|(a, e)| sweep_metrics::relmse_floor(a, e)).sum::<f64>() / m.len().max(1) as f64);
-        }
-        eprintln!(
-            "{:>10} budget {:>6.1} s: {:>7.2} s, {:>5} iterations, relMSE {} (trimmed {}), TVI {}, TFE {}, F {:.3}, rays/sample {:.1}, frozen {}, direct {}",
-            i.name(),
-            b,
-            wall,
-            rep.iterations_completed,
-            sci(row.relmse),
-            sci(row.relmse_trimmed),
-            sci(row.tvi_err),
-            sci(row.tfe),
-            row.flicker_index,
-            row.rays_per_sample,
-            row.frozen_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x)),
-            row.direct_share.map_or("–".to_string(), |x| format!("{:.1}%", 100.0 * x))
-        );
-        rows.push(row);
-    }
+    rows.sort_by_key(|r: &Row| (todo.iter().position(|i| i.name() == r.integrator), o.budgets.iter().position(|&b| b == r.budget_s)));
     machine.load_end = common::load_average();
     write_csv(&o.out.join("accuracy.csv"), &rows)?;
     crate::plot::plots(&o.out, &name, &rows)?;
